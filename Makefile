@@ -1,0 +1,42 @@
+# One command sets up and runs each job. The virtual environment lives in .venv and is
+# rebuilt only when pyproject.toml changes (the stamp file records the last install).
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+EXTRAS := crosscheck,test
+
+.PHONY: setup test demo bench stress lint goldens clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml scripts/setup-system.sh
+	@bash scripts/setup-system.sh
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@$(BIN)/python -m pip install -qq --disable-pip-version-check -e ".[$(EXTRAS)]"
+	@touch $(STAMP)
+
+test: setup
+	@$(BIN)/python -m pytest -q
+
+demo: setup
+	@$(BIN)/python -m scanline.demo
+	@$(BIN)/crosscheck report --quick -o reports/quick
+
+bench: setup
+	@bash scripts/setup-system.sh --bench
+	@$(BIN)/python -m pip install -qq --disable-pip-version-check -e ".[$(EXTRAS),bench]"
+	@$(BIN)/python benchmarks/run_all.py
+
+stress: setup
+	@STRESS_FULL=1 $(BIN)/python -m pytest -q tests/stress
+	@$(BIN)/python benchmarks/stability.py
+
+lint: setup
+	@$(BIN)/ruff check scanline crosscheck tests benchmarks
+
+goldens: setup
+	@$(BIN)/python -m pytest -q tests/test_goldens.py --regenerate-goldens
+
+clean:
+	rm -rf $(VENV) out reports/quick

@@ -1,0 +1,53 @@
+"""Cull stage: drop the faces that turn their back to the eye (thesis fig. 5.5).
+
+A face is back-facing when its Newell normal points away from the eye: from the eye to the
+face's barycentre (perspective) or along the view direction (parallel). Back faces of
+closed objects are dropped; those of open objects stay and are shaded from their back side,
+with the normal flipped towards the viewer. A degenerate face (zero normal) of a closed
+object is dropped: it covers no area.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .camera import View
+from .prepare import PreparedScene
+
+
+def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
+    """Which side of every face is seen.
+
+    Returns
+    -------
+    face_side : (F,) int8
+        +1 front face, -1 back face of an open object (shade with the flipped normal),
+        0 dropped.
+    """
+    return _cull(
+        prepared.n_face_world, prepared.p_centroid_world, prepared.face_object,
+        prepared.object_closed, view.eye_world, view.forward_world, view.perspective,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, parallel=True)
+def _cull(n_face, centroid, face_object, object_closed, eye, forward, perspective):
+    n_faces = len(n_face)
+    side = np.empty(n_faces, np.int8)
+    for f in nb.prange(n_faces):
+        if perspective:
+            facing = (
+                n_face[f, 0] * (centroid[f, 0] - eye[0])
+                + n_face[f, 1] * (centroid[f, 1] - eye[1])
+                + n_face[f, 2] * (centroid[f, 2] - eye[2])
+            )
+        else:
+            facing = n_face[f, 0] * forward[0] + n_face[f, 1] * forward[1] + n_face[f, 2] * forward[2]
+        if facing < 0.0:
+            side[f] = 1
+        elif object_closed[face_object[f]]:
+            side[f] = 0
+        else:
+            side[f] = -1
+    return side

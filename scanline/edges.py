@@ -1,0 +1,139 @@
+"""Edge table stage: the thesis' Y-bucket, split into bands of scanlines.
+
+Every non-horizontal polygon edge that crosses at least one scanline centre becomes an entry
+with its first and last scanline and, at its first scanline centre, its x, depth key and
+attributes with their increments per scanline (thesis fig. 3.4). An edge is active on
+scanline ``j`` when its top ``y_t`` and bottom ``y_b`` satisfy ``y_t <= j + 0.5 < y_b``:
+the top end is inside and the bottom end is not (the top half of the top-left fill rule).
+
+The image is cut into bands of ``band_height`` scanlines that the scan kernel processes in
+parallel. An edge that starts above a band and reaches into it is bucketed again at the
+band's first scanline and re-seeded there from its exact start values, so no band depends on
+another and incremental error is bounded by the band height.
+
+References
+----------
+Myers, A. J. (1975). An efficient visible surface program. Ohio State University, CGRG.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .clip import RasterPolygons
+
+
+@dataclass(frozen=True)
+class EdgeTable:
+    """Edges and their Y-bucket (plain data between the edge and scan stages).
+
+    Attributes
+    ----------
+    poly : (E,) int64
+        Polygon of every edge.
+    first_line, last_line : (E,) int64
+        First and last scanline the edge is active on (inclusive).
+    x0, z0 : (E,) float64
+        Raster x and depth key at the centre of ``first_line``.
+    dx, dz : (E,) float64
+        Their increments per scanline.
+    a0, da : (E, A) float64
+        Attributes at the centre of ``first_line`` and their increments per scanline.
+    line_start : (H + 1,) int64, line_edge : (K,) int64
+        The Y-bucket: edges entering scanline ``j`` (started there, or re-seeded at a band
+        start) are ``line_edge[line_start[j]:line_start[j + 1]]``.
+    band_height : int
+    """
+
+    poly: np.ndarray
+    first_line: np.ndarray
+    last_line: np.ndarray
+    x0: np.ndarray
+    z0: np.ndarray
+    dx: np.ndarray
+    dz: np.ndarray
+    a0: np.ndarray
+    da: np.ndarray
+    line_start: np.ndarray
+    line_edge: np.ndarray
+    band_height: int
+
+    @property
+    def count(self) -> int:
+        return len(self.poly)
+
+
+def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: int) -> EdgeTable:
+    """Build the edges of every raster polygon and bucket them by entering scanline."""
+    arrays = _build(
+        polygons.poly_start, polygons.x_raster, polygons.y_raster, polygons.z_key, polygons.attr,
+        height_px, band_height,
+    )  # fmt: skip
+    return EdgeTable(*arrays, band_height=band_height)
+
+
+@nb.njit(cache=True)
+def _build(poly_start, xs, ys, zs, attr, height, band_height):
+    n_polys = len(poly_start) - 1
+    n_attr = attr.shape[1]
+    cap = len(xs)
+    poly = np.empty(cap, np.int64)
+    first = np.empty(cap, np.int64)
+    last = np.empty(cap, np.int64)
+    x0 = np.empty(cap)
+    z0 = np.empty(cap)
+    dx = np.empty(cap)
+    dz = np.empty(cap)
+    a0 = np.empty((cap, n_attr))
+    da = np.empty((cap, n_attr))
+    n = 0
+    for p in range(n_polys):
+        s, e = poly_start[p], poly_start[p + 1]
+        for v in range(s, e):
+            w = v + 1 if v + 1 < e else s
+            if ys[v] <= ys[w]:
+                t, b = v, w
+            else:
+                t, b = w, v
+            j0 = max(math.ceil(ys[t] - 0.5), 0)
+            j1 = min(math.ceil(ys[b] - 0.5) - 1, height - 1)
+            if j1 < j0:
+                continue  # horizontal, or between two scanline centres
+            inv_dy = 1.0 / (ys[b] - ys[t])
+            step = (j0 + 0.5) - ys[t]
+            poly[n] = p
+            first[n] = j0
+            last[n] = j1
+            dx[n] = (xs[b] - xs[t]) * inv_dy
+            dz[n] = (zs[b] - zs[t]) * inv_dy
+            x0[n] = xs[t] + step * dx[n]
+            z0[n] = zs[t] + step * dz[n]
+            for k in range(n_attr):
+                da[n, k] = (attr[b, k] - attr[t, k]) * inv_dy
+                a0[n, k] = attr[t, k] + step * da[n, k]
+            n += 1
+    # Y-bucket: an entry where each edge starts, plus one at each later band it reaches
+    count = np.zeros(height + 1, np.int64)
+    for k in range(n):
+        count[first[k] + 1] += 1
+        for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
+            count[band * band_height + 1] += 1
+    for j in range(height):
+        count[j + 1] += count[j]
+    line_edge = np.empty(count[height], np.int64)
+    fill = count[:-1].copy()
+    for k in range(n):
+        line_edge[fill[first[k]]] = k
+        fill[first[k]] += 1
+        for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
+            j = band * band_height
+            line_edge[fill[j]] = k
+            fill[j] += 1
+    return (
+        poly[:n].copy(), first[:n].copy(), last[:n].copy(), x0[:n].copy(), z0[:n].copy(),
+        dx[:n].copy(), dz[:n].copy(), a0[:n].copy(), da[:n].copy(), count, line_edge,
+    )  # fmt: skip

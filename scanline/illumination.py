@@ -1,0 +1,235 @@
+"""The illumination model of the thesis (eq. 4.2, fig. 5.15), as written in CONVENTIONS.md.
+
+    I = Ia*ka + sum_i  Ii * att_i * spot_i * ( kd * max(N.L_i, 0) + ks * spec_i^n )
+
+evaluated per colour channel, with the specular term only where ``N.L_i > 0``. Lights are
+packed once per render into a :class:`LightTable` of flat arrays that the kernels read; the
+table also lists, per object, the lights that can reach it at all (a spot whose cone or flaps
+miss an object's bounding sphere is never evaluated for it).
+
+References
+----------
+Phong, B. T. (1975). Illumination for computer generated pictures. CACM 18(6).
+Blinn, J. F. (1977). Models of light reflection for computer synthesized pictures. SIGGRAPH.
+Warn, D. R. (1983). Lighting controls for synthetic images. SIGGRAPH.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from .prepare import PreparedScene
+from .scene import Scene
+
+POINT, DIRECTIONAL, SPOT = 1, 2, 3
+NO_CUTOFF = -2.0  # cos of the Warn cone when there is none
+
+
+class LightTable(NamedTuple):
+    """Lights and materials packed for the kernels (all float64 unless said).
+
+    Attributes
+    ----------
+    kind : (L,) int32
+        POINT, DIRECTIONAL or SPOT (ambient lights are summed into ``ambient``).
+    position, direction, intensity, attenuation : (L, 3)
+        World space; ``direction`` is the travel direction (directional) or spot axis, unit.
+    exponent : (L,)
+        Phong spot exponent ``c``.
+    cos_cutoff : (L,)
+        Cosine of the Warn cone half-angle, or ``NO_CUTOFF``.
+    flaps : (L, 3, 2)
+        World-space ranges; ``-inf, inf`` where unbounded.
+    ambient : (3,)
+        Sum of the ambient lights' intensities, ``Ia``.
+    object_light_start : (O + 1,) int64, object_light : (K,) int64
+        The lights that can reach object ``o``:
+        ``object_light[object_light_start[o]:object_light_start[o + 1]]``.
+    ka, kd, ks : (O, 3)
+        Material of every object.
+    n : (O,)
+        Highlight exponent of every object.
+    specular_phong : bool
+        True for the mirror-vector ("phong") specular, False for the half-way ("blinn") one.
+    """
+
+    kind: np.ndarray
+    position: np.ndarray
+    direction: np.ndarray
+    intensity: np.ndarray
+    attenuation: np.ndarray
+    exponent: np.ndarray
+    cos_cutoff: np.ndarray
+    flaps: np.ndarray
+    ambient: np.ndarray
+    object_light_start: np.ndarray
+    object_light: np.ndarray
+    ka: np.ndarray
+    kd: np.ndarray
+    ks: np.ndarray
+    n: np.ndarray
+    specular_phong: bool
+
+
+def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -> LightTable:
+    """Pack the scene's lights and materials, and decide which light reaches which object."""
+    direct = [light for light in scene.lights if light.kind != "ambient"]
+    codes = {"point": POINT, "directional": DIRECTIONAL, "spot": SPOT}
+    count = len(direct)
+    kind = np.array([codes[light.kind] for light in direct], dtype=np.int32)
+    position = np.array([light.position for light in direct], dtype=np.float64).reshape(count, 3)
+    direction = np.array([light.direction for light in direct], dtype=np.float64).reshape(count, 3)
+    intensity = np.array([light.intensity for light in direct], dtype=np.float64).reshape(count, 3)
+    attenuation = np.array([light.attenuation for light in direct], dtype=np.float64).reshape(
+        count, 3
+    )
+    exponent = np.array([light.exponent for light in direct], dtype=np.float64)
+    cos_cutoff = np.array(
+        [
+            math.cos(math.radians(light.cutoff_deg)) if light.cutoff_deg is not None else NO_CUTOFF
+            for light in direct
+        ],
+        dtype=np.float64,
+    )
+    flaps = np.array([light.flaps for light in direct], dtype=np.float64).reshape(count, 3, 2)
+    ambient = np.zeros(3)
+    for light in scene.lights:
+        if light.kind == "ambient":
+            ambient += light.intensity
+
+    # which lights can reach which object: bounding sphere against cone and flaps
+    starts, reach = [0], []
+    for o in range(len(scene.objects)):
+        points = prepared.p_world[_object_vertices(prepared, o)]
+        centre = points.mean(axis=0) if len(points) else np.zeros(3)
+        radius = float(np.sqrt(((points - centre) ** 2).sum(axis=1).max())) if len(points) else 0.0
+        for index, light in enumerate(direct):
+            if not np.any(light.intensity > 0):
+                continue
+            if light.kind == "spot" and not _sphere_meets_spot(light, cos_cutoff[index], centre, radius):
+                continue
+            lo, hi = points.min(axis=0), points.max(axis=0)
+            if np.any(hi < light.flaps[:, 0]) or np.any(lo > light.flaps[:, 1]):
+                continue
+            reach.append(index)
+        starts.append(len(reach))
+    materials = [obj.material for obj in scene.objects]
+    return LightTable(
+        kind=kind,
+        position=position,
+        direction=direction,
+        intensity=intensity,
+        attenuation=attenuation,
+        exponent=exponent,
+        cos_cutoff=cos_cutoff,
+        flaps=flaps,
+        ambient=ambient,
+        object_light_start=np.array(starts, dtype=np.int64),
+        object_light=np.array(reach, dtype=np.int64),
+        ka=np.array([m.ka for m in materials], dtype=np.float64).reshape(-1, 3),
+        kd=np.array([m.kd for m in materials], dtype=np.float64).reshape(-1, 3),
+        ks=np.array([m.ks for m in materials], dtype=np.float64).reshape(-1, 3),
+        n=np.array([m.n for m in materials], dtype=np.float64),
+        specular_phong=specular == "phong",
+    )
+
+
+def _object_vertices(prepared: PreparedScene, o: int) -> np.ndarray:
+    faces = np.flatnonzero(prepared.face_object == o)
+    if len(faces) == 0:
+        return np.zeros(0, np.int64)
+    return np.unique(prepared.corner_vertex[prepared.face_start[faces[0]] : prepared.face_start[faces[-1] + 1]])
+
+
+def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: float) -> bool:
+    """Conservative test: can any point of the sphere lie inside the spot's cone?"""
+    if cos_cutoff == NO_CUTOFF:
+        return True
+    to_centre = centre - light.position
+    distance = float(np.linalg.norm(to_centre))
+    if distance <= radius:
+        return True
+    half_angle = math.acos(max(-1.0, min(1.0, cos_cutoff)))
+    spread = math.asin(min(1.0, radius / distance))  # angular radius of the sphere
+    angle = math.acos(max(-1.0, min(1.0, float(to_centre @ light.direction) / distance)))
+    return angle - spread <= half_angle
+
+
+@nb.njit(cache=True, fastmath=False)
+def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
+    """Linear RGB leaving a surface point toward the viewer.
+
+    Parameters
+    ----------
+    px, py, pz : float
+        The point, world space.
+    nx, ny, nz : float
+        Unit shading normal, world space, facing the viewer's side.
+    vx, vy, vz : float
+        Unit direction from the point to the viewer, world space.
+    obj : int
+        Object index (material and reachable lights).
+    lights : LightTable
+
+    Returns
+    -------
+    (r, g, b) : floats, linear RGB
+    """
+    r = lights.ambient[0] * lights.ka[obj, 0]
+    g = lights.ambient[1] * lights.ka[obj, 1]
+    b = lights.ambient[2] * lights.ka[obj, 2]
+    shininess = lights.n[obj]
+    for k in range(lights.object_light_start[obj], lights.object_light_start[obj + 1]):
+        i = lights.object_light[k]
+        kind = lights.kind[i]
+        weight = 1.0
+        if kind == DIRECTIONAL:
+            lx, ly, lz = -lights.direction[i, 0], -lights.direction[i, 1], -lights.direction[i, 2]
+        else:
+            dx = lights.position[i, 0] - px
+            dy = lights.position[i, 1] - py
+            dz = lights.position[i, 2] - pz
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d == 0.0:
+                continue  # a light exactly at the point: no direction, contributes nothing
+            lx, ly, lz = dx / d, dy / d, dz / d
+            c = lights.attenuation[i]
+            weight = 1.0 / (c[0] + c[1] * d + c[2] * d * d)
+            if kind == SPOT:
+                # gamma: angle between the spot axis and the direction light -> point
+                cos_gamma = -(
+                    lx * lights.direction[i, 0] + ly * lights.direction[i, 1] + lz * lights.direction[i, 2]
+                )
+                if cos_gamma < lights.cos_cutoff[i]:
+                    continue  # outside Warn's cone
+                if lights.exponent[i] > 0.0:
+                    weight *= max(cos_gamma, 0.0) ** lights.exponent[i]
+                f = lights.flaps[i]
+                if (
+                    px < f[0, 0] or px > f[0, 1] or py < f[1, 0] or py > f[1, 1]
+                    or pz < f[2, 0] or pz > f[2, 1]
+                ):  # fmt: skip
+                    continue  # outside Warn's flaps
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        if n_dot_l <= 0.0:
+            continue
+        if lights.specular_phong:
+            # R: the mirror of L about N
+            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
+            s = rx * vx + ry * vy + rz * vz
+        else:
+            hx, hy, hz = lx + vx, ly + vy, lz + vz
+            h = math.sqrt(hx * hx + hy * hy + hz * hz)
+            s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
+        highlight = max(s, 0.0) ** shininess
+        w0 = weight * lights.intensity[i, 0]
+        w1 = weight * lights.intensity[i, 1]
+        w2 = weight * lights.intensity[i, 2]
+        r += w0 * (lights.kd[obj, 0] * n_dot_l + lights.ks[obj, 0] * highlight)
+        g += w1 * (lights.kd[obj, 1] * n_dot_l + lights.ks[obj, 1] * highlight)
+        b += w2 * (lights.kd[obj, 2] * n_dot_l + lights.ks[obj, 2] * highlight)
+    return r, g, b

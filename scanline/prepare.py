@@ -1,0 +1,188 @@
+"""Prepare stage: every object's mesh in world space, merged, with its normals.
+
+This is the geometry both renderers share. The scanline renderer continues from here
+(cull, clip, edge table, scan); the Mitsuba converter triangulates the same faces with the
+same per-corner normals, so that a comparison measures the technique and not the input.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .scene import Scene
+
+SHADING_CODES = {"flat": 0, "gouraud": 1, "phong": 2}
+
+
+@dataclass(frozen=True)
+class PreparedScene:
+    """All objects merged into one polygon soup, world space.
+
+    Attributes
+    ----------
+    p_world : (V, 3) float64
+        Vertex positions, world space (vertices of all objects, object after object).
+    face_start : (F + 1,) int64
+        Face ``f`` has corners ``face_start[f]:face_start[f + 1]``.
+    corner_vertex : (C,) int64
+        Index into ``p_world`` of every corner.
+    face_object : (F,) int32
+        Object index of every face (scene order).
+    face_local : (F,) int32
+        Index of every face inside its object's mesh (the ``face`` AOV).
+    n_face_world : (F, 3) float64
+        Unit Newell normal of every face (zeros for a degenerate face).
+    p_centroid_world : (F, 3) float64
+        Barycentre of every face: the mean of its vertices (where flat shading is evaluated).
+    n_corner_world : (C, 3) float64
+        Unit shading normal of every corner: the face normal for flat objects; for smooth
+        objects the average of the normals of the faces around the vertex whose angle to this
+        face's normal is below the object's crease angle.
+    object_shading : (O,) int32
+        0 flat, 1 gouraud, 2 phong (:data:`SHADING_CODES`).
+    object_closed : (O,) bool
+    """
+
+    p_world: np.ndarray
+    face_start: np.ndarray
+    corner_vertex: np.ndarray
+    face_object: np.ndarray
+    face_local: np.ndarray
+    n_face_world: np.ndarray
+    p_centroid_world: np.ndarray
+    n_corner_world: np.ndarray
+    object_shading: np.ndarray
+    object_closed: np.ndarray
+
+    @property
+    def face_count(self) -> int:
+        return len(self.face_start) - 1
+
+
+def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
+    """Transform every object to world space and compute its face and corner normals.
+
+    Parameters
+    ----------
+    scene : Scene
+    shading : {"flat", "gouraud", "phong"} or None
+        Override every object's shading technique (None keeps the scene's).
+    """
+    points, starts, corners, face_object, face_local = [], [np.zeros(1, np.int64)], [], [], []
+    crease_cos, shading_codes, closed = [], [], []
+    vertex_base = corner_base = 0
+    for index, obj in enumerate(scene.objects):
+        mesh = obj.mesh
+        m = obj.world_from_model
+        points.append(mesh.points @ m[:3, :3].T + m[:3, 3])
+        corners.append(mesh.face_vertices + vertex_base)
+        starts.append(mesh.face_start[1:] + corner_base)
+        face_object.append(np.full(mesh.face_count, index, np.int32))
+        face_local.append(np.arange(mesh.face_count, dtype=np.int32))
+        technique = shading or obj.shading
+        shading_codes.append(SHADING_CODES[technique])
+        # flat objects use the face normal at every corner: a crease angle of zero
+        crease_cos.append(2.0 if technique == "flat" else math.cos(math.radians(obj.crease_angle_deg)))
+        closed.append(obj.closed)
+        vertex_base += len(mesh.points)
+        corner_base += len(mesh.face_vertices)
+
+    p_world = np.concatenate(points) if points else np.zeros((0, 3))
+    face_start = np.concatenate(starts)
+    corner_vertex = np.concatenate(corners) if corners else np.zeros(0, np.int64)
+    face_object = np.concatenate(face_object) if face_object else np.zeros(0, np.int32)
+    n_face, centroid = face_normals_and_centroids(p_world, face_start, corner_vertex)
+    n_corner = corner_normals(
+        p_world.shape[0], face_start, corner_vertex, n_face,
+        np.asarray(crease_cos, np.float64)[face_object] if len(face_object) else np.zeros(0),
+    )  # fmt: skip
+    return PreparedScene(
+        p_world=p_world,
+        face_start=face_start,
+        corner_vertex=corner_vertex,
+        face_object=face_object,
+        face_local=np.concatenate(face_local) if face_local else np.zeros(0, np.int32),
+        n_face_world=n_face,
+        p_centroid_world=centroid,
+        n_corner_world=n_corner,
+        object_shading=np.asarray(shading_codes, np.int32),
+        object_closed=np.asarray(closed, np.bool_),
+    )
+
+
+@nb.njit(cache=True)
+def face_normals_and_centroids(p_world, face_start, corner_vertex):
+    """Newell normal (unit, or zero when degenerate) and vertex mean of every face."""
+    n_faces = len(face_start) - 1
+    normals = np.zeros((n_faces, 3))
+    centroids = np.zeros((n_faces, 3))
+    for f in range(n_faces):
+        s, e = face_start[f], face_start[f + 1]
+        nx = ny = nz = 0.0
+        for c in range(s, e):
+            a = p_world[corner_vertex[c]]
+            b = p_world[corner_vertex[c + 1 if c + 1 < e else s]]
+            # Newell: each edge adds its projected signed area on the three planes
+            nx += (a[1] - b[1]) * (a[2] + b[2])
+            ny += (a[2] - b[2]) * (a[0] + b[0])
+            nz += (a[0] - b[0]) * (a[1] + b[1])
+            centroids[f] += a
+        centroids[f] /= e - s
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length > 0.0:
+            normals[f, 0], normals[f, 1], normals[f, 2] = nx / length, ny / length, nz / length
+    return normals, centroids
+
+
+@nb.njit(cache=True)
+def corner_normals(n_vertices, face_start, corner_vertex, n_face, face_crease_cos):
+    """Per-corner shading normals, averaging the faces around a vertex within the crease angle.
+
+    Two faces are averaged together when ``n_f . n_g > cos(crease)`` (their angle is below the
+    crease angle); a face always counts itself. Unit face normals are averaged unweighted, as
+    in the thesis. A corner whose sum vanishes keeps its face normal.
+    """
+    n_faces = len(face_start) - 1
+    n_corners = len(corner_vertex)
+    corner_face = np.empty(n_corners, np.int64)
+    for f in range(n_faces):
+        for c in range(face_start[f], face_start[f + 1]):
+            corner_face[c] = f
+    # corners grouped by vertex (counting sort)
+    count = np.zeros(n_vertices + 1, np.int64)
+    for c in range(n_corners):
+        count[corner_vertex[c] + 1] += 1
+    for v in range(n_vertices):
+        count[v + 1] += count[v]
+    order = np.empty(n_corners, np.int64)
+    fill = count[:-1].copy()
+    for c in range(n_corners):
+        v = corner_vertex[c]
+        order[fill[v]] = c
+        fill[v] += 1
+    out = np.empty((n_corners, 3))
+    for v in range(n_vertices):
+        for i in range(count[v], count[v + 1]):
+            c = order[i]
+            f = corner_face[c]
+            threshold = face_crease_cos[f]
+            sx = sy = sz = 0.0
+            for k in range(count[v], count[v + 1]):
+                g = corner_face[order[k]]
+                if g == f or (
+                    n_face[f, 0] * n_face[g, 0] + n_face[f, 1] * n_face[g, 1]
+                    + n_face[f, 2] * n_face[g, 2] > threshold
+                ):  # fmt: skip
+                    sx += n_face[g, 0]
+                    sy += n_face[g, 1]
+                    sz += n_face[g, 2]
+            length = math.sqrt(sx * sx + sy * sy + sz * sz)
+            if length > 1e-12:
+                out[c, 0], out[c, 1], out[c, 2] = sx / length, sy / length, sz / length
+            else:
+                out[c] = n_face[f]
+    return out

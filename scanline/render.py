@@ -1,0 +1,284 @@
+"""The renderer's driver: the pipeline as a short sequence of named stages.
+
+    prepare -> light table -> cull -> shade (flat faces, Gouraud corners) -> clip & project
+            -> edge table -> scan (visibility + per-pixel shading) -> frame
+
+Each stage is a module named after it and exchanges plain data with the next. The
+:class:`RenderPlan` decides once per render what the scan has to carry, from the scene's
+content, so a scene pays only for what it uses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from .camera import make_view
+from .clip import clip_and_project
+from .cull import cull_faces
+from .edges import build_edge_table
+from .errors import InputError
+from .frame import AOV_NAMES, Frame
+from .illumination import build_light_table
+from .prepare import SHADING_CODES, PreparedScene, prepare_scene
+from .scan import scan_bands
+from .scene import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS, Scene
+from .shade import shade_faces_and_corners
+
+MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to render, on top of what the scene file says (None: keep the scene's).
+
+    Attributes
+    ----------
+    width_px, height_px : int or None
+        Image size (the scene camera's when None; the other side keeps the scene's).
+    shading : {"flat", "gouraud", "phong"} or None
+        Shade every object with this technique.
+    specular : {"blinn", "phong"} or None
+        Specular model of the whole scene.
+    aovs : tuple of str
+        Any of ``"depth"``, ``"normal"``, ``"object"``, ``"face"``.
+    threads : int or None
+        Threads for the parallel kernels (all cores when None).
+    band_height : int or None
+        Scanlines per band (chosen from the image height and thread count when None).
+    """
+
+    width_px: int | None = None
+    height_px: int | None = None
+    shading: str | None = None
+    specular: str | None = None
+    aovs: tuple[str, ...] = ()
+    threads: int | None = None
+    band_height: int | None = None
+
+    def __post_init__(self) -> None:
+        where = "<options>"
+        for name in ("width_px", "height_px"):
+            value = getattr(self, name)
+            if value is not None and not (1 <= value <= MAX_SIDE_PX):
+                raise InputError(where, name, f"expected 1..{MAX_SIDE_PX} pixels, got {value}")
+        if self.shading is not None and self.shading not in SHADING_TECHNIQUES:
+            raise InputError(where, "shading", f"expected one of {', '.join(SHADING_TECHNIQUES)}, got {self.shading!r}")
+        if self.specular is not None and self.specular not in SPECULAR_MODELS:
+            raise InputError(where, "specular", f"expected blinn or phong, got {self.specular!r}")
+        for aov in self.aovs:
+            if aov not in AOV_NAMES:
+                raise InputError(where, "aov", f"expected any of {', '.join(AOV_NAMES)}, got {aov!r}")
+        if self.threads is not None and self.threads < 1:
+            raise InputError(where, "threads", f"expected at least 1, got {self.threads}")
+        if self.band_height is not None and self.band_height < 1:
+            raise InputError(where, "band_height", f"expected at least 1, got {self.band_height}")
+
+
+@dataclass(frozen=True)
+class RenderPlan:
+    """What one render runs, decided from the scene's content before any pixel is touched.
+
+    Attributes
+    ----------
+    kernel : str
+        The scan kernel: ``"opaque"`` (one visible layer per pixel). Later kernels add layer
+        lists (transparency), subpixel coverage (antialiasing) and shadow spans.
+    attributes : tuple of str
+        What each polygon vertex carries into the scan, interpolated in screen space.
+    techniques : tuple of str
+        Shading techniques present.
+    lights_per_object : tuple of int
+        Direct lights evaluated for each object (those that cannot reach it are skipped).
+    reasons : tuple of str
+        One line per decision.
+    """
+
+    width_px: int
+    height_px: int
+    kernel: str
+    attributes: tuple[str, ...]
+    techniques: tuple[str, ...]
+    lights_per_object: tuple[int, ...]
+    aovs: tuple[str, ...]
+    threads: int
+    band_height: int
+    reasons: tuple[str, ...] = field(default=())
+
+    def explain(self) -> str:
+        lines = [
+            f"image {self.width_px} x {self.height_px}, kernel {self.kernel!r}, "
+            f"{self.threads} threads, bands of {self.band_height} scanlines",
+            "attributes per vertex: " + (", ".join(self.attributes) or "none"),
+            "AOVs: " + (", ".join(self.aovs) or "none"),
+        ]
+        return "\n".join(lines + [f"- {reason}" for reason in self.reasons])
+
+
+def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lights) -> RenderPlan:
+    """Decide what the scan carries and which work is skipped, and say why."""
+    width = options.width_px or scene.camera.width_px
+    height = options.height_px or scene.camera.height_px
+    if width * height > MAX_PIXELS:
+        raise InputError("<options>", "resolution", f"expected at most {MAX_PIXELS} pixels, got {width * height}")
+    names = {code: name for name, code in SHADING_CODES.items()}
+    techniques = tuple(sorted({names[int(c)] for c in prepared.object_shading}, key=SHADING_TECHNIQUES.index))
+    reasons = []
+    attributes: list[str] = []
+    if "gouraud" in techniques or "phong" in techniques:
+        attributes = ["rgb (gouraud) or normal (phong)"]
+        if "gouraud" in techniques and "normal" in options.aovs:
+            attributes.append("normal (gouraud, for the normal AOV)")
+    else:
+        reasons.append("only flat objects: no attribute is interpolated along edges or spans")
+    if "phong" not in techniques:
+        reasons.append("no phong object: the illumination model never runs per pixel")
+    starts = lights.object_light_start
+    per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
+    direct = len(lights.kind)
+    for o, count in enumerate(per_object):
+        if count < direct:
+            reasons.append(
+                f"object {scene.objects[o].name!r}: {direct - count} of {direct} lights cannot reach it (skipped)"
+            )
+    reasons.append("no transparent object, no antialiasing, no shadows: opaque kernel")
+    threads = options.threads or nb.config.NUMBA_NUM_THREADS
+    band = options.band_height or min(MAX_BAND_HEIGHT, max(4, math.ceil(height / (4 * threads))))
+    return RenderPlan(
+        width_px=width,
+        height_px=height,
+        kernel="opaque",
+        attributes=tuple(attributes),
+        techniques=techniques,
+        lights_per_object=per_object,
+        aovs=tuple(a for a in AOV_NAMES if a in options.aovs),
+        threads=threads,
+        band_height=band,
+        reasons=tuple(reasons),
+    )
+
+
+class _Stopwatch:
+    def __init__(self) -> None:
+        self.laps: dict[str, float] = {}
+        self._last = self._start = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.laps[name] = (now - self._last) * 1e3
+        self._last = now
+
+    def total(self) -> dict[str, float]:
+        return {**self.laps, "total": (time.perf_counter() - self._start) * 1e3}
+
+
+def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, n_attr: int) -> np.ndarray:
+    """What every face corner carries into the scan: (C, n_attr) float64.
+
+    Columns 0-2 hold the Gouraud colour of Gouraud faces and the (side-flipped) world normal
+    of Phong faces; columns 3-5, when present, the normal of Gouraud faces.
+    """
+    counts = np.diff(prepared.face_start)
+    corner_face = np.repeat(np.arange(len(counts)), counts)
+    side = face_side[corner_face].astype(np.float64)[:, None]
+    attr = np.zeros((len(prepared.corner_vertex), n_attr))
+    if n_attr == 0:
+        return attr
+    technique = prepared.object_shading[prepared.face_object[corner_face]]
+    normal = prepared.n_corner_world * side
+    attr[:, 0:3] = np.where((technique == 1)[:, None], corner_rgb, normal)
+    if n_attr == 6:
+        attr[:, 3:6] = normal
+    return attr
+
+
+def render(scene: Scene, options: RenderOptions | None = None, *, prepared: PreparedScene | None = None) -> Frame:
+    """Render a scene with the scanline Z-buffer.
+
+    Parameters
+    ----------
+    scene : Scene
+        From :func:`scanline.load_scene`.
+    options : RenderOptions, optional
+    prepared : PreparedScene, optional
+        The output of :func:`~scanline.prepare.prepare_scene` for this scene and shading
+        override, to skip that stage when rendering the same scene again.
+
+    Returns
+    -------
+    Frame
+        Linear RGB (H, W, 3) float32 and the AOVs asked for.
+    """
+    options = options or RenderOptions()
+    clock = _Stopwatch()
+    if options.threads is not None:
+        nb.set_num_threads(min(options.threads, nb.config.NUMBA_NUM_THREADS))
+    else:
+        nb.set_num_threads(nb.config.NUMBA_NUM_THREADS)
+
+    # prepare: objects to world space, face and corner normals
+    if prepared is None:
+        prepared = prepare_scene(scene, shading=options.shading)
+    clock.lap("prepare")
+    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
+    plan = make_plan(scene, prepared, options, lights)
+    view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
+    clock.lap("plan")
+
+    # cull: back faces of closed objects
+    face_side = cull_faces(prepared, view)
+    clock.lap("cull")
+
+    # shade what is evaluated before the scan: flat faces, Gouraud corners
+    face_rgb, corner_rgb = shade_faces_and_corners(
+        face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
+        prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
+        prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
+        view.perspective, lights,
+    )  # fmt: skip
+    n_attr = 3 * len(plan.attributes)
+    attr = corner_attributes(prepared, face_side, corner_rgb, n_attr)
+    clock.lap("shade vertices")
+
+    # clip against the view volume, project to raster space
+    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
+    clock.lap("clip")
+
+    # the Y-bucket of edges, split into bands
+    edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
+    clock.lap("edge table")
+
+    # scan: visibility and per-pixel shading, band by band
+    height, width = plan.height_px, plan.width_px
+    rgb = np.empty((height, width, 3), np.float32)
+    rgb[:] = scene.camera.background_linear.astype(np.float32)
+    want = set(plan.aovs)
+    depth = np.zeros((height, width) if "depth" in want else (0, 0), np.float32)
+    normal = np.zeros((height, width, 3) if "normal" in want else (0, 0, 3), np.float32)
+    ids = {"object", "face"} & want
+    obj = np.full((height, width) if ids else (0, 0), -1, np.int32)
+    face = np.full((height, width) if ids else (0, 0), -1, np.int32)
+    scan_bands(
+        edges.poly, edges.first_line, edges.last_line, edges.x0, edges.z0, edges.dx, edges.dz,
+        edges.a0, edges.da, edges.line_start, edges.line_edge, edges.band_height, plan.threads,
+        max(polygons.count, 1), polygons.poly_face, prepared.face_object, face_side,
+        prepared.object_shading, face_rgb, prepared.n_face_world, lights, view.as_array(),
+        np.ascontiguousarray(view.camera_from_world[:3, :3]), 3 if n_attr == 6 else -1,
+        rgb, depth, normal, obj, face,
+    )  # fmt: skip
+    clock.lap("scan")
+
+    aovs = {}
+    if "depth" in want:
+        aovs["depth"] = depth
+    if "normal" in want:
+        aovs["normal"] = normal
+    if "object" in want:
+        aovs["object"] = obj
+    if "face" in want:
+        aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
+    return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total())

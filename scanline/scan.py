@@ -1,0 +1,259 @@
+"""Scan stage: Myers' scanline Z-buffer over bands of scanlines, with per-pixel shading.
+
+For every scanline of a band (thesis figs. 3.6, 5.9, 5.12):
+
+1. edges entering the line are added to the active edge list (LAA), seeded exactly;
+2. the list is kept sorted by x by insertion sort, which costs one pass when coherence holds
+   and only moves the edges that crossed;
+3. walking the list, each polygon's crossings pair up into spans (even-odd: concave
+   polygons give several spans on one line);
+4. the line buffer keeps, per pixel, the nearest span (the Z-buffer test on one line);
+   pixel ``i`` belongs to a span ``[x_l, x_r)`` when ``x_l <= i + 0.5 < x_r`` (the left half
+   of the top-left fill rule). Equal depths go to the lower face index, so z-fighting is
+   deterministic and independent of thread count;
+5. each visible pixel is shaded once: flat colour, Gouraud colour interpolated along the
+   span, or the Phong normal interpolated and the model evaluated at the pixel's exact
+   surface point (reconstructed from its depth);
+6. active edges step to the next line by their increments (coherence), and ended edges drop.
+
+The per-pixel visibility record is a span index, so the layer lists of transparency, the
+subpixel coverage of antialiasing and the shadow spans of shadow volumes attach to step 4
+without touching the others; an opaque scene runs exactly these six steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .illumination import illuminate
+
+# view packing (see View.as_array): world_from_camera[:3, :] then the rest
+_W2C = 0
+_PERSPECTIVE, _X_SCALE, _Y_SCALE, _WIDTH, _HEIGHT, _NEAR = 12, 13, 14, 15, 16, 17
+_EYE, _FORWARD = 18, 21
+
+
+@nb.njit(cache=True, parallel=True)
+def scan_bands(
+    e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
+    band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
+    n_face, lights, view, camera_from_world, normal_slot,
+    out_rgb, out_depth, out_normal, out_object, out_face,
+):  # fmt: skip
+    """Resolve visibility and shade every pixel of the image, band by band.
+
+    ``out_rgb`` (H, W, 3) must hold the background on entry. The AOV outputs
+    ``out_depth`` (H, W), ``out_normal`` (H, W, 3), ``out_object`` and ``out_face`` (H, W) are
+    written only when their first dimension is not zero (pass ``(0, 0)`` arrays to skip them).
+    ``normal_slot`` is the attribute column of the interpolated normal of Gouraud polygons
+    (-1 when not carried).
+    """
+    height, width = out_rgb.shape[0], out_rgb.shape[1]
+    n_bands = (height + band_height - 1) // band_height
+    n_workers = min(n_threads, n_bands)
+    for worker in nb.prange(n_workers):
+        # each worker takes every n_workers-th band; its open-crossing table is reused from
+        # band to band since every line closes all the crossings it opens
+        open_slot = np.full(n_polys, -1, np.int64)
+        for band in range(worker, n_bands, n_workers):
+            _scan_band(
+                open_slot, band * band_height, min(height, (band + 1) * band_height),
+                e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
+                line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
+                lights, view, camera_from_world, normal_slot,
+                out_rgb, out_depth, out_normal, out_object, out_face, width,
+            )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _scan_band(
+    open_slot, line_begin, line_end, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0,
+    e_da, line_start, line_edge, poly_face, face_object, face_side, object_shading,
+    face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+    out_rgb, out_depth, out_normal, out_object, out_face, width,
+):  # fmt: skip
+    n_attr = e_a0.shape[1]
+    capacity = line_start[line_end] - line_start[line_begin]
+    # the active edge list, kept sorted by x
+    act_edge = np.empty(capacity, np.int64)
+    act_x = np.empty(capacity)
+    act_z = np.empty(capacity)
+    act_a = np.empty((capacity, n_attr))
+    n_active = 0
+    # spans of the current line
+    span_cap = capacity // 2 + 1
+    span_poly = np.empty(span_cap, np.int64)
+    span_xl = np.empty(span_cap)
+    span_xr = np.empty(span_cap)
+    span_zl = np.empty(span_cap)
+    span_zr = np.empty(span_cap)
+    span_al = np.empty((span_cap, n_attr))
+    span_ar = np.empty((span_cap, n_attr))
+    # the line buffer
+    line_z = np.empty(width)
+    line_span = np.empty(width, np.int64)
+    want_depth = out_depth.shape[0] > 0
+    want_normal = out_normal.shape[0] > 0
+    want_ids = out_object.shape[0] > 0
+
+    for j in range(line_begin, line_end):
+        # 1. add the edges entering this line, seeded from their exact start values
+        for k in range(line_start[j], line_start[j + 1]):
+            e = line_edge[k]
+            steps = j - e_first[e]
+            act_edge[n_active] = e
+            act_x[n_active] = e_x0[e] + steps * e_dx[e]
+            act_z[n_active] = e_z0[e] + steps * e_dz[e]
+            for q in range(n_attr):
+                act_a[n_active, q] = e_a0[e, q] + steps * e_da[e, q]
+            n_active += 1
+        if n_active == 0:
+            continue
+
+        # 2. keep the list sorted by x (insertion sort: one pass when nothing crossed)
+        for a in range(1, n_active):
+            if act_x[a] >= act_x[a - 1]:
+                continue
+            e, x, z = act_edge[a], act_x[a], act_z[a]
+            values = act_a[a].copy()
+            b = a
+            while b > 0 and act_x[b - 1] > x:
+                act_edge[b], act_x[b], act_z[b] = act_edge[b - 1], act_x[b - 1], act_z[b - 1]
+                act_a[b] = act_a[b - 1]
+                b -= 1
+            act_edge[b], act_x[b], act_z[b] = e, x, z
+            act_a[b] = values
+
+        # 3. pair each polygon's crossings into spans (even-odd rule)
+        n_spans = 0
+        for a in range(n_active):
+            p = e_poly[act_edge[a]]
+            o = open_slot[p]
+            if o < 0:
+                open_slot[p] = a
+                continue
+            open_slot[p] = -1
+            span_poly[n_spans] = p
+            span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
+            span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
+            span_al[n_spans] = act_a[o]
+            span_ar[n_spans] = act_a[a]
+            n_spans += 1
+        for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
+            open_slot[e_poly[act_edge[a]]] = -1
+
+        # 4. depth-resolve the spans into the line buffer: the nearest wins
+        line_z[:] = np.inf
+        line_span[:] = -1
+        for s in range(n_spans):
+            xl, xr = span_xl[s], span_xr[s]
+            i0 = max(math.ceil(xl - 0.5), 0)
+            i1 = min(math.ceil(xr - 0.5), width)
+            if i1 <= i0:
+                continue
+            dzdx = (span_zr[s] - span_zl[s]) / (xr - xl)
+            face = poly_face[span_poly[s]]
+            for i in range(i0, i1):
+                z = span_zl[s] + (i + 0.5 - xl) * dzdx
+                if z < line_z[i] or (
+                    z == line_z[i] and face < poly_face[span_poly[line_span[i]]]
+                ):
+                    line_z[i] = z
+                    line_span[i] = s
+
+        # 5. shade every visible pixel once
+        for i in range(width):
+            s = line_span[i]
+            if s < 0:
+                continue
+            _shade_pixel(
+                i, j, s, line_z[i], span_poly, span_xl, span_xr, span_al, span_ar, poly_face,
+                face_object, face_side, object_shading, face_rgb, n_face, lights, view,
+                camera_from_world, normal_slot, out_rgb, out_depth, out_normal, out_object,
+                out_face, want_depth, want_normal, want_ids,
+            )  # fmt: skip
+
+        # 6. step the active edges to the next line; drop those that end here
+        kept = 0
+        for a in range(n_active):
+            e = act_edge[a]
+            if e_last[e] <= j:
+                continue
+            act_edge[kept] = e
+            act_x[kept] = act_x[a] + e_dx[e]
+            act_z[kept] = act_z[a] + e_dz[e]
+            for q in range(n_attr):
+                act_a[kept, q] = act_a[a, q] + e_da[e, q]
+            kept += 1
+        n_active = kept
+
+
+@nb.njit(cache=True, inline="always")
+def _shade_pixel(
+    i, j, s, z_key, span_poly, span_xl, span_xr, span_al, span_ar, poly_face, face_object,
+    face_side, object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+    out_rgb, out_depth, out_normal, out_object, out_face, want_depth, want_normal, want_ids,
+):  # fmt: skip
+    face = poly_face[span_poly[s]]
+    obj = face_object[face]
+    technique = object_shading[obj]
+    perspective = view[_PERSPECTIVE] != 0.0
+    depth = -1.0 / z_key if perspective else z_key
+    # position along the span, for the screen-space interpolation of attributes
+    xl = span_xl[s]
+    t = (i + 0.5 - xl) / (span_xr[s] - xl)
+    nx = ny = nz = 0.0
+    if technique == 0:
+        r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+        side = face_side[face]
+        nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+    elif technique == 1:
+        r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+        g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+        b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+        if normal_slot >= 0:
+            q = normal_slot
+            nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
+            ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
+            nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
+    else:
+        nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+        ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+        nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length > 0.0:
+            nx, ny, nz = nx / length, ny / length, nz / length
+        # the pixel's surface point, from its raster position and depth
+        x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
+        y_ndc = 1.0 - 2.0 * (j + 0.5) / view[_HEIGHT]
+        w = depth if perspective else 1.0
+        cx, cy, cz = x_ndc * w / view[_X_SCALE], y_ndc * w / view[_Y_SCALE], -depth
+        px = view[0] * cx + view[1] * cy + view[2] * cz + view[3]
+        py = view[4] * cx + view[5] * cy + view[6] * cz + view[7]
+        pz = view[8] * cx + view[9] * cy + view[10] * cz + view[11]
+        if perspective:
+            vx, vy, vz = view[_EYE] - px, view[_EYE + 1] - py, view[_EYE + 2] - pz
+            v = math.sqrt(vx * vx + vy * vy + vz * vz)
+            if v > 0.0:
+                vx, vy, vz = vx / v, vy / v, vz / v
+        else:
+            vx, vy, vz = -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
+        r, g, b = illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights)
+    out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
+    if want_depth:
+        out_depth[j, i] = depth
+    if want_ids:
+        out_object[j, i] = obj
+        out_face[j, i] = face
+    if want_normal:
+        m = camera_from_world
+        vnx = m[0, 0] * nx + m[0, 1] * ny + m[0, 2] * nz
+        vny = m[1, 0] * nx + m[1, 1] * ny + m[1, 2] * nz
+        vnz = m[2, 0] * nx + m[2, 1] * ny + m[2, 2] * nz
+        length = math.sqrt(vnx * vnx + vny * vny + vnz * vnz)
+        if length > 0.0:
+            vnx, vny, vnz = vnx / length, vny / length, vnz / length
+        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx, vny, vnz

@@ -1,0 +1,77 @@
+"""Shade stage for what is evaluated before the scan: flat faces and Gouraud vertices.
+
+Flat (Bouknight): one evaluation per face, at its barycentre, with its Newell normal.
+Gouraud: one evaluation per face corner, with the corner's crease-averaged normal; the
+scan then interpolates the colours in screen space. Phong is evaluated per pixel inside the
+scan kernel (see ``scan.py``), with the same :func:`~scanline.illumination.illuminate`.
+
+References
+----------
+Bouknight, W. J. (1970). A procedure for generation of three-dimensional half-toned computer
+graphics presentations. CACM 13(9).
+Gouraud, H. (1971). Continuous shading of curved surfaces. IEEE Trans. Computers C-20(6).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .illumination import illuminate
+
+
+@nb.njit(cache=True, parallel=True)
+def shade_faces_and_corners(
+    face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
+    centroid, n_corner, eye, forward, perspective, lights,
+):  # fmt: skip
+    """Colours of flat faces and of Gouraud corners, linear RGB.
+
+    Returns
+    -------
+    face_rgb : (F, 3) float64
+        For kept flat faces (zeros elsewhere).
+    corner_rgb : (C, 3) float64
+        For the corners of kept Gouraud faces (zeros elsewhere).
+    """
+    n_faces = len(face_side)
+    face_rgb = np.zeros((n_faces, 3))
+    corner_rgb = np.zeros((len(corner_vertex), 3))
+    for f in nb.prange(n_faces):
+        side = face_side[f]
+        if side == 0:
+            continue
+        obj = face_object[f]
+        technique = object_shading[obj]
+        if technique == 0:
+            p = centroid[f]
+            vx, vy, vz = _to_viewer(p[0], p[1], p[2], eye, forward, perspective)
+            r, g, b = illuminate(
+                p[0], p[1], p[2], side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
+                vx, vy, vz, obj, lights,
+            )  # fmt: skip
+            face_rgb[f, 0], face_rgb[f, 1], face_rgb[f, 2] = r, g, b
+        elif technique == 1:
+            for c in range(face_start[f], face_start[f + 1]):
+                p = p_world[corner_vertex[c]]
+                vx, vy, vz = _to_viewer(p[0], p[1], p[2], eye, forward, perspective)
+                r, g, b = illuminate(
+                    p[0], p[1], p[2], side * n_corner[c, 0], side * n_corner[c, 1],
+                    side * n_corner[c, 2], vx, vy, vz, obj, lights,
+                )  # fmt: skip
+                corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
+    return face_rgb, corner_rgb
+
+
+@nb.njit(cache=True, inline="always")
+def _to_viewer(px, py, pz, eye, forward, perspective):
+    """Unit direction from a world point to the viewer."""
+    if not perspective:
+        return -forward[0], -forward[1], -forward[2]
+    vx, vy, vz = eye[0] - px, eye[1] - py, eye[2] - pz
+    length = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if length == 0.0:
+        return -forward[0], -forward[1], -forward[2]
+    return vx / length, vy / length, vz / length
