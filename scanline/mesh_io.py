@@ -1,0 +1,595 @@
+"""Readers for polygon mesh files: Wavefront OBJ and PLY (ASCII and binary).
+
+Both readers keep polygons as they are (no triangulation) and trust nothing the file claims:
+counts that do not match the data, truncated data, trailing data, indices out of range, faces
+of fewer than 3 vertices, non-finite or absurd coordinates all end in an
+:class:`~scanline.errors.InputError` naming the file, where in it (``line 12``,
+``face[3][1]``) and what was expected. Sizes are checked against a :class:`MeshBudget` before
+the arrays are allocated.
+
+Binary PLY face lists are read in one vectorised pass when every face has the same number of
+vertices (all triangles, all quads); files that mix face sizes are read face by face.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from array import array
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .mesh import Mesh
+
+MAX_MESH_BYTES = 2**30  # binary PLY files above 1 GiB are refused before reading
+MAX_TEXT_MESH_BYTES = 2**26  # OBJ and ASCII PLY files above 64 MiB are refused
+MAX_COORDINATE = 1e9  # every vertex coordinate lies in [-1e9, 1e9]
+MAX_PLY_HEADER_BYTES = 2**16
+_ENDS_EARLY = (
+    "expected more data: the file ends early (truncated, or the header's counts are wrong)"
+)
+
+
+@dataclass
+class MeshBudget:
+    """What a scene may still allocate: vertices, faces and face corners (vertex references).
+
+    :meth:`take` subtracts a mesh's counts, or returns why it does not fit.
+    """
+
+    faces: int
+    vertices: int
+    corners: int
+
+    def take(self, vertices: int, faces: int, corners: int) -> str | None:
+        for what, wanted, left in (
+            ("vertices", vertices, self.vertices),
+            ("faces", faces, self.faces),
+            ("face corners", corners, self.corners),
+        ):
+            if wanted > left:
+                return f"expected at most {left} {what} (left of the scene limit), got {wanted}"
+        self.vertices -= vertices
+        self.faces -= faces
+        self.corners -= corners
+        return None
+
+    def check(
+        self, path: Path, key: str, *, vertices: int = 0, faces: int = 0, corners: int = 0
+    ) -> None:
+        """Raise :class:`InputError` unless the counts fit (without taking them)."""
+        for what, wanted, left in (
+            ("vertices", vertices, self.vertices),
+            ("faces", faces, self.faces),
+            ("face corners", corners, self.corners),
+        ):
+            if wanted > left:
+                raise InputError(
+                    path, key, f"expected at most {left} {what} (the scene limit), got {wanted}"
+                )
+
+
+def unlimited() -> MeshBudget:
+    return MeshBudget(faces=2**62, vertices=2**62, corners=2**62)
+
+
+def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
+    """Read an OBJ or PLY file, chosen by its extension.
+
+    Parameters
+    ----------
+    path : Path
+        The mesh file.
+    budget : MeshBudget, optional
+        Counts the mesh may use; taken from it on success. Unlimited when absent (the
+        documented scene limits apply through :func:`scanline.scene.load_scene`).
+
+    Returns
+    -------
+    Mesh
+        Points in the file's (model) space, faces as written.
+    """
+    path = Path(path)
+    budget = budget if budget is not None else unlimited()
+    suffix = path.suffix.lower()
+    if suffix not in (".obj", ".ply"):
+        raise InputError(path, "", "expected a mesh file ending in .obj or .ply")
+    limit = MAX_TEXT_MESH_BYTES if suffix == ".obj" else MAX_MESH_BYTES
+    try:
+        with path.open("rb") as stream:
+            data = stream.read(limit + 1)  # never trust st_size
+    except FileNotFoundError:
+        raise InputError(path, "", "mesh file not found") from None
+    except OSError as error:
+        raise InputError(path, "", f"cannot read mesh file ({error.strerror or error})") from None
+    if len(data) > limit:
+        raise InputError(path, "", f"expected a mesh file of at most {limit} bytes")
+    if suffix == ".obj":
+        points, face_start, face_vertices = _parse_obj(path, data, budget)
+    else:
+        points, face_start, face_vertices = _parse_ply(path, data, budget)
+    problem = budget.take(len(points), len(face_start) - 1, len(face_vertices))
+    if problem:
+        raise InputError(path, "", problem)
+    return Mesh(points, face_start, face_vertices)
+
+
+def _check_points(path: Path, points: np.ndarray, name: str) -> None:
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if len(bad):
+        raise InputError(
+            path, f"{name}[{bad[0]}]", f"expected finite coordinates, got {points[bad[0]].tolist()}"
+        )
+    bad = np.flatnonzero((np.abs(points) > MAX_COORDINATE).any(axis=1))
+    if len(bad):
+        raise InputError(
+            path,
+            f"{name}[{bad[0]}]",
+            f"expected coordinates in [-1e9, 1e9], got {points[bad[0]].tolist()}",
+        )
+
+
+def _face_start(lengths: np.ndarray) -> np.ndarray:
+    face_start = np.zeros(len(lengths) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=face_start[1:])
+    return face_start
+
+
+# --- Wavefront OBJ ------------------------------------------------------------------------------
+
+
+def _parse_obj(
+    path: Path, data: bytes, budget: MeshBudget
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise InputError(
+            path, "", f"expected a UTF-8 text OBJ file (invalid byte at offset {error.start})"
+        ) from None
+    coords = array("d")
+    corners = array("q")
+    lengths = array("q")
+    lines = array("q")  # the line each face was written on, for messages
+    vertex_count = 0
+    for number, raw in enumerate(text.splitlines(), start=1):
+        words = raw.split("#", 1)[0].split()
+        if not words:
+            continue
+        where = f"line {number}"
+        if words[0] == "v":
+            if len(words) < 4:
+                raise InputError(path, where, "expected 'v x y z'")
+            try:
+                coords.extend((float(words[1]), float(words[2]), float(words[3])))
+            except ValueError:
+                raise InputError(path, where, "expected three numbers after 'v'") from None
+            vertex_count += 1
+            budget.check(path, where, vertices=vertex_count)
+        elif words[0] == "f":
+            if len(words) < 4:
+                raise InputError(
+                    path, where, f"expected a face of at least 3 vertices, got {len(words) - 1}"
+                )
+            for token in words[1:]:
+                try:
+                    index = int(token.split("/", 1)[0])
+                except ValueError:
+                    raise InputError(
+                        path, where, f"expected a vertex index, got {token!r}"
+                    ) from None
+                if index > 0:
+                    corners.append(index - 1)  # checked at the end: may refer forward
+                elif index < 0 and vertex_count + index >= 0:
+                    corners.append(vertex_count + index)  # counts back from the last vertex
+                else:
+                    raise InputError(
+                        path, where,
+                        f"expected a vertex index in 1..n or -{vertex_count}..-1, got {index}",
+                    )  # fmt: skip
+            lengths.append(len(words) - 1)
+            lines.append(number)
+            budget.check(path, where, faces=len(lengths), corners=len(corners))
+        # vt, vn, o, g, s, l, usemtl, mtllib...: not geometry this renderer reads
+    points = np.frombuffer(coords, dtype=np.float64).reshape(-1, 3).copy()
+    if len(points) == 0:
+        raise InputError(path, "", "expected at least one vertex ('v x y z')")
+    if len(lengths) == 0:
+        raise InputError(path, "", "expected at least one face ('f i j k')")
+    _check_points_obj(path, points, text)
+    face_vertices = np.frombuffer(corners, dtype=np.int64).copy()
+    face_start = _face_start(np.frombuffer(lengths, dtype=np.int64))
+    too_big = np.flatnonzero(face_vertices >= len(points))
+    if len(too_big):
+        face = int(np.searchsorted(face_start, too_big[0], side="right") - 1)
+        raise InputError(
+            path, f"line {lines[face]}",
+            f"expected vertex indices in 1..{len(points)}, got {face_vertices[too_big[0]] + 1}",
+        )  # fmt: skip
+    return points, face_start, face_vertices
+
+
+def _check_points_obj(path: Path, points: np.ndarray, text: str) -> None:
+    try:
+        _check_points(path, points, "vertex")
+    except InputError as error:
+        # name the line as well as the vertex: OBJ users count lines
+        index = int(error.key.split("[")[1].rstrip("]"))
+        seen = -1
+        for number, raw in enumerate(text.splitlines(), start=1):
+            words = raw.split("#", 1)[0].split()
+            if words and words[0] == "v":
+                seen += 1
+                if seen == index:
+                    raise InputError(
+                        path, f"line {number}", error.expected + f" (vertex {index + 1})"
+                    ) from None
+        raise
+
+
+# --- PLY ----------------------------------------------------------------------------------------
+
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+_STRUCT = {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "f4": "f", "f8": "d"}
+
+
+@dataclass
+class _Property:
+    name: str
+    dtype: str  # scalar type, or the item type of a list
+    count_dtype: str | None = None  # the list-length type; None for a scalar
+
+    @property
+    def is_list(self) -> bool:
+        return self.count_dtype is not None
+
+
+@dataclass
+class _Element:
+    name: str
+    count: int
+    props: list[_Property]
+    line: int
+
+
+def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
+    end = data.find(b"end_header", 0, MAX_PLY_HEADER_BYTES)
+    if not data.startswith(b"ply") or end < 0:
+        raise InputError(
+            path,
+            "header",
+            "expected a PLY file starting with 'ply' and ending its header with 'end_header'",
+        )
+    newline = data.find(b"\n", end)
+    if newline < 0 or data[end:newline].strip() != b"end_header":
+        raise InputError(path, "header", "expected a line break after 'end_header'")
+    fmt = None
+    elements: list[_Element] = []
+    for number, raw in enumerate(
+        data[:end].decode("ascii", errors="replace").splitlines(), start=1
+    ):
+        words = raw.split()
+        if not words or words[0] in ("ply", "comment", "obj_info"):
+            continue
+        where = f"header line {number}"
+        if words[0] == "format":
+            if len(words) != 3 or words[2] != "1.0":
+                raise InputError(
+                    path,
+                    where,
+                    "expected 'format ascii|binary_little_endian|binary_big_endian 1.0'",
+                )
+            fmt = words[1]
+        elif words[0] == "element":
+            if len(words) != 3 or not words[2].isdigit():
+                raise InputError(path, where, "expected 'element NAME COUNT' with a count >= 0")
+            elements.append(_Element(words[1], int(words[2]), [], number))
+        elif words[0] == "property":
+            if not elements:
+                raise InputError(path, where, "expected an 'element' line before any 'property'")
+            if len(words) == 5 and words[1] == "list":
+                if words[2] not in _PLY_TYPES or words[3] not in _PLY_TYPES:
+                    raise InputError(
+                        path, where, f"expected list types among {', '.join(_PLY_TYPES)}"
+                    )
+                if _PLY_TYPES[words[2]][0] == "f":
+                    raise InputError(path, where, "expected an integer type for a list's length")
+                elements[-1].props.append(
+                    _Property(words[4], _PLY_TYPES[words[3]], _PLY_TYPES[words[2]])
+                )
+            elif len(words) == 3 and words[1] in _PLY_TYPES:
+                elements[-1].props.append(_Property(words[2], _PLY_TYPES[words[1]]))
+            else:
+                raise InputError(
+                    path, where, "expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'"
+                )
+        else:
+            raise InputError(
+                path, where, f"expected format, element, property or comment, got {words[0]!r}"
+            )
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise InputError(
+            path,
+            "header",
+            "expected a 'format ascii|binary_little_endian|binary_big_endian 1.0' line",
+        )
+    return fmt, elements, newline + 1
+
+
+def _parse_ply(
+    path: Path, data: bytes, budget: MeshBudget
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    fmt, elements, body_start = _ply_header(path, data)
+    if fmt == "ascii" and len(data) > MAX_TEXT_MESH_BYTES:
+        raise InputError(
+            path, "", f"expected an ASCII PLY file of at most {MAX_TEXT_MESH_BYTES} bytes"
+        )
+    names = [e.name for e in elements]
+    for required in ("vertex", "face"):
+        if names.count(required) != 1:
+            raise InputError(
+                path, "header", f"expected one 'element {required}', got {names.count(required)}"
+            )
+    vertex, face = elements[names.index("vertex")], elements[names.index("face")]
+    props = [p.name for p in vertex.props]
+    for axis in "xyz":
+        if props.count(axis) != 1:
+            raise InputError(
+                path, f"header line {vertex.line}", "expected vertex properties x, y and z"
+            )
+    if any(p.is_list for p in vertex.props):
+        raise InputError(
+            path, f"header line {vertex.line}", "expected no list properties in 'element vertex'"
+        )
+    lists = [p for p in face.props if p.is_list]
+    index_prop = next(
+        (p for p in lists if p.name in ("vertex_indices", "vertex_index")),
+        lists[0] if lists else None,
+    )
+    if index_prop is None:
+        raise InputError(
+            path,
+            f"header line {face.line}",
+            "expected a list property vertex_indices in 'element face'",
+        )
+    if index_prop.dtype[0] == "f":
+        raise InputError(
+            path, f"header line {face.line}", "expected an integer type for vertex indices"
+        )
+    # the counts the header claims, before anything is allocated
+    budget.check(path, f"header line {vertex.line}", vertices=vertex.count)
+    budget.check(path, f"header line {face.line}", faces=face.count)
+    if vertex.count == 0 or face.count == 0:
+        raise InputError(path, "header", "expected at least one vertex and one face")
+
+    body = data[body_start:]
+    reader = (
+        _PlyAscii(path, body)
+        if fmt == "ascii"
+        else _PlyBinary(path, body, "<" if fmt == "binary_little_endian" else ">")
+    )
+    points = face_start = face_vertices = None
+    for element in elements:
+        if element is vertex:
+            columns = reader.scalars(element)
+            points = np.ascontiguousarray(
+                columns[:, [props.index(a) for a in "xyz"]], dtype=np.float64
+            )
+        elif element is face:
+            face_start, face_vertices = reader.lists(
+                element, element.props.index(index_prop), budget
+            )
+        else:
+            reader.skip(element)
+    reader.finish()
+    _check_points(path, points, "vertex")
+    lengths = np.diff(face_start)
+    short = np.flatnonzero(lengths < 3)
+    if len(short):
+        raise InputError(
+            path, f"face[{short[0]}]", f"expected at least 3 vertices, got {lengths[short[0]]}"
+        )
+    bad = np.flatnonzero((face_vertices < 0) | (face_vertices >= len(points)))
+    if len(bad):
+        f = int(np.searchsorted(face_start, bad[0], side="right") - 1)
+        raise InputError(
+            path, f"face[{f}][{bad[0] - face_start[f]}]",
+            f"expected a vertex index in 0..{len(points) - 1}, got {face_vertices[bad[0]]}",
+        )  # fmt: skip
+    return points, face_start, face_vertices
+
+
+class _PlyAscii:
+    """ASCII PLY data: whitespace-separated tokens, one element per line by convention."""
+
+    def __init__(self, path: Path, body: bytes) -> None:
+        self.path = path
+        self.tokens = (m.group() for m in re.finditer(rb"\S+", body))  # lazy: memory O(1)
+
+    def _next(self, where: str) -> bytes:
+        token = next(self.tokens, None)
+        if token is None:
+            raise InputError(
+                self.path,
+                where,
+                _ENDS_EARLY,
+            )
+        return token
+
+    def _number(self, where: str, dtype: str) -> float | int:
+        token = self._next(where)
+        try:
+            return float(token) if dtype[0] == "f" else int(token)
+        except ValueError:
+            kind = "a number" if dtype[0] == "f" else "an integer"
+            raise InputError(
+                self.path, where, f"expected {kind}, got {token.decode('ascii', 'replace')!r}"
+            ) from None
+
+    def scalars(self, element: _Element) -> np.ndarray:
+        out = np.empty((element.count, len(element.props)), dtype=np.float64)
+        for i in range(element.count):
+            where = f"{element.name}[{i}]"
+            for j, prop in enumerate(element.props):
+                out[i, j] = self._number(where, prop.dtype)
+        return out
+
+    def _row(self, element: _Element, i: int) -> list:
+        row: list = []
+        where = f"{element.name}[{i}]"
+        for prop in element.props:
+            if prop.is_list:
+                count = self._number(where, prop.count_dtype)
+                if count < 0:
+                    raise InputError(self.path, where, f"expected a list length >= 0, got {count}")
+                row.append([self._number(where, prop.dtype) for _ in range(count)])
+            else:
+                row.append(self._number(where, prop.dtype))
+        return row
+
+    def lists(
+        self, element: _Element, which: int, budget: MeshBudget
+    ) -> tuple[np.ndarray, np.ndarray]:
+        corners = array("q")
+        lengths = array("q")
+        for i in range(element.count):
+            face = self._row(element, i)[which]
+            corners.extend(face)
+            lengths.append(len(face))
+            if len(corners) > budget.corners:
+                budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
+        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(
+            corners, np.int64
+        ).copy()
+
+    def skip(self, element: _Element) -> None:
+        for i in range(element.count):
+            self._row(element, i)
+
+    def finish(self) -> None:
+        if next(self.tokens, None) is not None:
+            raise InputError(
+                self.path,
+                "",
+                "expected the end of the data after the declared elements (header counts wrong?)",
+            )
+
+
+class _PlyBinary:
+    """Binary PLY data in one byte order."""
+
+    def __init__(self, path: Path, body: bytes, order: str) -> None:
+        self.path, self.body, self.order, self.at = path, body, order, 0
+
+    def _truncated(self, where: str) -> InputError:
+        return InputError(
+            self.path,
+            where,
+            _ENDS_EARLY,
+        )
+
+    def _struct(self, dtype: str, count: int = 1) -> struct.Struct:
+        return struct.Struct(f"{self.order}{count}{_STRUCT[dtype]}")
+
+    def scalars(self, element: _Element) -> np.ndarray:
+        row = np.dtype([(f"p{j}", self.order + p.dtype) for j, p in enumerate(element.props)])
+        if element.count * row.itemsize > len(self.body) - self.at:
+            raise self._truncated(
+                f"{element.name}[{(len(self.body) - self.at) // max(row.itemsize, 1)}]"
+            )
+        table = np.frombuffer(self.body, dtype=row, count=element.count, offset=self.at)
+        self.at += element.count * row.itemsize
+        out = np.empty((element.count, len(element.props)), dtype=np.float64)
+        for j in range(len(element.props)):
+            out[:, j] = table[f"p{j}"]
+        return out
+
+    def _row(self, element: _Element, i: int) -> list:
+        row: list = []
+        for prop in element.props:
+            if prop.is_list:
+                (count,) = self._read(self._struct(prop.count_dtype), element, i)
+                if count < 0:
+                    raise InputError(
+                        self.path,
+                        f"{element.name}[{i}]",
+                        f"expected a list length >= 0, got {count}",
+                    )
+                row.append(self._read(self._struct(prop.dtype, count), element, i) if count else ())
+            else:
+                row.append(self._read(self._struct(prop.dtype), element, i)[0])
+        return row
+
+    def _read(self, layout: struct.Struct, element: _Element, i: int) -> tuple:
+        if self.at + layout.size > len(self.body):
+            raise self._truncated(f"{element.name}[{i}]")
+        values = layout.unpack_from(self.body, self.at)
+        self.at += layout.size
+        return values
+
+    def _uniform(self, element: _Element, which: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """All rows with the first row's list lengths, read in one pass; None if they differ."""
+        start = self.at
+        first = self._row(element, 0)
+        self.at = start
+        fields = []
+        for j, prop in enumerate(element.props):
+            if prop.is_list:
+                fields.append((f"n{j}", self.order + prop.count_dtype))
+                fields.append((f"p{j}", self.order + prop.dtype, (len(first[j]),)))
+            else:
+                fields.append((f"p{j}", self.order + prop.dtype))
+        row = np.dtype(fields)
+        if len(first[which]) < 3 or element.count * row.itemsize > len(self.body) - start:
+            return None  # the row-by-row path reports exactly where it goes wrong
+        table = np.frombuffer(self.body, dtype=row, count=element.count, offset=start)
+        for j, prop in enumerate(element.props):
+            if prop.is_list and not np.all(table[f"n{j}"] == len(first[j])):
+                return None
+        self.at = start + element.count * row.itemsize
+        indices = table[f"p{which}"].astype(np.int64).reshape(-1)
+        n = len(first[which])
+        return np.arange(element.count + 1, dtype=np.int64) * n, indices
+
+    def lists(
+        self, element: _Element, which: int, budget: MeshBudget
+    ) -> tuple[np.ndarray, np.ndarray]:
+        fast = self._uniform(element, which)
+        if fast is not None:
+            budget.check(self.path, element.name, corners=len(fast[1]))
+            return fast
+        corners = array("q")
+        lengths = array("q")
+        for i in range(element.count):
+            face = self._row(element, i)[which]
+            corners.extend(face)
+            lengths.append(len(face))
+            if len(corners) > budget.corners:
+                budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
+        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(
+            corners, np.int64
+        ).copy()
+
+    def skip(self, element: _Element) -> None:
+        if not any(p.is_list for p in element.props):
+            self.scalars(element)
+            return
+        for i in range(element.count):
+            self._row(element, i)
+
+    def finish(self) -> None:
+        extra = len(self.body) - self.at
+        if extra:
+            raise InputError(
+                self.path, "",
+                f"expected the end of the data after the declared elements, {extra} bytes more"
+                " (header counts wrong?)",
+            )  # fmt: skip
