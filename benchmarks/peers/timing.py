@@ -1,0 +1,90 @@
+"""Timing helpers shared by the peer renderers: repeated runs after warm-up, and the machine.
+
+Every peer separates one-time setup (context, upload, compile) from per-frame work and reports
+per-frame figures as the median of repeated runs after warm-up runs, as issue 4 asks.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FrameTimes:
+    """Wall-clock seconds of repeated runs of one frame, after warm-up.
+
+    Attributes
+    ----------
+    seconds : (repeats,) float64
+        One entry per timed run, in run order, seconds.
+    warmup : int
+        Runs made (and discarded) before the timed ones.
+    """
+
+    seconds: np.ndarray
+    warmup: int
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.seconds))
+
+    @property
+    def best(self) -> float:
+        return float(np.min(self.seconds))
+
+    @property
+    def p90(self) -> float:
+        return float(np.percentile(self.seconds, 90))
+
+    def as_dict(self) -> dict:
+        """Summary for JSON: median, min, p90 and count, seconds."""
+        return {
+            "median_s": self.median,
+            "min_s": self.best,
+            "p90_s": self.p90,
+            "repeats": int(len(self.seconds)),
+            "warmup": self.warmup,
+        }
+
+
+def time_repeated(run: Callable[[], object], *, repeats: int, warmup: int) -> FrameTimes:
+    """Call ``run`` ``warmup`` times untimed, then ``repeats`` times, each timed on its own.
+
+    ``run`` must block until its work is done (a GPU peer calls ``glFinish`` or reads back).
+    """
+    if repeats < 1 or warmup < 0:
+        raise ValueError(f"expected repeats >= 1 and warmup >= 0, got {repeats}, {warmup}")
+    for _ in range(warmup):
+        run()
+    seconds = np.empty(repeats)
+    for k in range(repeats):
+        start = time.perf_counter()
+        run()
+        seconds[k] = time.perf_counter() - start
+    return FrameTimes(seconds=seconds, warmup=warmup)
+
+
+def machine_info() -> dict:
+    """What the numbers were measured on: CPU model, core counts, OS and Python."""
+    model = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {
+        "cpu": model,
+        "cpu_count": os.cpu_count(),
+        "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+    }

@@ -1,0 +1,176 @@
+"""The benchmark peers: the llvmpipe renderer implements our camera and illumination model.
+
+Analytic scenes whose answer is known in closed form, as for the scanline renderer: what the
+peer draws must be what CONVENTIONS.md says, or the timing comparison compares different
+work. The peers are optional (``make bench`` installs them, ``make test`` does not), so every
+test here skips when moderngl or a headless EGL context is missing.
+
+Tolerance model: llvmpipe computes in float32, ours in float64; analytic values are checked to
+1e-3 absolute (the issue's bound), equalities between techniques to 1e-5.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # benchmarks/ is not an installed package
+    sys.path.insert(0, str(ROOT))
+
+from scanline.scene import parse_scene  # noqa: E402
+
+pytest.importorskip("moderngl", exc_type=ImportError)
+
+from benchmarks.peers import llvmpipe  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def gl_available():
+    try:
+        llvmpipe.use_threads()
+        ctx = llvmpipe.create_context()
+    except llvmpipe.PeerUnavailable as error:
+        pytest.skip(str(error))
+    ctx.release()
+
+
+def _camera(*, projection: str = "perspective", width: int = 64, height: int = 48) -> str:
+    """On the +z axis at distance 3 looking at the origin: fov 40 degrees or view height 2."""
+    return (
+        "[camera]\neye = [0.0, 0.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\n"
+        f'projection = "{projection}"\nfov = 40.0\nview_height = 2.0\n'
+        f"width = {width}\nheight = {height}\n"
+    )
+
+
+def _scene(body: str, *, camera: str | None = None):
+    return parse_scene((camera or _camera()) + body)
+
+
+def _render(scene, **options) -> np.ndarray:
+    renderer = llvmpipe.LlvmpipeRenderer(scene, **options)
+    try:
+        return renderer.render()
+    finally:
+        renderer.release()
+
+
+# a 2 x 2 quad through the origin facing +z (the plane primitive faces +y)
+_QUAD = """
+[[objects]]
+primitive = "plane"
+divisions = {divisions}
+rotate = [90.0, 0.0, 0.0]
+scale = 2.0
+shading = "{shading}"
+material = {{ ka = 0.0, kd = 0.8, ks = 0.0 }}
+"""
+
+# travels at 60 degrees to the quad's normal: L = (sin 60, 0, cos 60), N.L = cos 60
+_SUN_60 = f"""
+[[lights]]
+type = "directional"
+direction = [{-math.sin(math.radians(60.0))}, 0.0, {-math.cos(math.radians(60.0))}]
+intensity = 1.5
+"""
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize("interpolation", ["screen", "perspective"])
+def test_lambertian_quad_at_60_degrees(gl_available, shading, interpolation):
+    scene = _scene(_QUAD.format(divisions=1, shading=shading) + _SUN_60)
+    rgb = _render(scene, interpolation=interpolation)
+    # the quad spans +-1 at distance 3 with a 40-degree fov: well inside the central rows
+    centre = rgb[14:34, 22:42]
+    np.testing.assert_allclose(centre, 1.5 * 0.8 * math.cos(math.radians(60.0)), atol=1e-3)
+    # outside it: the background
+    assert np.all(rgb[:, :2] == 0.0) and np.all(rgb[:2, :] == 0.0)
+
+
+def test_point_light_linear_law_at_the_foot_point(gl_available):
+    # light on the quad's axis at d = 2 with att = 1/(k d), k = 0.5: I = Ip kd / (k d)
+    scene = _scene(
+        _QUAD.format(divisions=1, shading="phong")
+        + '[[lights]]\ntype = "point"\nposition = [0.0, 0.0, 2.0]\nintensity = 1.0\n'
+        "attenuation = [0.0, 0.5, 0.0]\n",
+        camera=_camera(width=41, height=41),
+    )
+    rgb = _render(scene)
+    # pixel (20, 20) has its centre on the view axis, which meets the quad at the foot point
+    np.testing.assert_allclose(rgb[20, 20], 0.8 / (0.5 * 2.0), atol=1e-3)
+
+
+@pytest.mark.parametrize("projection", ["perspective", "parallel"])
+def test_a_quad_in_the_top_left_quadrant_appears_top_left(gl_available, projection):
+    scene = _scene(
+        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 0.4\n'
+        "translate = [-0.5, 0.5, 0.0]\nmaterial = { ka = 1.0, kd = 0.0 }\n"
+        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n',
+        camera=_camera(projection=projection),
+    )
+    rgb = _render(scene)
+    covered = rgb[..., 0] > 0.5
+    rows, cols = np.nonzero(covered)
+    assert len(rows) > 20
+    assert rows.max() < 24 and cols.max() < 32  # only in the top-left quadrant
+    np.testing.assert_allclose(rgb[covered], 1.0, atol=1e-6)
+
+
+def test_gouraud_equals_flat_on_a_planar_face_under_a_directional_light(gl_available):
+    images = [
+        _render(_scene(_QUAD.format(divisions=4, shading=shading) + _SUN_60))
+        for shading in ("flat", "gouraud")
+    ]
+    assert np.count_nonzero(images[0][..., 0]) > 500
+    np.testing.assert_allclose(images[1], images[0], atol=1e-5)
+
+
+def test_back_faces_of_closed_objects_are_culled_open_ones_lit_from_behind(gl_available):
+    # the quad faces away from the eye; lit from the eye's side
+    body = (
+        '[[objects]]\nprimitive = "plane"\nrotate = [-90.0, 0.0, 0.0]\nscale = 2.0\n'
+        'type = "{type}"\nmaterial = {{ ka = 0.0, kd = 0.5 }}\n'
+        '[[lights]]\ntype = "directional"\ndirection = [0.0, 0.0, -1.0]\nintensity = 1.0\n'
+    )
+    closed = _render(_scene(body.format(type="closed")))
+    opened = _render(_scene(body.format(type="open")))
+    assert np.all(closed == 0.0)
+    np.testing.assert_allclose(opened[14:34, 22:42], 0.5, atol=1e-5)
+
+
+def test_msaa_resolves_a_vertical_edge_to_partial_coverage(gl_available):
+    # a white half-plane whose edge x = 0 runs through the centre column of pixels
+    scene = _scene(
+        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 4.0\n'
+        "translate = [-2.0, 0.0, 0.0]\nmaterial = { ka = 1.0, kd = 0.0 }\n"
+        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n',
+        camera=_camera(projection="parallel", width=33, height=33),
+    )
+    single = _render(scene)
+    multi = _render(scene, msaa=4)
+    assert set(np.unique(single[16, :, 0])) <= {0.0, 1.0}
+    # the centre column is cut in half: 4x MSAA's samples split 2 and 2
+    np.testing.assert_allclose(multi[16, 16], 0.5, atol=1e-6)
+    np.testing.assert_allclose(multi[16, :16], 1.0, atol=1e-6)
+    np.testing.assert_allclose(multi[16, 17:], 0.0, atol=1e-6)
+
+
+def test_the_renderer_reports_what_ran(gl_available):
+    scene = _scene(_QUAD.format(divisions=1, shading="phong") + _SUN_60)
+    renderer = llvmpipe.LlvmpipeRenderer(scene, 32, 16, msaa=4)
+    try:
+        info = renderer.info()
+        assert "llvmpipe" in info["gl_renderer"]
+        assert info["qualifier"] == "noperspective" and info["msaa"] == 4
+        assert info["lp_num_threads"] >= 1
+        assert set(info["setup"]) >= {"context_s", "compile_s", "upload_s", "first_frame_s"}
+        times = renderer.time_frames(repeats=3, warmup=1)
+        assert len(times.seconds) == 3 and times.median > 0.0
+        assert renderer.render().shape == (16, 32, 3)
+    finally:
+        renderer.release()
