@@ -1,0 +1,365 @@
+"""Mesh files: OBJ and PLY (ASCII, binary little and big endian) and the files that lie.
+
+Every malformed file must end in an InputError naming the file and where in it the problem is
+(``line 12`` for OBJ, ``face[3][1]`` for PLY) with an 'expected ...' message on one line.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scanline.errors import InputError
+from scanline.mesh import cube
+from scanline.mesh_io import MeshBudget, read_mesh
+
+DATA = Path(__file__).parent / "data"
+CUBE_FACES = [list(f) for f in cube().faces()]
+PYRAMID_POINTS = np.array(
+    [[-0.5, -0.5, -0.5], [0.5, -0.5, -0.5], [0.5, -0.5, 0.5], [-0.5, -0.5, 0.5], [0.0, 0.5, 0.0]]
+)
+PYRAMID_FACES = [[0, 1, 2, 3], [0, 3, 4], [3, 2, 4], [2, 1, 4], [1, 0, 4]]
+
+
+def ply_bytes(
+    points,
+    faces,
+    *,
+    fmt: str = "binary_little_endian",
+    coord: str = "float",
+    count: str = "uchar",
+    index: str = "int",
+    declared_vertices: int | None = None,
+    declared_faces: int | None = None,
+) -> bytes:
+    """A PLY file of ``points`` (V, 3) and ``faces`` (lists of indices) in any format."""
+    header = [
+        "ply",
+        f"format {fmt} 1.0",
+        f"element vertex {len(points) if declared_vertices is None else declared_vertices}",
+        f"property {coord} x",
+        f"property {coord} y",
+        f"property {coord} z",
+        f"element face {len(faces) if declared_faces is None else declared_faces}",
+        f"property list {count} {index} vertex_indices",
+        "end_header",
+    ]
+    out = bytearray(("\n".join(header) + "\n").encode())
+    if fmt == "ascii":
+        out += b"".join(f"{x!r} {y!r} {z!r}\n".encode() for x, y, z in np.asarray(points).tolist())
+        out += b"".join((" ".join(map(str, [len(f), *f])) + "\n").encode() for f in faces)
+        return bytes(out)
+    order = "<" if fmt == "binary_little_endian" else ">"
+    code = {"float": "f", "double": "d"}[coord]
+    ccode = {"uchar": "B", "ushort": "H", "int": "i", "uint": "I", "char": "b"}[count]
+    icode = {"int": "i", "uint": "I", "ushort": "H", "short": "h"}[index]
+    out += np.asarray(points, dtype=order + {"f": "f4", "d": "f8"}[code]).tobytes()
+    for f in faces:
+        out += struct.pack(f"{order}{ccode}{len(f)}{icode}", len(f), *f)
+    return bytes(out)
+
+
+def write(tmp_path: Path, name: str, data: bytes | str) -> Path:
+    path = tmp_path / name
+    path.write_bytes(data.encode() if isinstance(data, str) else data)
+    return path
+
+
+def faces_of(mesh) -> list[list[int]]:
+    return [f.tolist() for f in mesh.faces()]
+
+
+def error_of(path: Path) -> InputError:
+    with pytest.raises(InputError) as caught:
+        read_mesh(path)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith(f"{path}: ")
+    return caught.value
+
+
+# --- files that are right ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["cube.obj", "cube-ascii.ply", "cube-le.ply", "cube-be.ply"])
+def test_cube_files_read_as_the_cube_primitive(name):
+    mesh = read_mesh(DATA / name)
+    reference = cube()
+    np.testing.assert_array_equal(mesh.points, reference.points)
+    assert faces_of(mesh) == CUBE_FACES
+    assert mesh.points.dtype == np.float64 and mesh.face_vertices.dtype == np.int64
+
+
+def test_obj_with_vt_vn_forms_and_negative_indices():
+    mesh = read_mesh(DATA / "pyramid-vtvn.obj")
+    np.testing.assert_array_equal(mesh.points, PYRAMID_POINTS)
+    assert faces_of(mesh) == PYRAMID_FACES
+
+
+def test_binary_ply_with_mixed_face_sizes_takes_the_row_path():
+    mesh = read_mesh(DATA / "pyramid-mixed-le.ply")
+    np.testing.assert_allclose(mesh.points, PYRAMID_POINTS)
+    assert faces_of(mesh) == PYRAMID_FACES
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
+@pytest.mark.parametrize("faces", [PYRAMID_FACES, [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]])
+def test_ply_formats_agree(tmp_path, fmt, faces):
+    path = write(tmp_path, "m.ply", ply_bytes(PYRAMID_POINTS, faces, fmt=fmt, coord="double"))
+    mesh = read_mesh(path)
+    np.testing.assert_array_equal(mesh.points, PYRAMID_POINTS)
+    assert faces_of(mesh) == faces
+
+
+def test_obj_forward_references_and_crlf(tmp_path):
+    text = "f 1 2 3\r\nv 0 0 0\r\nv 1 0 0\r\nv 0 1 0 1.0\r\n"  # 4th component w is ignored
+    mesh = read_mesh(write(tmp_path, "m.obj", text))
+    assert faces_of(mesh) == [[0, 1, 2]]
+
+
+def test_big_binary_ply_is_read_vectorised(tmp_path):
+    rng = np.random.default_rng(1)
+    points = rng.random((300_000, 3))
+    faces = rng.integers(0, len(points), size=(600_000, 3))
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 300000\nproperty float x\n"
+        b"property float y\nproperty float z\nelement face 600000\n"
+        b"property list uchar int vertex_indices\nend_header\n"
+    )
+    rows = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    rows["n"], rows["i"] = 3, faces
+    path = write(tmp_path, "big.ply", header + points.astype("<f4").tobytes() + rows.tobytes())
+    start = time.perf_counter()
+    mesh = read_mesh(path)
+    elapsed = time.perf_counter() - start
+    assert mesh.face_count == 600_000
+    np.testing.assert_array_equal(mesh.face_vertices.reshape(-1, 3), faces)
+    np.testing.assert_array_equal(mesh.points, points.astype("<f4"))
+    assert elapsed < 1.5, f"600k faces took {elapsed:.2f} s: the vectorised path was not taken"
+
+
+def test_budget_is_taken_and_enforced(tmp_path):
+    budget = MeshBudget(faces=10, vertices=100, corners=100)
+    read_mesh(DATA / "cube.obj", budget=budget)
+    assert (budget.faces, budget.vertices, budget.corners) == (4, 92, 76)
+    with pytest.raises(InputError, match="expected at most 4 faces"):
+        read_mesh(DATA / "cube-le.ply", budget=budget)
+
+
+def test_ply_header_counts_are_checked_before_allocating(tmp_path):
+    # a header claiming 10^12 faces over a file of a few bytes must fail at once
+    data = ply_bytes(PYRAMID_POINTS, PYRAMID_FACES, declared_faces=10**12)
+    path = write(tmp_path, "huge.ply", data)
+    budget = MeshBudget(faces=2**22, vertices=2**22, corners=2**24)
+    with pytest.raises(InputError) as caught:
+        read_mesh(path, budget=budget)
+    assert caught.value.key == "header line 7" and "expected at most 4194304 faces" in str(
+        caught.value
+    )
+
+
+# --- files that lie -------------------------------------------------------------------------------
+
+
+OBJ_CASES = [
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "line 4", "expected vertex indices in 1..3, got 4"),
+    (
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n",
+        "line 4",
+        "expected a vertex index in 1..n or -3..-1, got 0",
+    ),
+    ("v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n", "line 3", "got -3"),
+    (
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n",
+        "line 4",
+        "expected a face of at least 3 vertices, got 2",
+    ),
+    ("v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n", "line 2", "expected 'v x y z'"),
+    ("v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n", "line 2", "expected three numbers after 'v'"),
+    ("v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "line 2", "expected finite coordinates"),
+    ("v 0 0 0\nv 1 inf 0\nv 0 1 0\nf 1 2 3\n", "line 2", "expected finite coordinates"),
+    ("v 0 0 0\nv 1e12 0 0\nv 0 1 0\nf 1 2 3\n", "line 2", "expected coordinates in [-1e9, 1e9]"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "line 4", "expected a vertex index, got 'x'"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 /2 3\n", "line 4", "expected a vertex index, got '/2'"),
+    ("v 0 0 0\n", "", "expected at least one face"),
+    ("# nothing\n", "", "expected at least one vertex"),
+]
+
+
+@pytest.mark.parametrize("text, key, expected", OBJ_CASES)
+def test_bad_obj(tmp_path, text, key, expected):
+    error = error_of(write(tmp_path, "bad.obj", text))
+    assert error.key == key
+    assert expected in error.expected
+
+
+def test_obj_not_utf8(tmp_path):
+    error = error_of(write(tmp_path, "bad.obj", b"v 0 0 0\xff\n"))
+    assert "expected a UTF-8 text OBJ file" in error.expected
+
+
+def _ply_cases():
+    good = ply_bytes(PYRAMID_POINTS, PYRAMID_FACES)
+    tris = [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+    yield "truncated vertices", good[: good.index(b"end_header") + 40], "vertex[", "ends early"
+    yield "truncated faces (mixed)", good[:-3], "face[4]", "ends early"
+    yield "truncated faces (uniform)", ply_bytes(PYRAMID_POINTS, tris)[:-1], "face[3]", "ends early"
+    yield "trailing bytes", good + b"\0\0\0\0", "", "4 bytes more"
+    yield (
+        "more faces declared",
+        ply_bytes(PYRAMID_POINTS, tris, declared_faces=5),
+        "face[4]",
+        "ends early",
+    )
+    yield (
+        "fewer faces declared",
+        ply_bytes(PYRAMID_POINTS, tris, declared_faces=3),
+        "",
+        "13 bytes more",
+    )
+    yield (
+        "index out of range",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 5]]),
+        "face[0][2]",
+        "expected a vertex index in 0..4, got 5",
+    )
+    yield "negative index", ply_bytes(PYRAMID_POINTS, [[0, -1, 2]]), "face[0][1]", "got -1"
+    yield (
+        "uniform index out of range",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2], [0, 9, 2]]),
+        "face[1][1]",
+        "got 9",
+    )
+    yield (
+        "two-vertex face",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2], [0, 1]]),
+        "face[1]",
+        "at least 3 vertices, got 2",
+    )
+    yield (
+        "nan vertex",
+        ply_bytes(np.array([[0, 0, 0], [1, np.nan, 0], [0, 1, 0]]), [[0, 1, 2]]),
+        "vertex[1]",
+        "expected finite coordinates",
+    )
+    yield (
+        "inf vertex ascii",
+        ply_bytes(np.array([[0, 0, 0], [1, 0, 0], [np.inf, 1, 0]]), [[0, 1, 2]], fmt="ascii"),
+        "vertex[2]",
+        "finite",
+    )
+    yield (
+        "ascii short",
+        ply_bytes(PYRAMID_POINTS, PYRAMID_FACES, fmt="ascii")[:-6],
+        "face[4]",
+        "ends early",
+    )
+    yield (
+        "ascii extra",
+        ply_bytes(PYRAMID_POINTS, PYRAMID_FACES, fmt="ascii") + b"7\n",
+        "",
+        "expected the end of the data",
+    )
+    yield (
+        "ascii float index",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2]], fmt="ascii").replace(b"3 0 1 2", b"3 0 1.5 2"),
+        "face[0]",
+        "expected an integer, got '1.5'",
+    )
+    yield (
+        "ascii word",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2]], fmt="ascii").replace(b"0.5 0.0", b"half 0.0", 1),
+        "vertex[4]",
+        "expected a number, got 'half'",
+    )
+    yield (
+        "negative list length",
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2]], count="char").replace(
+            b"\x03\0\0\0\0", b"\xff\0\0\0\0"
+        ),
+        "face[0]",
+        "expected a list length >= 0, got -1",
+    )
+    yield "not ply", b"plx\nformat ascii 1.0\nend_header\n", "header", "starting with 'ply'"
+    yield "no end_header", b"ply\nformat ascii 1.0\n", "header", "'end_header'"
+    yield (
+        "bad format",
+        good.replace(b"binary_little_endian", b"binary_middle_endian"),
+        "header",
+        "format",
+    )
+    yield "bad version", good.replace(b" 1.0", b" 2.0"), "header line 2", "format"
+    yield (
+        "bad count",
+        good.replace(b"element vertex 5", b"element vertex -5"),
+        "header line 3",
+        "count >= 0",
+    )
+    yield (
+        "unknown type",
+        good.replace(b"property float y", b"property quad y"),
+        "header line 5",
+        "property TYPE NAME",
+    )
+    yield (
+        "float list length",
+        good.replace(b"list uchar", b"list float"),
+        "header line 8",
+        "integer type for a list's length",
+    )
+    yield (
+        "float indices",
+        good.replace(b"uchar int", b"uchar float"),
+        "header line 7",
+        "integer type for vertex indices",
+    )
+    yield (
+        "no z",
+        good.replace(b"property float z", b"property float w"),
+        "header line 3",
+        "x, y and z",
+    )
+    yield (
+        "no faces",
+        good.replace(b"element face", b"element facet"),
+        "header",
+        "one 'element face'",
+    )
+    yield (
+        "no list",
+        good.replace(b"property list uchar int vertex_indices", b"property int vertex_indices"),
+        "header line 7",
+        "list property",
+    )
+    yield (
+        "zero faces",
+        ply_bytes(PYRAMID_POINTS, [], declared_faces=0),
+        "header",
+        "at least one vertex and one face",
+    )
+    yield (
+        "junk keyword",
+        good.replace(b"element face", b"elephant face"),
+        "header line 7",
+        "got 'elephant'",
+    )
+
+
+@pytest.mark.parametrize(
+    "data, key, expected", [c[1:] for c in _ply_cases()], ids=[c[0] for c in _ply_cases()]
+)
+def test_bad_ply(tmp_path, data, key, expected):
+    error = error_of(write(tmp_path, "bad.ply", data))
+    assert error.key.startswith(key) if key.endswith("[") else error.key == key, error
+    assert expected in error.expected, error
+
+
+def test_missing_unreadable_and_wrong_suffix(tmp_path):
+    assert "mesh file not found" in error_of(tmp_path / "none.ply").expected
+    folder = tmp_path / "folder.obj"
+    folder.mkdir()
+    assert "cannot read mesh file" in error_of(folder).expected
+    assert "ending in .obj or .ply" in error_of(write(tmp_path, "m.stl", b"solid")).expected
