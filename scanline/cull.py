@@ -15,6 +15,10 @@ import numpy as np
 from .camera import View
 from .prepare import PreparedScene
 
+# below this many faces a kernel runs on one thread: waking the others costs more
+PARALLEL_MIN_ITEMS = 16384
+CHUNK = 4096
+
 
 def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
     """Which side of every face is seen.
@@ -25,17 +29,31 @@ def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
         +1 front face, -1 back face of an open object (shade with the flipped normal),
         0 dropped.
     """
-    return _cull(
+    side = np.empty(prepared.face_count, np.int8)
+    args = (
         prepared.n_face_world, prepared.p_centroid_world, prepared.face_object,
-        prepared.object_closed, view.eye_world, view.forward_world, view.perspective,
-    )  # fmt: skip
+        prepared.object_closed, view.eye_world, view.forward_world, view.perspective, side,
+    )
+    if prepared.face_count < PARALLEL_MIN_ITEMS:
+        _cull_range(0, prepared.face_count, *args)
+    else:
+        _cull_parallel(*args)
+    return side
 
 
 @nb.njit(cache=True, parallel=True)
-def _cull(n_face, centroid, face_object, object_closed, eye, forward, perspective):
-    n_faces = len(n_face)
-    side = np.empty(n_faces, np.int8)
-    for f in nb.prange(n_faces):
+def _cull_parallel(n_face, centroid, face_object, object_closed, eye, forward, perspective, side):
+    n_chunks = (len(side) + CHUNK - 1) // CHUNK
+    for c in nb.prange(n_chunks):
+        _cull_range(
+            c * CHUNK, min(len(side), (c + 1) * CHUNK),
+            n_face, centroid, face_object, object_closed, eye, forward, perspective, side,
+        )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _cull_range(f0, f1, n_face, centroid, face_object, object_closed, eye, forward, perspective, side):
+    for f in range(f0, f1):
         if perspective:
             facing = (
                 n_face[f, 0] * (centroid[f, 0] - eye[0])
@@ -50,4 +68,3 @@ def _cull(n_face, centroid, face_object, object_closed, eye, forward, perspectiv
             side[f] = 0
         else:
             side[f] = -1
-    return side

@@ -159,7 +159,7 @@ def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: flo
     return angle - spread <= half_angle
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(cache=True, inline="always")
 def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
     """Linear RGB leaving a surface point toward the viewer.
 

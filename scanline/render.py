@@ -282,3 +282,53 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
     if "face" in want:
         aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
     return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total())
+
+
+def describe(scene: Scene, options: RenderOptions | None = None) -> str:
+    """What ``scanline info`` prints: the scene's contents and the plan of a render.
+
+    Runs the geometric stages (prepare, cull, clip, edge table) to count what the scan would
+    see; shades and scans nothing.
+    """
+    options = options or RenderOptions()
+    prepared = prepare_scene(scene, shading=options.shading)
+    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
+    plan = make_plan(scene, prepared, options, lights)
+    view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
+    face_side = cull_faces(prepared, view)
+    attr = np.zeros((len(prepared.corner_vertex), 0))
+    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
+    edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
+
+    camera = scene.camera
+    lens = f"fov {camera.fov_deg:g} deg" if camera.projection == "perspective" else f"view height {camera.view_height:g}"
+    lines = [
+        f"scene {scene.path}",
+        f"camera {camera.projection}, {lens}, eye {camera.eye.tolist()} -> {camera.look_at.tolist()}",
+        f"objects {len(scene.objects)}:",
+    ]
+    for o, obj in enumerate(scene.objects):
+        source = obj.primitive["kind"] if obj.primitive else "mesh"
+        technique = options.shading or obj.shading
+        lines.append(
+            f"  [{o}] {obj.name!r}: {source}, {len(obj.mesh.points)} points, {obj.mesh.face_count} faces, "
+            f"{obj.mesh.edge_count} edges, {technique}, {'closed' if obj.closed else 'open'}"
+        )
+    lines.append(f"lights {len(scene.lights)}:")
+    for light in scene.lights:
+        extra = ""
+        if light.kind in ("point", "spot"):
+            extra = f" at {light.position.tolist()}, attenuation {light.attenuation.tolist()}"
+        if light.kind == "spot":
+            extra += f", exponent {light.exponent:g}, cutoff {light.cutoff_deg} deg, flaps {'yes' if light.has_flaps else 'no'}"
+        if light.kind == "directional":
+            extra = f" along {light.direction.tolist()}"
+        lines.append(f"  {light.kind}: intensity {light.intensity.tolist()}{extra}")
+    kept = int(np.count_nonzero(face_side))
+    lines += [
+        f"faces {prepared.face_count}, kept after culling {kept}, polygons after clipping {polygons.count}",
+        f"scan edges {edges.count} (bucket entries {len(edges.line_edge)})",
+        "plan:",
+        *("  " + line for line in plan.explain().splitlines()),
+    ]
+    return "\n".join(lines)

@@ -165,16 +165,51 @@ def _scan_band(
                     line_span[i] = s
 
         # 5. shade every visible pixel once
+        perspective = view[_PERSPECTIVE] != 0.0
         for i in range(width):
             s = line_span[i]
             if s < 0:
                 continue
-            _shade_pixel(
-                i, j, s, line_z[i], span_poly, span_xl, span_xr, span_al, span_ar, poly_face,
-                face_object, face_side, object_shading, face_rgb, n_face, lights, view,
-                camera_from_world, normal_slot, out_rgb, out_depth, out_normal, out_object,
-                out_face, want_depth, want_normal, want_ids,
-            )  # fmt: skip
+            face = poly_face[span_poly[s]]
+            obj = face_object[face]
+            technique = object_shading[obj]
+            z_key = line_z[i]
+            depth = -1.0 / z_key if perspective else z_key
+            # where the pixel centre lies along its span: screen-space interpolation
+            xl = span_xl[s]
+            t = (i + 0.5 - xl) / (span_xr[s] - xl)
+            nx = ny = nz = 0.0
+            if technique == 0:
+                r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                side = face_side[face]
+                nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+            elif technique == 1:
+                r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+                g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+                b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+                if normal_slot >= 0:
+                    q = normal_slot
+                    nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
+                    ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
+                    nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
+            else:
+                nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+                ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+                nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+                length = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if length > 0.0:
+                    nx, ny, nz = nx / length, ny / length, nz / length
+                px, py, pz = _surface_point(i, j, depth, view)
+                vx, vy, vz = _to_viewer(px, py, pz, view)
+                r, g, b = illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights)
+            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
+            if want_depth:
+                out_depth[j, i] = depth
+            if want_ids:
+                out_object[j, i] = obj
+                out_face[j, i] = face
+            if want_normal:
+                _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
 
         # 6. step the active edges to the next line; drop those that end here
         kept = 0
@@ -192,68 +227,37 @@ def _scan_band(
 
 
 @nb.njit(cache=True, inline="always")
-def _shade_pixel(
-    i, j, s, z_key, span_poly, span_xl, span_xr, span_al, span_ar, poly_face, face_object,
-    face_side, object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
-    out_rgb, out_depth, out_normal, out_object, out_face, want_depth, want_normal, want_ids,
-):  # fmt: skip
-    face = poly_face[span_poly[s]]
-    obj = face_object[face]
-    technique = object_shading[obj]
-    perspective = view[_PERSPECTIVE] != 0.0
-    depth = -1.0 / z_key if perspective else z_key
-    # position along the span, for the screen-space interpolation of attributes
-    xl = span_xl[s]
-    t = (i + 0.5 - xl) / (span_xr[s] - xl)
-    nx = ny = nz = 0.0
-    if technique == 0:
-        r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
-        side = face_side[face]
-        nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-    elif technique == 1:
-        r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-        g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-        b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-        if normal_slot >= 0:
-            q = normal_slot
-            nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
-            ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
-            nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
-    else:
-        nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-        ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-        nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-        length = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if length > 0.0:
-            nx, ny, nz = nx / length, ny / length, nz / length
-        # the pixel's surface point, from its raster position and depth
-        x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
-        y_ndc = 1.0 - 2.0 * (j + 0.5) / view[_HEIGHT]
-        w = depth if perspective else 1.0
-        cx, cy, cz = x_ndc * w / view[_X_SCALE], y_ndc * w / view[_Y_SCALE], -depth
-        px = view[0] * cx + view[1] * cy + view[2] * cz + view[3]
-        py = view[4] * cx + view[5] * cy + view[6] * cz + view[7]
-        pz = view[8] * cx + view[9] * cy + view[10] * cz + view[11]
-        if perspective:
-            vx, vy, vz = view[_EYE] - px, view[_EYE + 1] - py, view[_EYE + 2] - pz
-            v = math.sqrt(vx * vx + vy * vy + vz * vz)
-            if v > 0.0:
-                vx, vy, vz = vx / v, vy / v, vz / v
-        else:
-            vx, vy, vz = -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
-        r, g, b = illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights)
-    out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
-    if want_depth:
-        out_depth[j, i] = depth
-    if want_ids:
-        out_object[j, i] = obj
-        out_face[j, i] = face
-    if want_normal:
-        m = camera_from_world
-        vnx = m[0, 0] * nx + m[0, 1] * ny + m[0, 2] * nz
-        vny = m[1, 0] * nx + m[1, 1] * ny + m[1, 2] * nz
-        vnz = m[2, 0] * nx + m[2, 1] * ny + m[2, 2] * nz
-        length = math.sqrt(vnx * vnx + vny * vny + vnz * vnz)
-        if length > 0.0:
-            vnx, vny, vnz = vnx / length, vny / length, vnz / length
-        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx, vny, vnz
+def _surface_point(i, j, depth, view):
+    """World-space point seen through the centre of pixel (i, j) at camera depth ``depth``."""
+    x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
+    y_ndc = 1.0 - 2.0 * (j + 0.5) / view[_HEIGHT]
+    w = depth if view[_PERSPECTIVE] != 0.0 else 1.0
+    cx, cy, cz = x_ndc * w / view[_X_SCALE], y_ndc * w / view[_Y_SCALE], -depth
+    px = view[0] * cx + view[1] * cy + view[2] * cz + view[3]
+    py = view[4] * cx + view[5] * cy + view[6] * cz + view[7]
+    pz = view[8] * cx + view[9] * cy + view[10] * cz + view[11]
+    return px, py, pz
+
+
+@nb.njit(cache=True, inline="always")
+def _to_viewer(px, py, pz, view):
+    """Unit direction from a world point to the viewer."""
+    if view[_PERSPECTIVE] == 0.0:
+        return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
+    vx, vy, vz = view[_EYE] - px, view[_EYE + 1] - py, view[_EYE + 2] - pz
+    v = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if v == 0.0:
+        return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
+    return vx / v, vy / v, vz / v
+
+
+@nb.njit(cache=True, inline="always")
+def _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world):
+    m = camera_from_world
+    vnx = m[0, 0] * nx + m[0, 1] * ny + m[0, 2] * nz
+    vny = m[1, 0] * nx + m[1, 1] * ny + m[1, 2] * nz
+    vnz = m[2, 0] * nx + m[2, 1] * ny + m[2, 2] * nz
+    length = math.sqrt(vnx * vnx + vny * vny + vnz * vnz)
+    if length > 0.0:
+        vnx, vny, vnz = vnx / length, vny / length, vnz / length
+    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx, vny, vnz

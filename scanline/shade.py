@@ -19,10 +19,10 @@ import math
 import numba as nb
 import numpy as np
 
+from .cull import CHUNK, PARALLEL_MIN_ITEMS
 from .illumination import illuminate
 
 
-@nb.njit(cache=True, parallel=True)
 def shade_faces_and_corners(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
     centroid, n_corner, eye, forward, perspective, lights,
@@ -39,7 +39,38 @@ def shade_faces_and_corners(
     n_faces = len(face_side)
     face_rgb = np.zeros((n_faces, 3))
     corner_rgb = np.zeros((len(corner_vertex), 3))
-    for f in nb.prange(n_faces):
+    args = (
+        face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
+        centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+    )
+    if n_faces < PARALLEL_MIN_ITEMS:
+        _shade_range(0, n_faces, *args)
+    else:
+        _shade_parallel(*args)
+    return face_rgb, corner_rgb
+
+
+@nb.njit(cache=True, parallel=True)
+def _shade_parallel(
+    face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
+    centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+):  # fmt: skip
+    n_faces = len(face_side)
+    n_chunks = (n_faces + CHUNK - 1) // CHUNK
+    for c in nb.prange(n_chunks):
+        _shade_range(
+            c * CHUNK, min(n_faces, (c + 1) * CHUNK), face_side, face_object, object_shading,
+            face_start, corner_vertex, p_world, n_face, centroid, n_corner, eye, forward,
+            perspective, lights, face_rgb, corner_rgb,
+        )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _shade_range(
+    f0, f1, face_side, face_object, object_shading, face_start, corner_vertex, p_world,
+    n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+):  # fmt: skip
+    for f in range(f0, f1):
         side = face_side[f]
         if side == 0:
             continue
@@ -62,7 +93,6 @@ def shade_faces_and_corners(
                     side * n_corner[c, 2], vx, vy, vz, obj, lights,
                 )  # fmt: skip
                 corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
-    return face_rgb, corner_rgb
 
 
 @nb.njit(cache=True, inline="always")
