@@ -22,25 +22,42 @@ from the eye, tested at the barycentre as in ``scanline/cull.py``) is lit with i
 flipped towards the viewer.
 
 Interpolation: the thesis interpolates in screen space, OpenGL perspective-correctly. The
-default ``interpolation="screen"`` puts the ``noperspective`` qualifier on every interpolated
-quantity (colours, normals, positions), like the scanline renderer; ``"perspective"`` leaves
-OpenGL's default (``smooth``). The choice is recorded in :meth:`LlvmpipeRenderer.info`.
+default ``interpolation="screen"`` puts the ``noperspective`` qualifier on the interpolated
+shading attributes (Gouraud colours, Phong normals), like the scanline renderer;
+``"perspective"`` leaves OpenGL's default (``smooth``). Either way the Phong shader lights the
+pixel's exact surface point (position interpolated perspective-correctly), as the scanline
+renderer does when it reconstructs the point from the pixel's depth. The choice is recorded
+in :meth:`LlvmpipeRenderer.info`.
 
-Differences from the scanline renderer that remain (all small, none in the model):
+Differences from the scanline renderer that remain (measured on the 760-face sphere at
+400 x 400, one point light, ``interpolation="screen"``; max abs difference in linear RGB):
 
-=====================================  ===========================================================
-what                                   size
-=====================================  ===========================================================
-float32 arithmetic (ours: float64)     ~1e-6 relative in colour
-fill rule on exact edge samples        OpenGL's rule in its bottom-up window; a sample exactly on
-                                       an edge may go to the other face
-depth: 24-bit window z over a range    visibility only; near/far are fitted to the scene's
-fitted to the scene                    vertices (never closer than the camera's near plane), so
-                                       no geometry in front of the near plane is lost
-non-planar faces                       culled per triangle by winding (ours: per face, Newell)
-lights                                 every light is evaluated for every object (ours skips a
-                                       spot that cannot reach an object; same image)
-=====================================  ===========================================================
+=======================================  ========================================================
+what                                     size
+=======================================  ========================================================
+polygons with more than 3 corners:       the technique itself: the scanline renderer
+the scanline renderer interpolates       interpolates along the polygon's edges then along the
+over the whole polygon, OpenGL over      span, OpenGL barycentrically per triangle. On the
+each triangle of its fan                 sphere's quads: Gouraud up to 5e-2 (15% of pixels over
+                                         1e-3), Phong up to 2e-3. On the same sphere made of
+                                         triangles: 6e-6 (Gouraud and Phong)
+float32 arithmetic (ours: float64)       ~1e-6 relative in colour
+fill rule on exact edge samples          OpenGL's rule; a sample on (or within float32 of) an
+                                         edge may go to the other face: 7 pixels of 160000 on
+                                         the flat sphere, up to 8e-2 each
+depth: 24-bit window z over a range      visibility only; near/far are fitted to the scene's
+fitted to the scene                      vertices (never closer than the camera's near plane),
+                                         so no geometry in front of the near plane is lost
+non-planar faces                         culled per triangle by winding (ours: per face)
+lights                                   every light is evaluated for every object (ours skips
+                                         a spot that cannot reach an object; same image)
+4x MSAA                                  coverage from 4 samples in Mesa's rotated-grid
+                                         pattern, shaded once per pixel and triangle at the
+                                         pixel centre; not CONVENTIONS' m x n subpixel grid
+=======================================  ========================================================
+
+With ``interpolation="perspective"`` the Phong image matches Mitsuba's ``same-mesh`` reference
+(:mod:`crosscheck.to_mitsuba`, which interpolates perspective-correctly) to 7e-6.
 
 llvmpipe runs its rasteriser threads from ``LP_NUM_THREADS``, read once when the first context
 is made: :func:`use_threads` sets it (default: every usable core) and :meth:`info` records it.
@@ -250,7 +267,7 @@ in vec3 in_n_corner_world;
 in vec3 in_n_face_world;
 in vec3 in_p_centroid_world;
 in int in_object;
-{qualifier} out vec3 v_p_world;
+smooth out vec3 v_p_world;  // the exact surface point (perspective-correct)
 {qualifier} out vec3 v_n_world;
 flat out float v_side;
 // the material travels as flat varyings: constant over a triangle, no per-pixel fetch
@@ -273,7 +290,7 @@ void main() {
 """
 
 _FRAGMENT_PHONG = """
-{qualifier} in vec3 v_p_world;
+smooth in vec3 v_p_world;
 {qualifier} in vec3 v_n_world;
 flat in float v_side;
 flat in vec3 v_ka;
