@@ -3,7 +3,8 @@
 Analytic scenes whose answer is known in closed form, as for the scanline renderer: what the
 peer draws must be what CONVENTIONS.md says, or the timing comparison compares different
 work. The peers are optional (``make bench`` installs them, ``make test`` does not), so every
-test here skips when moderngl or a headless EGL context is missing.
+test here skips when moderngl or a headless EGL context (llvmpipe), or Mitsuba's
+``llvm_ad_rgb`` variant (the Mitsuba peer), is missing.
 
 Tolerance model: llvmpipe computes in float32, ours in float64; analytic values are checked to
 1e-3 absolute (the issue's bound), equalities between techniques to 1e-5.
@@ -22,15 +23,13 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # benchmarks/ is not an installed package
     sys.path.insert(0, str(ROOT))
 
+from benchmarks.peers import llvmpipe, mitsuba_peer  # noqa: E402
 from scanline.scene import parse_scene  # noqa: E402
-
-pytest.importorskip("moderngl", exc_type=ImportError)
-
-from benchmarks.peers import llvmpipe  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def gl_available():
+    pytest.importorskip("moderngl", exc_type=ImportError)
     try:
         llvmpipe.use_threads()
         ctx = llvmpipe.create_context()
@@ -174,3 +173,28 @@ def test_the_renderer_reports_what_ran(gl_available):
         assert renderer.render().shape == (16, 32, 3)
     finally:
         renderer.release()
+
+
+@pytest.fixture(scope="module")
+def mitsuba_available():
+    pytest.importorskip("mitsuba", exc_type=ImportError)
+    from crosscheck import to_mitsuba
+
+    try:
+        to_mitsuba.mi()
+    except Exception as error:  # no libLLVM for llvm_ad_rgb, or a plugin that cannot load
+        pytest.skip(f"Mitsuba's llvm_ad_rgb variant is unavailable ({error})")
+
+
+def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available):
+    scene = _scene(_QUAD.format(divisions=1, shading="phong") + _SUN_60)
+    peer = mitsuba_peer.MitsubaPeer(scene, 32, 24)
+    expected = 1.5 * 0.8 * math.cos(math.radians(60.0))
+    for spp in (1, 4):
+        rgb = peer.render(spp, seed=3)
+        assert rgb.shape == (24, 32, 3) and rgb.dtype == np.float32
+        np.testing.assert_allclose(rgb[8:16, 12:20], expected, atol=1e-3)
+    times = peer.time_spp(4, repeats=2, warmup=0)
+    assert len(times.seconds) == 2 and times.median > 0.0
+    info = peer.info()
+    assert info["variant"] == "llvm_ad_rgb" and set(info["first_render_s"]) == {"1", "4"}
