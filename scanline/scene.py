@@ -760,7 +760,8 @@ def _mesh_file(spec: ObjectSpec, base: Path, source: Path, key: str, budget: Mes
     except (OSError, ValueError):
         found = False
     if not found:
-        raise InputError(source, f"{key}.mesh", f"expected an existing mesh file, {path} not found")
+        what = "not a folder" if path.is_dir() else f"{path} not found"
+        raise InputError(source, f"{key}.mesh", f"expected an existing mesh file, {what}")
     if path.suffix.lower() not in (".obj", ".ply"):
         raise InputError(
             source,
