@@ -1,9 +1,11 @@
+# ruff: noqa: E501  (the table of mistakes reads best one case per line)
 """Scene files: what loads, what it turns into, and the exact key path of every mistake."""
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -522,3 +524,38 @@ def test_committed_json_schema_is_current():
     assert DEFAULT_PATH.read_text(encoding="utf-8") == schema_text(), (
         "docs/scene-schema.json is out of date: run python -m scanline.schema"
     )
+
+
+# --- the documentation's examples -----------------------------------------------------------
+
+
+def _doc_examples() -> list[str]:
+    text = (Path(__file__).parent.parent / "docs" / "scene-format.md").read_text(encoding="utf-8")
+    return re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+
+
+def test_the_documentation_has_an_example_per_feature():
+    examples = "\n".join(_doc_examples())
+    for feature in (
+        'projection = "perspective"', 'projection = "parallel"', 'primitive = "sphere"',
+        'primitive = "cylinder"', 'primitive = "cone"', 'primitive = "cube"',
+        'primitive = "plane"', ".obj", ".ply", "faces = [[0, 1, 2, 3, 4, 5]]",
+        "[materials.", 'type = "ambient"', 'type = "point"', 'type = "directional"',
+        'type = "spot"', "exponent =", "cutoff =", "flaps =", 'specular = "phong"',
+        "rotate = {", "rotate = [", 'shading = "gouraud"', 'type = "open"',
+    ):  # fmt: skip
+        assert feature in examples, feature
+
+
+@pytest.mark.parametrize("index", range(len(_doc_examples())))
+def test_each_documentation_example_loads(tmp_path, index):
+    example = _doc_examples()[index]
+    for mesh in re.findall(r'mesh = "([^"]+)"', example):
+        target = tmp_path / mesh
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(DATA / ("cube.obj" if mesh.endswith(".obj") else "cube-le.ply"), target)
+    path = tmp_path / "example.toml"
+    path.write_text(example, encoding="utf-8")
+    scene = load_scene(path)
+    assert scene.camera.width_px >= 1
+    assert scene.objects, "every example shows at least one object"
