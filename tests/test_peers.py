@@ -198,3 +198,33 @@ def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available
     assert len(times.seconds) == 2 and times.median > 0.0
     info = peer.info()
     assert info["variant"] == "llvm_ad_rgb" and set(info["first_render_s"]) == {"1", "4"}
+
+
+@pytest.fixture(scope="module")
+def pyrender_available():
+    pytest.importorskip("pyrender", exc_type=ImportError)
+    from benchmarks.peers import pyrender_peer
+
+    try:
+        pyrender_peer._pyrender().OffscreenRenderer(8, 8).delete()
+    except Exception as error:  # PyOpenGL finds no EGL display here
+        pytest.skip(f"pyrender cannot render headless here ({error})")
+
+
+def test_pyrender_peer_draws_our_geometry_the_right_way_up(pyrender_available):
+    from benchmarks.peers import pyrender_peer
+
+    scene = _scene(
+        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 0.4\n'
+        "translate = [-0.5, 0.5, 0.0]\nmaterial = { ka = 1.0, kd = 1.0 }\n"
+        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n'
+    )
+    renderer = pyrender_peer.PyrenderRenderer(scene)
+    try:
+        rgb = renderer.render()
+        assert rgb.shape == (48, 64, 3) and rgb.dtype == np.uint8
+        rows, cols = np.nonzero(rgb[..., 0] > 0)
+        assert len(rows) > 20 and rows.max() < 24 and cols.max() < 32  # top-left quadrant
+        assert renderer.time_frames(repeats=2, warmup=0).median > 0.0
+    finally:
+        renderer.release()
