@@ -61,7 +61,8 @@ def _check(test: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndar
     reference = np.asarray(reference, dtype=np.float64)
     if test.shape != reference.shape or test.ndim != 3 or test.shape[2] != 3:
         raise ValueError(
-            f"expected two (H, W, 3) images of the same size, got {test.shape} and {reference.shape}"
+            "expected two (H, W, 3) images of the same size, "
+            f"got {test.shape} and {reference.shape}"
         )
     if not (np.isfinite(test).all() and np.isfinite(reference).all()):
         raise ValueError("expected finite pixel values (found NaN or inf)")
@@ -102,7 +103,9 @@ def ssim(test: np.ndarray, reference: np.ndarray, *, data_range: float) -> float
     )
 
 
-def flip(test: np.ndarray, reference: np.ndarray, *, dynamic_range: str) -> tuple[float, np.ndarray]:
+def flip(
+    test: np.ndarray, reference: np.ndarray, *, dynamic_range: str
+) -> tuple[float, np.ndarray]:
     """Mean FLIP error and its (H, W) error map.
 
     Parameters
@@ -149,3 +152,34 @@ def difference_map(test_linear: np.ndarray, reference_linear: np.ndarray) -> np.
     """(H, W) per-pixel max over channels of ``|test - reference|``, sRGB-encoded space."""
     test, reference = _check(test_linear, reference_linear)
     return np.abs(encode_srgb(test) - encode_srgb(reference)).max(axis=-1)
+
+
+def erode(mask: np.ndarray, *, pixels: int = 1) -> np.ndarray:
+    """Binary erosion of an (H, W) mask by a (2 pixels + 1)-square (outside counts as False)."""
+    out = np.asarray(mask, dtype=bool)
+    for _ in range(pixels):
+        padded = np.pad(out, 1, constant_values=False)
+        h, w = out.shape
+        out = np.ones_like(out)
+        for dy in (0, 1, 2):
+            for dx in (0, 1, 2):
+                out &= padded[dy : dy + h, dx : dx + w]
+    return out
+
+
+def masked_psnr(
+    test_linear: np.ndarray, reference_linear: np.ndarray, mask: np.ndarray
+) -> tuple[float, float]:
+    """LDR PSNR (dB, ``data_range = 1``) and max abs error over the pixels of an (H, W) mask.
+
+    Both images are linear RGB; the scores are on the sRGB-encoded, clipped values. Returns
+    ``(nan, nan)`` for an empty mask and ``(inf, 0)`` where the images agree exactly.
+    """
+    test, reference = _check(test_linear, reference_linear)
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return math.nan, math.nan
+    diff = (encode_srgb(test) - encode_srgb(reference))[mask]
+    mse = float(np.mean(diff**2))
+    peak = float(np.abs(diff).max())
+    return (math.inf if mse == 0.0 else 10.0 * math.log10(1.0 / mse)), peak

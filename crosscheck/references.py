@@ -15,7 +15,8 @@ whose fields differ from the request (stale) or whose image does not match its c
 Timings recorded with every reference (milliseconds, wall clock, this machine):
 ``convert_ms`` (our Python: prepare, triangulate, build meshes), ``load_ms`` (Mitsuba's scene
 load: acceleration structure), ``render_cold_ms`` (first render, including any kernel
-compilation), ``render_warm_ms`` (the second render, kernels cached). ``mitsuba_ms`` in the
+compilation), ``render_warm_ms`` (the best of :data:`WARM_REPEATS` later renders, kernels
+compiled; the first of them, at another seed, gives the noise floor). ``mitsuba_ms`` in the
 report is ``load_ms + render_warm_ms``: what a warm Mitsuba needs for the image.
 """
 
@@ -37,6 +38,8 @@ from . import metrics
 from . import to_mitsuba as tm
 
 SPP = 1
+#: Warm renders timed per reference; the best is kept (other processes share the cores).
+WARM_REPEATS = 3
 DEFAULT_CACHE = Path(".cache") / "crosscheck" / "references"
 SCHEMA_VERSION = 1
 
@@ -199,7 +202,11 @@ def render_reference(
     rgb = tm.render(mi_scene, seed=seed)
     t3 = time.perf_counter()
     other = tm.render(mi_scene, seed=seed + 1)
-    t4 = time.perf_counter()
+    warm = [(time.perf_counter() - t3) * 1e3]
+    for _ in range(WARM_REPEATS - 1):
+        t = time.perf_counter()
+        tm.render(mi_scene, seed=seed)
+        warm.append((time.perf_counter() - t) * 1e3)
     deterministic = bool(np.array_equal(rgb, other))
     floor = metrics.compare(other, rgb).as_dict()
     return rgb, {
@@ -207,8 +214,8 @@ def render_reference(
         "convert_ms": convert_ms,
         "load_ms": load_ms,
         "render_cold_ms": (t3 - t2) * 1e3,
-        "render_warm_ms": (t4 - t3) * 1e3,
-        "mitsuba_ms": load_ms + (t4 - t3) * 1e3,
+        "render_warm_ms": min(warm),
+        "mitsuba_ms": load_ms + min(warm),
         "noise_floor": {"deterministic": deterministic, **_json_floats(floor)},
     }
 

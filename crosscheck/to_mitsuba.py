@@ -70,7 +70,11 @@ from . import plugins
 
 REFERENCE_KINDS = ("same-mesh", "true-surface")
 #: Tessellation used as the true surface of curved primitives with no analytic Mitsuba shape.
-FINE = {"sphere": {"slices": 1024, "stacks": 512}, "cylinder": {"sides": 2048}, "cone": {"sides": 2048}}
+FINE = {
+    "sphere": {"slices": 1024, "stacks": 512},
+    "cylinder": {"sides": 2048},
+    "cone": {"sides": 2048},
+}
 #: Crease angle (degrees) of the fine tessellations: smooth across their tiny facet angles,
 #: hard at the 90-degree rims of caps, as the true shapes are.
 FINE_CREASE_DEG = 60.0
@@ -101,10 +105,14 @@ def sensor_dict(scene: Scene, *, width_px: int, height_px: int) -> dict:
     unit view square is scaled to the view's width (view height times aspect ratio).
     """
     cam = scene.camera
-    to_world = mi().ScalarTransform4f().look_at(
-        origin=[float(v) for v in cam.eye],
-        target=[float(v) for v in cam.look_at],
-        up=[float(v) for v in cam.up],
+    to_world = (
+        mi()
+        .ScalarTransform4f()
+        .look_at(
+            origin=[float(v) for v in cam.eye],
+            target=[float(v) for v in cam.look_at],
+            up=[float(v) for v in cam.up],
+        )
     )
     film = {
         "type": "hdrfilm",

@@ -1,0 +1,193 @@
+"""The ``crosscheck`` command: Mitsuba references, the report, and image metrics.
+
+    crosscheck report [SCENE|FOLDER ...] [--quick] [-o DIR] [--no-cache]
+    crosscheck refs [SCENE|FOLDER ...] [--quick] [--no-cache]
+    crosscheck compare TEST.exr REFERENCE.exr [--json]
+
+With no scene, ``report`` and ``refs`` take every scene in ``scenes/thesis`` and
+``scenes/technique``. ``report`` writes into ``reports/latest`` (``reports/quick`` with
+``--quick``) unless ``-o`` says otherwise, and prints the path of ``index.html``.
+Bad input (a scene, an image, an option) ends with one line on stderr naming the file, the
+key and what was expected, exit status 2, and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from scanline.errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="crosscheck", description="Scanline renderer against Mitsuba 3")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    report = commands.add_parser("report", help="render, compare and write the report")
+    report.add_argument("scenes", nargs="*", type=Path, help="scene files or folders")
+    report.add_argument("--quick", action="store_true", help="small images (what CI uses)")
+    report.add_argument("-o", "--output", type=Path, help="report folder")
+    report.add_argument("--no-cache", action="store_true", help="render references anew")
+    report.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    refs = commands.add_parser("refs", help="render (or reuse) the Mitsuba references only")
+    refs.add_argument("scenes", nargs="*", type=Path, help="scene files or folders")
+    refs.add_argument("--quick", action="store_true", help="small images")
+    refs.add_argument("--no-cache", action="store_true", help="render references anew")
+    compare = commands.add_parser("compare", help="metrics of a test image against a reference")
+    compare.add_argument("test", type=Path, help="test image (EXR linear, or PNG sRGB)")
+    compare.add_argument("reference", type=Path, help="reference image")
+    compare.add_argument("--json", action="store_true", help="print JSON")
+    return parser
+
+
+def scene_paths(given: list[Path]) -> list[Path]:
+    """Scene files from the command line (folders expand to their ``*.toml``)."""
+    from .report import discover_scenes
+
+    if not given:
+        found = discover_scenes()
+        if not found:
+            raise InputError("<command line>", "scenes", "no scene given and none in scenes/")
+        return found
+    out: list[Path] = []
+    for path in given:
+        if path.is_dir():
+            inside = sorted(path.glob("*.toml"))
+            if not inside:
+                raise InputError(path, "", "expected a folder holding scene files (*.toml)")
+            out += inside
+        elif path.is_file():
+            out.append(path)
+        else:
+            raise InputError(path, "", "scene file not found")
+    return out
+
+
+def _check_output_folder(path: Path) -> Path:
+    if path.exists() and not path.is_dir():
+        raise InputError(
+            "<command line>", "output", f"expected a folder, got the file {str(path)!r}"
+        )
+    parent = path.parent if str(path.parent) else Path(".")
+    if not path.exists() and not parent.is_dir():
+        raise InputError("<command line>", "output", f"folder {str(parent)!r} does not exist")
+    return path
+
+
+def _load_scenes(paths: list[Path]) -> None:
+    """Validate every scene before any rendering (bad input fails fast, writes nothing)."""
+    from scanline.scene import load_scene
+
+    for p in paths:
+        load_scene(p)
+
+
+def cmd_report(args) -> int:
+    from . import report
+
+    paths = scene_paths(args.scenes)
+    out = _check_output_folder(
+        args.output or Path("reports/quick" if args.quick else "reports/latest")
+    )
+    _load_scenes(paths)
+    cache = None
+    if args.no_cache:
+        import tempfile
+
+        cache = Path(tempfile.mkdtemp(prefix="crosscheck-refs-"))
+    ev = report.evaluate(paths, quick=args.quick, cache=cache, progress=not args.quiet)
+    written = report.write_report(ev, out)
+    claims = report.settle_claims(ev)
+    for c in claims:
+        if c["verdict"] != "not yet testable":
+            print(f"claim {c['id']}: {c['verdict']}")
+    print(written["html"].resolve())
+    return 0
+
+
+def cmd_refs(args) -> int:
+    from scanline.scene import load_scene
+
+    from . import references, report
+    from . import to_mitsuba as tm
+
+    paths = scene_paths(args.scenes)
+    _load_scenes(paths)
+    for path in paths:
+        scene = load_scene(path)
+        width, height = report.image_size(scene, quick=args.quick)
+        jobs = [("true-surface", None)] + [("same-mesh", t) for t in report.TECHNIQUES]
+        for kind, technique in jobs:
+            try:
+                ref = references.get_reference(
+                    scene, reference=kind, technique=technique, width_px=width, height_px=height,
+                    use_cache=not args.no_cache,
+                )  # fmt: skip
+            except tm.NoTrueSurface as error:
+                print(f"{report.scene_id(path)} {kind}: skipped ({error})")
+                continue
+            state = "cached" if ref.meta.get("cached") else "rendered"
+            print(
+                f"{report.scene_id(path)} {kind}{' ' + technique if technique else ''} "
+                f"{width}x{height}: {state}, Mitsuba {ref.meta['mitsuba_ms']:.1f} ms "
+                f"({ref.meta['variant']}), key {ref.meta['key']}"
+            )
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from scanline.image_io import read_image
+
+    from . import metrics
+
+    images = []
+    for path in (args.test, args.reference):
+        pixels, names = read_image(path)
+        if pixels.shape[2] < 3:
+            raise InputError(path, "", f"expected an RGB image, got channels {names}")
+        images.append(pixels[..., :3])
+    if images[0].shape != images[1].shape:
+        raise InputError(
+            args.reference, "",
+            f"expected the size of {args.test} ({images[0].shape[1]}x{images[0].shape[0]}), "
+            f"got {images[1].shape[1]}x{images[1].shape[0]}",
+        )  # fmt: skip
+    for path, img in zip((args.test, args.reference), images, strict=True):
+        if not (img == img).all() or (abs(img) == math.inf).any():
+            raise InputError(path, "", "expected finite pixel values (found NaN or inf)")
+    m = metrics.compare(images[0], images[1]).as_dict()
+    if args.json:
+        print(json.dumps({k: (str(v) if isinstance(v, float) and not math.isfinite(v) else v)
+                          for k, v in m.items()}))  # fmt: skip
+    else:
+        for k, v in m.items():
+            print(f"{k:>18}: {v:.6g}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``crosscheck`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        command = {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare}[args.command]
+        return command(args)
+    except InputError as error:
+        sys.stderr.write(f"crosscheck: {error}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("crosscheck: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
