@@ -1,19 +1,20 @@
-"""Clip stage: polygons against the view volume in homogeneous coordinates, then to raster.
+"""Clip stage: polygons against the near plane in camera space, then to the image in raster.
 
-Each kept face is clipped (Sutherland-Hodgman) against five planes of camera space:
+Each kept face is clipped (Sutherland-Hodgman) in two steps:
 
-    near:    depth - near >= 0
-    left:    w + x_scale * x >= 0        right:  w - x_scale * x >= 0
-    bottom:  w + y_scale * y >= 0        top:    w - y_scale * y >= 0
+1. against the near plane ``depth >= near`` in camera space, where the plane function is
+   linear, so a new vertex and its attributes are interpolated linearly in 3D along the
+   clipped edge. Polygons crossing the eye plane or lying behind the camera thus render
+   correctly instead of wrapping around;
+2. after projection to raster space (origin top-left, y down), against the image rectangle
+   ``0 <= x <= W``, ``0 <= y <= H``, interpolating position, depth key and attributes
+   linearly in screen space. Since the scan interpolates in screen space too, clipping a
+   triangle at the border does not change a single value inside it, and coordinates stay
+   bounded however close to the eye a vertex lies.
 
-with ``w = depth`` (perspective) or ``w = 1`` (parallel). The plane functions are linear in
-camera space, so a new vertex and its attributes are interpolated linearly in 3D along the
-clipped edge. Polygons crossing the eye plane or lying behind the camera thus render
-correctly instead of wrapping around. A face wholly inside skips the clipper.
-
-The surviving polygons are projected to raster space (origin top-left, y down) with the depth
-key the Z-buffer compares: ``-1 / depth`` (perspective; affine in screen space, smaller is
-nearer) or ``depth`` (parallel).
+A face wholly inside skips both clippers; a face wholly outside one plane is dropped. The
+depth key the Z-buffer compares is ``-1 / depth`` (perspective; affine in screen space,
+smaller is nearer) or ``depth`` (parallel).
 
 References
 ----------
@@ -72,17 +73,42 @@ def clip_and_project(face_side, face_start, corner_vertex, p_world, corner_attr,
 
 
 @nb.njit(cache=True, inline="always")
-def _plane(k, x, y, depth, x_scale, y_scale, perspective, near):
-    w = depth if perspective else 1.0
+def _plane(k, v, near, width, height):
+    """Signed distance of vertex record ``v`` to clip plane ``k`` (>= 0 inside).
+
+    Plane 0 is the near plane on a camera-space record (x, y, depth, ...); planes 1-4 are the
+    image borders on a raster-space record (x, y, z_key, ...).
+    """
     if k == 0:
-        return depth - near
+        return v[2] - near
     if k == 1:
-        return w + x_scale * x
+        return v[0]
     if k == 2:
-        return w - x_scale * x
+        return width - v[0]
     if k == 3:
-        return w + y_scale * y
-    return w - y_scale * y
+        return v[1]
+    return height - v[1]
+
+
+@nb.njit(cache=True)
+def _clip_polygon(k, src, dst, n, near, width, height):
+    """Sutherland-Hodgman against plane ``k``: ``src[:n]`` -> ``dst``; returns the new count."""
+    m = 0
+    width_rec = src.shape[1]
+    for c in range(n):
+        a = src[c]
+        b = src[(c + 1) % n]
+        da = _plane(k, a, near, width, height)
+        db = _plane(k, b, near, width, height)
+        if da >= 0.0:
+            dst[m] = a
+            m += 1
+        if (da >= 0.0) != (db >= 0.0):
+            t = da / (da - db)
+            for q in range(width_rec):
+                dst[m, q] = a[q] + t * (b[q] - a[q])
+            m += 1
+    return m
 
 
 @nb.njit(cache=True)
@@ -95,13 +121,14 @@ def _clip_and_project(
     cap = len(corner_vertex) + N_PLANES * n_faces
     poly_start = np.empty(n_faces + 1, np.int64)
     poly_face = np.empty(n_faces, np.int64)
-    out = np.empty((cap, 3 + n_attr))  # x, y, depth in camera space, then the attributes
+    out = np.empty((cap, 3 + n_attr))  # raster x, y, depth key, then the attributes
     max_corners = 0
     for f in range(n_faces):
         max_corners = max(max_corners, face_start[f + 1] - face_start[f])
     # two ping-pong buffers for the clipper
     buf_a = np.empty((max_corners + N_PLANES, 3 + n_attr))
     buf_b = np.empty((max_corners + N_PLANES, 3 + n_attr))
+    m = camera_from_world
     n_polys = 0
     n_out = 0
     poly_start[0] = 0
@@ -110,47 +137,48 @@ def _clip_and_project(
             continue
         s, e = face_start[f], face_start[f + 1]
         n = e - s
-        inside_mask = (1 << N_PLANES) - 1
-        outside_all = inside_mask  # bit k set while every vertex so far is outside plane k
-        needs_clip = 0
+        # to camera space: (x, y, depth)
+        behind = 0
         for c in range(n):
             p = p_world[corner_vertex[s + c]]
-            x = camera_from_world[0, 0] * p[0] + camera_from_world[0, 1] * p[1] + camera_from_world[0, 2] * p[2] + camera_from_world[0, 3]
-            y = camera_from_world[1, 0] * p[0] + camera_from_world[1, 1] * p[1] + camera_from_world[1, 2] * p[2] + camera_from_world[1, 3]
-            z = camera_from_world[2, 0] * p[0] + camera_from_world[2, 1] * p[1] + camera_from_world[2, 2] * p[2] + camera_from_world[2, 3]
-            buf_a[c, 0], buf_a[c, 1], buf_a[c, 2] = x, y, -z
+            buf_a[c, 0] = m[0, 0] * p[0] + m[0, 1] * p[1] + m[0, 2] * p[2] + m[0, 3]
+            buf_a[c, 1] = m[1, 0] * p[0] + m[1, 1] * p[1] + m[1, 2] * p[2] + m[1, 3]
+            buf_a[c, 2] = -(m[2, 0] * p[0] + m[2, 1] * p[1] + m[2, 2] * p[2] + m[2, 3])
             for k in range(n_attr):
                 buf_a[c, 3 + k] = corner_attr[s + c, k]
+            if buf_a[c, 2] < near:
+                behind += 1
+        if behind == n:
+            continue  # wholly in front of the near plane's wrong side
+        src, dst = buf_a, buf_b
+        if behind > 0:
+            n = _clip_polygon(0, src, dst, n, near, width, height)
+            src, dst = dst, src
+            if n < 3:
+                continue
+        # to raster space: (x, y, depth key)
+        outside_all = 15
+        needs_clip = 0
+        for c in range(n):
+            depth = src[c, 2]
+            w = depth if perspective else 1.0
+            src[c, 0] = (x_scale * src[c, 0] / w + 1.0) * 0.5 * width
+            src[c, 1] = (1.0 - y_scale * src[c, 1] / w) * 0.5 * height
+            src[c, 2] = -1.0 / depth if perspective else depth
             outside = 0
-            for k in range(N_PLANES):
-                if _plane(k, x, y, -z, x_scale, y_scale, perspective, near) < 0.0:
-                    outside |= 1 << k
+            for k in range(1, N_PLANES):
+                if _plane(k, src[c], near, width, height) < 0.0:
+                    outside |= 1 << (k - 1)
             outside_all &= outside
             needs_clip |= outside
         if outside_all != 0:
-            continue  # wholly outside one plane
-        src, dst = buf_a, buf_b
-        for k in range(N_PLANES):
-            if not (needs_clip >> k) & 1:
-                continue
-            m = 0
-            for c in range(n):
-                a = src[c]
-                b = src[(c + 1) % n]
-                da = _plane(k, a[0], a[1], a[2], x_scale, y_scale, perspective, near)
-                db = _plane(k, b[0], b[1], b[2], x_scale, y_scale, perspective, near)
-                if da >= 0.0:
-                    dst[m] = a
-                    m += 1
-                if (da >= 0.0) != (db >= 0.0):
-                    t = da / (da - db)
-                    for q in range(3 + n_attr):
-                        dst[m, q] = a[q] + t * (b[q] - a[q])
-                    m += 1
-            n = m
-            src, dst = dst, src
-            if n < 3:
-                break
+            continue  # wholly off one side of the image
+        for k in range(1, N_PLANES):
+            if (needs_clip >> (k - 1)) & 1:
+                n = _clip_polygon(k, src, dst, n, near, width, height)
+                src, dst = dst, src
+                if n < 3:
+                    break
         if n < 3:
             continue
         for c in range(n):
@@ -159,14 +187,8 @@ def _clip_and_project(
         poly_face[n_polys] = f
         n_polys += 1
         poly_start[n_polys] = n_out
-    x_raster = np.empty(n_out)
-    y_raster = np.empty(n_out)
-    z_key = np.empty(n_out)
-    for v in range(n_out):
-        depth = out[v, 2]
-        w = depth if perspective else 1.0
-        x_raster[v] = (x_scale * out[v, 0] / w + 1.0) * 0.5 * width
-        y_raster[v] = (1.0 - y_scale * out[v, 1] / w) * 0.5 * height
-        z_key[v] = -1.0 / depth if perspective else depth
+    x_raster = out[:n_out, 0].copy()
+    y_raster = out[:n_out, 1].copy()
+    z_key = out[:n_out, 2].copy()
     attr = np.ascontiguousarray(out[:n_out, 3:])
     return poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy(), x_raster, y_raster, z_key, attr

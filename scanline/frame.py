@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-AOV_NAMES = ("depth", "normal", "object", "face")
+AOV_NAMES = ("depth", "normal", "object", "face", "coverage")
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,9 @@ class Frame:
         ``"depth"`` (H, W) float32, camera-space distance along the view axis (0 on background);
         ``"normal"`` (H, W, 3) float32, unit shading normal in camera space (0 on background);
         ``"object"`` (H, W) int32, object index in scene order (-1 on background);
-        ``"face"`` (H, W) int32, face index inside the object's mesh (-1 on background).
+        ``"face"`` (H, W) int32, face index inside the object's mesh (-1 on background);
+        ``"coverage"`` (H, W) int32, a diagnostic: how many polygon spans cover the pixel
+        centre, at any depth (0 on background).
     plan : RenderPlan
         What ran and why.
     timings_ms : dict

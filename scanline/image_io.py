@@ -47,6 +47,9 @@ def _channels(frame) -> tuple[np.ndarray, list[str]]:
     if "face" in aovs:
         planes.append(aovs["face"].astype(np.float32))
         names.append("face.id")
+    if "coverage" in aovs:
+        planes.append(aovs["coverage"].astype(np.float32))
+        names.append("coverage.count")
     return np.stack(planes, axis=-1).astype(np.float32), names
 
 
@@ -57,10 +60,11 @@ def check_output_path(path: str | Path) -> Path:
         raise InputError("<command line>", "output", f"expected a path ending in .exr or .png, got {str(path)!r}")
     if path.is_dir():
         raise InputError("<command line>", "output", f"expected a file path, got the folder {str(path)!r}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError("<command line>", "output", f"folder {str(folder)!r} does not exist")
-    if not os.access(folder, os.W_OK):
+    # the folder is created on writing; its nearest existing ancestor must be writable
+    folder = path.absolute().parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
         raise InputError("<command line>", "output", f"folder {str(folder)!r} is not writable")
     return path
 
@@ -90,6 +94,7 @@ def write_image(path: str | Path, frame) -> Path:
         spec = oiio.ImageSpec(width, height, 3, oiio.UINT8)
         encoded = linear_to_srgb(pixels[..., :3].astype(np.float64))
         data = np.ascontiguousarray(np.round(encoded * 255.0).astype(np.uint8))
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
     os.close(fd)
     try:

@@ -45,7 +45,8 @@ class RenderOptions:
     specular : {"blinn", "phong"} or None
         Specular model of the whole scene.
     aovs : tuple of str
-        Any of ``"depth"``, ``"normal"``, ``"object"``, ``"face"``.
+        Any of ``"depth"``, ``"normal"``, ``"object"``, ``"face"``, and the diagnostic
+        ``"coverage"`` (spans covering each pixel centre, all depths).
     threads : int or None
         Threads for the parallel kernels (all cores when None).
     band_height : int or None
@@ -262,13 +263,14 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
     ids = {"object", "face"} & want
     obj = np.full((height, width) if ids else (0, 0), -1, np.int32)
     face = np.full((height, width) if ids else (0, 0), -1, np.int32)
+    coverage = np.zeros((height, width) if "coverage" in want else (0, 0), np.int32)
     scan_bands(
         edges.poly, edges.first_line, edges.last_line, edges.x0, edges.z0, edges.dx, edges.dz,
         edges.a0, edges.da, edges.line_start, edges.line_edge, edges.band_height, plan.threads,
         max(polygons.count, 1), polygons.poly_face, prepared.face_object, face_side,
         prepared.object_shading, face_rgb, prepared.n_face_world, lights, view.as_array(),
         np.ascontiguousarray(view.camera_from_world[:3, :3]), 3 if n_attr == 6 else -1,
-        rgb, depth, normal, obj, face,
+        rgb, depth, normal, obj, face, coverage,
     )  # fmt: skip
     clock.lap("scan")
 
@@ -279,6 +281,8 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
         aovs["normal"] = normal
     if "object" in want:
         aovs["object"] = obj
+    if "coverage" in want:
+        aovs["coverage"] = coverage
     if "face" in want:
         aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
     return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total())

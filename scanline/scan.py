@@ -41,13 +41,15 @@ def scan_bands(
     e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
     band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
     n_face, lights, view, camera_from_world, normal_slot,
-    out_rgb, out_depth, out_normal, out_object, out_face,
+    out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
 ):  # fmt: skip
     """Resolve visibility and shade every pixel of the image, band by band.
 
     ``out_rgb`` (H, W, 3) must hold the background on entry. The AOV outputs
     ``out_depth`` (H, W), ``out_normal`` (H, W, 3), ``out_object`` and ``out_face`` (H, W) are
-    written only when their first dimension is not zero (pass ``(0, 0)`` arrays to skip them).
+    written only when their first dimension is not zero (pass ``(0, 0)`` arrays to skip them),
+    and so is the diagnostic ``out_coverage`` (H, W): how many spans cover each pixel centre,
+    whatever their depth (1 everywhere inside a watertight mesh seen from outside).
     ``normal_slot`` is the attribute column of the interpolated normal of Gouraud polygons
     (-1 when not carried).
     """
@@ -64,7 +66,7 @@ def scan_bands(
                 e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
                 line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
                 lights, view, camera_from_world, normal_slot,
-                out_rgb, out_depth, out_normal, out_object, out_face, width,
+                out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
             )  # fmt: skip
 
 
@@ -73,7 +75,7 @@ def _scan_band(
     open_slot, line_begin, line_end, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0,
     e_da, line_start, line_edge, poly_face, face_object, face_side, object_shading,
     face_rgb, n_face, lights, view, camera_from_world, normal_slot,
-    out_rgb, out_depth, out_normal, out_object, out_face, width,
+    out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
 ):  # fmt: skip
     n_attr = e_a0.shape[1]
     capacity = line_start[line_end] - line_start[line_begin]
@@ -98,34 +100,19 @@ def _scan_band(
     want_depth = out_depth.shape[0] > 0
     want_normal = out_normal.shape[0] > 0
     want_ids = out_object.shape[0] > 0
+    want_coverage = out_coverage.shape[0] > 0
 
     for j in range(line_begin, line_end):
         # 1. add the edges entering this line, seeded from their exact start values
-        for k in range(line_start[j], line_start[j + 1]):
-            e = line_edge[k]
-            steps = j - e_first[e]
-            act_edge[n_active] = e
-            act_x[n_active] = e_x0[e] + steps * e_dx[e]
-            act_z[n_active] = e_z0[e] + steps * e_dz[e]
-            for q in range(n_attr):
-                act_a[n_active, q] = e_a0[e, q] + steps * e_da[e, q]
-            n_active += 1
+        n_active = enter_edges(
+            j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
+            act_edge, act_x, act_z, act_a, n_active,
+        )  # fmt: skip
         if n_active == 0:
             continue
 
         # 2. keep the list sorted by x (insertion sort: one pass when nothing crossed)
-        for a in range(1, n_active):
-            if act_x[a] >= act_x[a - 1]:
-                continue
-            e, x, z = act_edge[a], act_x[a], act_z[a]
-            values = act_a[a].copy()
-            b = a
-            while b > 0 and act_x[b - 1] > x:
-                act_edge[b], act_x[b], act_z[b] = act_edge[b - 1], act_x[b - 1], act_z[b - 1]
-                act_a[b] = act_a[b - 1]
-                b -= 1
-            act_edge[b], act_x[b], act_z[b] = e, x, z
-            act_a[b] = values
+        sort_active(act_edge, act_x, act_z, act_a, n_active)
 
         # 3. pair each polygon's crossings into spans (even-odd rule)
         n_spans = 0
@@ -156,6 +143,9 @@ def _scan_band(
                 continue
             dzdx = (span_zr[s] - span_zl[s]) / (xr - xl)
             face = poly_face[span_poly[s]]
+            if want_coverage:
+                for i in range(i0, i1):
+                    out_coverage[j, i] += 1
             for i in range(i0, i1):
                 z = span_zl[s] + (i + 0.5 - xl) * dzdx
                 if z < line_z[i] or (
@@ -212,18 +202,72 @@ def _scan_band(
                 _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
 
         # 6. step the active edges to the next line; drop those that end here
-        kept = 0
-        for a in range(n_active):
-            e = act_edge[a]
-            if e_last[e] <= j:
-                continue
-            act_edge[kept] = e
-            act_x[kept] = act_x[a] + e_dx[e]
-            act_z[kept] = act_z[a] + e_dz[e]
-            for q in range(n_attr):
-                act_a[kept, q] = act_a[a, q] + e_da[e, q]
-            kept += 1
-        n_active = kept
+        n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)
+
+
+@nb.njit(cache=True, inline="always")
+def enter_edges(
+    j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
+    act_edge, act_x, act_z, act_a, n_active,
+):  # fmt: skip
+    """Append the edges of line ``j``'s bucket to the active list; return its new length.
+
+    An edge entering at a band start is seeded from its exact start values, not stepped.
+    """
+    n_attr = act_a.shape[1]
+    for k in range(line_start[j], line_start[j + 1]):
+        e = line_edge[k]
+        steps = j - e_first[e]
+        act_edge[n_active] = e
+        act_x[n_active] = e_x0[e] + steps * e_dx[e]
+        act_z[n_active] = e_z0[e] + steps * e_dz[e]
+        for q in range(n_attr):
+            act_a[n_active, q] = e_a0[e, q] + steps * e_da[e, q]
+        n_active += 1
+    return n_active
+
+
+@nb.njit(cache=True, inline="always")
+def sort_active(act_edge, act_x, act_z, act_a, n_active):
+    """Insertion sort of the active list by x: one pass when coherence holds."""
+    n_attr = act_a.shape[1]
+    for a in range(1, n_active):
+        if act_x[a] >= act_x[a - 1]:
+            continue
+        e, x, z = act_edge[a], act_x[a], act_z[a]
+        b = a
+        while b > 0 and act_x[b - 1] > x:
+            b -= 1
+        # rotate slots b..a right by one, attributes included
+        for q in range(n_attr):
+            value = act_a[a, q]
+            for c in range(a, b, -1):
+                act_a[c, q] = act_a[c - 1, q]
+            act_a[b, q] = value
+        for c in range(a, b, -1):
+            act_edge[c], act_x[c], act_z[c] = act_edge[c - 1], act_x[c - 1], act_z[c - 1]
+        act_edge[b], act_x[b], act_z[b] = e, x, z
+
+
+@nb.njit(cache=True, inline="always")
+def advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active):
+    """Step the active edges from line ``j`` to ``j + 1`` and drop those ending on ``j``.
+
+    The order of the survivors is kept; returns the new length.
+    """
+    n_attr = act_a.shape[1]
+    kept = 0
+    for a in range(n_active):
+        e = act_edge[a]
+        if e_last[e] <= j:
+            continue
+        act_edge[kept] = e
+        act_x[kept] = act_x[a] + e_dx[e]
+        act_z[kept] = act_z[a] + e_dz[e]
+        for q in range(n_attr):
+            act_a[kept, q] = act_a[a, q] + e_da[e, q]
+        kept += 1
+    return kept
 
 
 @nb.njit(cache=True, inline="always")

@@ -1,0 +1,39 @@
+"""Shared fixtures and helpers for the test suite."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--regenerate-goldens", action="store_true", default=False,
+        help="rewrite tests/goldens/ from the current renderer instead of comparing",
+    )  # fmt: skip
+
+
+@pytest.fixture
+def regenerate_goldens(request) -> bool:
+    return bool(request.config.getoption("--regenerate-goldens"))
+
+
+def scene_text(body: str, *, width: int = 48, height: int = 40, camera: str = "") -> str:
+    """A scene file with a default camera at z = 4 looking at the origin."""
+    camera = camera or 'eye = [0.0, 0.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0'
+    return f"[camera]\n{camera}\nwidth = {width}\nheight = {height}\n\n{body}"
+
+
+def assert_finite(frame) -> None:
+    """No NaN or infinity in any output channel."""
+    assert np.isfinite(frame.rgb).all()
+    for name, aov in frame.aovs.items():
+        assert np.isfinite(aov).all(), name
+
+
+os.environ.setdefault("PYTHONHASHSEED", "0")
