@@ -80,7 +80,7 @@ intensity = 1.5
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
-@pytest.mark.parametrize("interpolation", ["screen", "perspective"])
+@pytest.mark.parametrize("interpolation", ["screen", "noperspective", "perspective"])
 def test_lambertian_quad_at_60_degrees(gl_available, shading, interpolation):
     scene = _scene(_QUAD.format(divisions=1, shading=shading) + _SUN_60)
     rgb = _render(scene, interpolation=interpolation)
@@ -165,7 +165,7 @@ def test_the_renderer_reports_what_ran(gl_available):
     try:
         info = renderer.info()
         assert "llvmpipe" in info["gl_renderer"]
-        assert info["qualifier"] == "noperspective" and info["msaa"] == 4
+        assert info["interpolation"] == "screen" and info["msaa"] == 4
         assert info["lp_num_threads"] >= 1
         assert set(info["setup"]) >= {"context_s", "compile_s", "upload_s", "first_frame_s"}
         times = renderer.time_frames(repeats=3, warmup=1)

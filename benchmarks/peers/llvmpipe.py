@@ -21,13 +21,26 @@ open objects are drawn from both sides, and the one seen from behind (Newell nor
 from the eye, tested at the barycentre as in ``scanline/cull.py``) is lit with its normals
 flipped towards the viewer.
 
-Interpolation: the thesis interpolates in screen space, OpenGL perspective-correctly. The
-default ``interpolation="screen"`` puts the ``noperspective`` qualifier on the interpolated
-shading attributes (Gouraud colours, Phong normals), like the scanline renderer;
-``"perspective"`` leaves OpenGL's default (``smooth``). Either way the Phong shader lights the
-pixel's exact surface point (position interpolated perspective-correctly), as the scanline
-renderer does when it reconstructs the point from the pixel's depth. The choice is recorded
-in :meth:`LlvmpipeRenderer.info`.
+Interpolation: the thesis interpolates in screen space, OpenGL perspective-correctly.
+``interpolation`` chooses how the shading attributes (Gouraud colours, Phong normals) are
+interpolated:
+
+``"screen"`` (default)
+    Screen-space linear, like the thesis and the scanline renderer, computed with OpenGL's
+    robust perspective-correct path: the vertex shader sends ``(a w, w)`` and the fragment
+    shader divides (for Phong normals the division is skipped: the normal is renormalised
+    anyway), so it costs one extra varying for Gouraud and nothing for Phong.
+``"noperspective"``
+    The same maths by GLSL's ``noperspective`` qualifier. On Mesa 22.3's llvmpipe it
+    produces NaN pixels along some triangle edges on scenes with a large floor that leaves
+    the view (``scenes/thesis/cylinder-spots.toml``: 195 pixels at 900 x 900, Gouraud and
+    Phong); kept to measure and report that, not as the default.
+``"perspective"``
+    OpenGL's default ``smooth``.
+
+Either way the Phong shader lights the pixel's exact surface point (position interpolated
+perspective-correctly), as the scanline renderer does when it reconstructs the point from the
+pixel's depth. The choice is recorded in :meth:`LlvmpipeRenderer.info`.
 
 Differences from the scanline renderer that remain (measured on the 760-face sphere at
 400 x 400, one point light, ``interpolation="screen"``; max abs difference in linear RGB):
@@ -89,7 +102,8 @@ from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
 from scanline.scene import Scene, load_scene
 from scanline.triangulate import triangulate
 
-INTERPOLATIONS = {"screen": "noperspective", "perspective": "smooth"}
+#: interpolation -> the GLSL qualifier of the interpolated shading attributes
+INTERPOLATIONS = {"screen": "smooth", "noperspective": "noperspective", "perspective": "smooth"}
 MSAA_SAMPLES = (0, 4)
 MAX_LIGHTS = 64  # lights are unrolled into the shaders; beyond this, compile time explodes
 _FLAT, _GOURAUD, _PHONG = SHADING_CODES["flat"], SHADING_CODES["gouraud"], SHADING_CODES["phong"]
@@ -238,26 +252,47 @@ in vec3 in_n_corner_world;
 in vec3 in_n_face_world;
 in vec3 in_p_centroid_world;
 in int in_object;
+#if WEIGHTED
+smooth out vec4 v_rgb_w;  // (rgb w, w): their perspective-correct ratio is screen-linear rgb
+#else
 {colour_qualifier} out vec3 v_rgb;
+#endif
 
 void main() {
     gl_Position = u_clip_from_world * vec4(in_p_world, 1.0);
     float side = seen_side(in_n_face_world, in_p_centroid_world);
 #if FLAT
     // one evaluation per face: at its barycentre, with its Newell normal
-    v_rgb = shade(in_p_centroid_world, side * in_n_face_world, to_viewer(in_p_centroid_world),
-                  material(in_object));
+    vec3 rgb = shade(in_p_centroid_world, side * in_n_face_world, to_viewer(in_p_centroid_world),
+                     material(in_object));
 #else
     // one evaluation per corner, with its crease-averaged normal
-    v_rgb = shade(in_p_world, side * in_n_corner_world, to_viewer(in_p_world), material(in_object));
+    vec3 rgb = shade(in_p_world, side * in_n_corner_world, to_viewer(in_p_world),
+                     material(in_object));
+#endif
+#if WEIGHTED
+    v_rgb_w = vec4(rgb * gl_Position.w, gl_Position.w);
+#else
+    v_rgb = rgb;
 #endif
 }
 """
 
-_FRAGMENT_LIT = """#version 330 core
+_FRAGMENT_LIT = """
+#if WEIGHTED
+smooth in vec4 v_rgb_w;
+#else
 {colour_qualifier} in vec3 v_rgb;
+#endif
 out vec4 f_rgba;
-void main() { f_rgba = vec4(v_rgb, 1.0); }
+
+void main() {
+#if WEIGHTED
+    f_rgba = vec4(v_rgb_w.rgb / v_rgb_w.w, 1.0);
+#else
+    f_rgba = vec4(v_rgb, 1.0);
+#endif
+}
 """
 
 _VERTEX_PHONG = """
@@ -279,7 +314,13 @@ flat out float v_n;
 void main() {
     gl_Position = u_clip_from_world * vec4(in_p_world, 1.0);
     v_p_world = in_p_world;
+#if WEIGHTED
+    // n w interpolated perspective-correctly is the screen-linear normal divided by the
+    // screen-linear w: the same direction, and the fragment shader normalises it
+    v_n_world = in_n_corner_world * gl_Position.w;
+#else
     v_n_world = in_n_corner_world;
+#endif
     v_side = seen_side(in_n_face_world, in_p_centroid_world);
     Material m = material(in_object);
     v_ka = m.ka;
@@ -334,10 +375,15 @@ def _light_code(scene: Scene) -> tuple[str, list]:
     return "".join(blocks), direct
 
 
-def _shader_sources(scene: Scene, view: View, technique: int, qualifier: str) -> tuple[str, str]:
+def _shader_sources(
+    scene: Scene, view: View, technique: int, interpolation: str
+) -> tuple[str, str]:
     """Vertex and fragment shader source for one shading technique (0 flat, 1 gouraud, 2 phong)."""
     code, direct = _light_code(scene)
+    qualifier = INTERPOLATIONS[interpolation]
+    weighted = interpolation == "screen" and technique != _FLAT
     defines = (
+        f"#define WEIGHTED {int(weighted)}\n"
         f"#define PERSPECTIVE {int(view.perspective)}\n"
         f"#define SPECULAR_PHONG {int(scene.specular == 'phong')}\n"
         f"#define FLAT {int(technique == _FLAT)}\n"
@@ -356,7 +402,7 @@ def _shader_sources(scene: Scene, view: View, technique: int, qualifier: str) ->
     colour = "flat" if technique == _FLAT else qualifier
     return (
         common + _VERTEX_LIT.replace("{colour_qualifier}", colour),
-        _FRAGMENT_LIT.replace("{colour_qualifier}", colour),
+        _HEADER + defines + _FRAGMENT_LIT.replace("{colour_qualifier}", colour),
     )
 
 
@@ -457,9 +503,10 @@ class LlvmpipeRenderer:
         Override every object's technique (None keeps the scene's).
     msaa : {0, 4}
         Samples per pixel of multisample antialiasing (0: one sample at the pixel centre).
-    interpolation : {"screen", "perspective"}
-        ``noperspective`` (screen space, like the thesis and the scanline renderer) or
-        OpenGL's perspective-correct ``smooth``.
+    interpolation : {"screen", "noperspective", "perspective"}
+        Screen-space interpolation of the shading attributes, like the thesis and the
+        scanline renderer (by w-weighting, or by the ``noperspective`` qualifier), or
+        OpenGL's perspective-correct ``smooth`` (see the module docstring).
     threads : int or None
         ``LP_NUM_THREADS`` for llvmpipe (see :func:`use_threads`); must be the same for every
         renderer of a process, since llvmpipe reads it once.
@@ -512,11 +559,10 @@ class LlvmpipeRenderer:
         setup["prepare_s"], clock = _lap(clock)
 
         # Compile one program per technique in use
-        qualifier = INTERPOLATIONS[interpolation]
         techniques = sorted({technique for technique, _, _, _ in geometry.groups})
         self.programs = {}
         for technique in techniques:
-            vertex, fragment = _shader_sources(scene, self.view, technique, qualifier)
+            vertex, fragment = _shader_sources(scene, self.view, technique, interpolation)
             self.programs[technique] = self.ctx.program(
                 vertex_shader=vertex, fragment_shader=fragment
             )
@@ -624,6 +670,7 @@ class LlvmpipeRenderer:
             "msaa": self.msaa,
             "interpolation": self.interpolation,
             "qualifier": INTERPOLATIONS[self.interpolation],
+            "screen_space_by_w_weighting": self.interpolation == "screen",
             "triangles": self.triangle_count,
             "depth_range": [self.near, self.far],
             "setup": dict(self.setup_seconds),

@@ -71,7 +71,7 @@ def time_repeated(run: Callable[[], object], *, repeats: int, warmup: int) -> Fr
 
 
 def machine_info() -> dict:
-    """What the numbers were measured on: CPU model, core counts, OS and Python."""
+    """What the numbers were measured on: CPU model, core counts, OS, Python and the load."""
     model = platform.processor() or ""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
@@ -87,4 +87,6 @@ def machine_info() -> dict:
         "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "platform": platform.platform(),
         "python": platform.python_version(),
+        # other work on the machine while measuring (1, 5, 15 minute averages)
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
