@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # benchmarks/ is not an installed package
     sys.path.insert(0, str(ROOT))
 
-from benchmarks.peers import llvmpipe, mitsuba_peer  # noqa: E402
+from benchmarks.peers import PeerUnavailable, llvmpipe, mitsuba_peer, run_peer  # noqa: E402
 from scanline.scene import parse_scene  # noqa: E402
 
 
@@ -33,7 +33,7 @@ def gl_available():
     try:
         llvmpipe.use_threads()
         ctx = llvmpipe.create_context()
-    except llvmpipe.PeerUnavailable as error:
+    except PeerUnavailable as error:
         pytest.skip(str(error))
     ctx.release()
 
@@ -178,12 +178,10 @@ def test_the_renderer_reports_what_ran(gl_available):
 @pytest.fixture(scope="module")
 def mitsuba_available():
     pytest.importorskip("mitsuba", exc_type=ImportError)
-    from crosscheck import to_mitsuba
-
     try:
-        to_mitsuba.mi()
-    except Exception as error:  # no libLLVM for llvm_ad_rgb, or a plugin that cannot load
-        pytest.skip(f"Mitsuba's llvm_ad_rgb variant is unavailable ({error})")
+        mitsuba_peer.load_mitsuba()
+    except PeerUnavailable as error:
+        pytest.skip(str(error))
 
 
 def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available):
@@ -228,3 +226,17 @@ def test_pyrender_peer_draws_our_geometry_the_right_way_up(pyrender_available):
         assert renderer.time_frames(repeats=2, warmup=0).median > 0.0
     finally:
         renderer.release()
+
+
+def test_run_peer_times_a_scene_in_its_own_process(gl_available, tmp_path):
+    path = tmp_path / "quad.toml"
+    path.write_text(_camera() + _QUAD.format(divisions=1, shading="gouraud") + _SUN_60)
+    image = tmp_path / "quad.npy"
+    record = run_peer(
+        "llvmpipe", str(path), "--width", "32", "--height", "24", "--repeats", "3",
+        "--warmup", "1", "--image", str(image),
+    )  # fmt: skip
+    assert record["peer"] == "llvmpipe" and record["width"] == 32
+    assert record["frame"]["repeats"] == 3 and record["frame"]["median_s"] > 0.0
+    assert record["machine"]["cpu_count"] >= 1
+    assert np.load(image).shape == (24, 32, 3)

@@ -96,6 +96,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.peers import PeerUnavailable
 from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
 from scanline.camera import View, make_view
 from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
@@ -108,10 +109,6 @@ MSAA_SAMPLES = (0, 4)
 MAX_LIGHTS = 64  # lights are unrolled into the shaders; beyond this, compile time explodes
 _FLAT, _GOURAUD, _PHONG = SHADING_CODES["flat"], SHADING_CODES["gouraud"], SHADING_CODES["phong"]
 _BIG = 3.0e38  # stands in for an unbounded flap (uniforms are float32)
-
-
-class PeerUnavailable(RuntimeError):
-    """moderngl is missing or no headless EGL context can be created on this machine."""
 
 
 def use_threads(threads: int | None = None) -> int:

@@ -30,9 +30,28 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.peers import PeerUnavailable
 from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
 
 SPP_LEVELS = (1, 4, 16, 64)
+
+
+def load_mitsuba():
+    """The ``mitsuba`` module on ``llvm_ad_rgb`` with crosscheck's thesis plugins registered.
+
+    Raises
+    ------
+    PeerUnavailable
+        When Mitsuba is not installed or its LLVM variant cannot start (no libLLVM).
+    """
+    try:
+        from crosscheck import to_mitsuba
+    except ImportError as error:
+        raise PeerUnavailable(f"Mitsuba or the crosscheck converter is missing ({error})") from None
+    try:
+        return to_mitsuba.mi()  # sets llvm_ad_rgb and registers the thesis plugins
+    except Exception as error:  # Dr.Jit reports a missing LLVM in several ways
+        raise PeerUnavailable(f"Mitsuba's llvm_ad_rgb variant cannot start ({error})") from None
 
 
 class MitsubaPeer:
@@ -66,11 +85,11 @@ class MitsubaPeer:
         jitter: bool = False,
         threads: int | None = None,
     ) -> None:
+        self._mi = load_mitsuba()
         import drjit as dr
 
         from crosscheck import to_mitsuba
 
-        self._mi = to_mitsuba.mi()  # sets llvm_ad_rgb and registers the thesis plugins
         if threads is not None:
             dr.set_thread_count(int(threads))
         self.reference = reference
@@ -209,12 +228,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image-dir", help="save each spp's image here (.npy)")
     parser.add_argument("--json", help="also write the record to this file")
     args = parser.parse_args(argv)
-    record = measure(
-        args.scene, spp_levels=tuple(args.spp), width=args.width, height=args.height,
-        shading=args.shading, reference=args.reference, jitter=args.jitter,
-        threads=args.threads, repeats=args.repeats, warmup=args.warmup,
-        image_dir=args.image_dir,
-    )  # fmt: skip
+    try:
+        record = measure(
+            args.scene, spp_levels=tuple(args.spp), width=args.width, height=args.height,
+            shading=args.shading, reference=args.reference, jitter=args.jitter,
+            threads=args.threads, repeats=args.repeats, warmup=args.warmup,
+            image_dir=args.image_dir,
+        )  # fmt: skip
+    except PeerUnavailable as error:
+        print(f"mitsuba peer unavailable: {error}", file=sys.stderr)
+        return 3
     text = json.dumps(record, indent=2)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")

@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             args.scene, width=args.width, height=args.height, shading=args.shading,
             repeats=args.repeats, warmup=args.warmup,
         )  # fmt: skip
-    except ImportError as error:
+    except ImportError as error:  # pyrender (an optional extra) is not installed
         print(f"pyrender peer unavailable: {error}", file=sys.stderr)
         return 3
     text = json.dumps(record, indent=2)
