@@ -105,6 +105,9 @@ def write_image(path: str | Path, frame) -> Path:
         out.close()
         if not ok:
             raise OSError(f"cannot write {path}: {oiio.geterror()}")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600 files; an image is for everyone
         os.replace(temp, path)
     finally:
         if os.path.exists(temp):
