@@ -7,7 +7,19 @@ The command-line front end prints ``str(error)`` on one line and exits with stat
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")  # a TOML bare key: written without quotes
+
+
+def one_line(text: str) -> str:
+    """``text`` with every character that is not printable escaped (``\\n``, ``\\x85``...)."""
+    if text.isprintable():
+        return text
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
+    )
 
 
 class InputError(ValueError):
@@ -27,20 +39,28 @@ class InputError(ValueError):
     def __init__(self, file: str | Path, key: str, expected: str) -> None:
         self.file = str(file)
         self.key = key
-        self.expected = " ".join(str(expected).split())  # one line, always
+        self.expected = one_line(" ".join(str(expected).split()))  # one line, always
         super().__init__(str(self))
 
     def __str__(self) -> str:
-        where = f"{self.file}: {self.key}" if self.key else self.file
+        file = one_line(self.file)  # a file name may hold a line break
+        where = f"{file}: {one_line(self.key)}" if self.key else file
         return f"{where}: {self.expected}"
 
 
 def key_path(location: tuple[str | int, ...]) -> str:
-    """Format a location tuple as ``objects[2].material.kd[1]``."""
+    """Format a location tuple as ``objects[2].material.kd[1]``.
+
+    Keys that TOML would need quotes for are quoted as TOML writes them:
+    ``materials."car paint".kd``.
+    """
     out = ""
     for part in location:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += ("." if out else "") + str(part)
+            text = str(part)
+            if not _BARE_KEY.fullmatch(text):
+                text = '"' + one_line(text.replace("\\", "\\\\").replace('"', '\\"')) + '"'
+            out += ("." if out else "") + text
     return out

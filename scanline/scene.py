@@ -54,7 +54,8 @@ MAX_VERTICES = 2**22  # vertices in a whole scene
 MAX_CORNERS = 2**24  # face corners (vertex references) in a whole scene
 MAX_OBJECTS = 4096
 MAX_LIGHTS = 256
-MAX_SCENE_BYTES = 16 * 2**20
+MAX_PRIMITIVE_FACES = 2**18  # one primitive (sphere 512 x 512); built in Python, so kept modest
+MAX_SCENE_BYTES = 2**20  # 1 MiB: TOML is parsed in Python; big meshes belong in mesh files
 MAX_ABS = 1e9  # every number in a scene file lies in [-MAX_ABS, MAX_ABS]
 MIN_LENGTH = 1e-12  # shortest direction vector accepted (it gets normalised)
 MAX_STRING = 4096
@@ -567,6 +568,12 @@ class SceneSpec(_Strict):
         for i, obj in enumerate(self.objects):
             if obj.primitive is not None:
                 counts = primitive_counts(obj.primitive, obj.primitive_parameters())
+                if counts[1] > MAX_PRIMITIVE_FACES:
+                    raise _KeyedError(
+                        ("objects", i),
+                        f"expected a primitive of at most {MAX_PRIMITIVE_FACES} faces, got "
+                        f"{counts[1]} (use a mesh file for more)",
+                    )
             elif obj.points is not None:
                 counts = (len(obj.points), len(obj.faces), sum(len(f) for f in obj.faces))
             else:
@@ -1073,7 +1080,8 @@ def scene_json_schema() -> dict:
     limits = {
         "max_side_px": MAX_SIDE_PX, "max_pixels": MAX_PIXELS, "max_faces": MAX_FACES,
         "max_vertices": MAX_VERTICES, "max_corners": MAX_CORNERS, "max_objects": MAX_OBJECTS,
-        "max_lights": MAX_LIGHTS, "max_scene_bytes": MAX_SCENE_BYTES,
+        "max_lights": MAX_LIGHTS, "max_primitive_faces": MAX_PRIMITIVE_FACES,
+        "max_scene_bytes": MAX_SCENE_BYTES,
         "max_mesh_bytes": MAX_MESH_BYTES, "max_abs": MAX_ABS,
     }  # fmt: skip
     schema["description"] = (

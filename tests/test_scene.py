@@ -406,7 +406,8 @@ MISTAKES = [
     ("negative intensity", "intensity = 0.1", "intensity = -0.1", "lights[0].intensity", "expected a number in [0, 1e+09], got -0.1"),
     ("unknown specular", "[camera]", '[render]\nspecular = "cook-torrance"\n[camera]', "render.specular", 'expected one of "blinn" or "phong", got "cook-torrance"'),
     ("unknown render option", "[camera]", "[render]\nshadows = true\n[camera]", "render.shadows", "unknown key (expected one of: specular)"),
-    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected at most 4194304 vertices (left of the scene limit), got 8384514"),
+    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected a primitive of at most 262144 faces, got 8388608 (use a mesh file for more)"),
+    ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 1024', "objects[0]", "got 1048576"),
 ]  # fmt: skip
 
 
@@ -466,10 +467,10 @@ def test_limits_on_objects_and_lights(monkeypatch):
 
 
 def test_many_primitives_exhaust_the_face_budget():
-    big = '[[objects]]\nprimitive = "sphere"\nslices = 2048\nstacks = 1024\n'
-    error = rejected(BASE + big * 2)  # 2 097 152 faces each: the first fits, the second does not
-    assert error.key == "objects[4]"
-    assert f"expected at most {MAX_FACES - 767 - 2097152} faces" in error.expected
+    big = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 512\n'  # 262 144 faces
+    error = rejected(BASE + big * 16)  # 15 fit beside BASE's 767 faces, the 16th does not
+    assert error.key == "objects[18]"
+    assert f"expected at most {MAX_FACES - 767 - 15 * 512 * 512} faces" in error.expected
 
 
 # --- files --------------------------------------------------------------------------------------

@@ -1,0 +1,448 @@
+"""Hostile input: fuzz the scene loader and the mesh readers (issue 5, part 4).
+
+Every input, however broken, must either load (and then hold only finite numbers within the
+documented limits) or raise :class:`~scanline.errors.InputError` whose message is one line
+naming the file. Any other exception is a crash, and a slow input is a hang (hypothesis'
+deadline). Three kinds of input:
+
+- **structured mutations** of a valid scene: values replaced by wrong types, NaN, infinities,
+  huge, tiny and negative numbers; keys deleted, unknown keys added, known keys added at the
+  wrong level; values nested in arrays or tables where they should not be; entries duplicated;
+- **byte-level mutations** of a valid scene file: bytes flipped, inserted, deleted, duplicated,
+  the file truncated, TOML-significant tokens spliced in;
+- **byte-level mutations** of mesh files (OBJ, ASCII PLY, binary PLY of both byte orders), plus
+  header counts replaced by lies.
+
+The fast form (the default, in CI) runs a bounded, derandomised number of examples; with
+``STRESS_FULL=1`` (``make stress``) it runs many more, randomly, and writes the figures (inputs
+tried, loaded, rejected, crashes) to ``benchmarks/results/fuzz.json``.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import json
+import math
+import os
+import re
+import shutil
+import tomllib
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from scanline.errors import InputError, one_line
+from scanline.mesh_io import MeshBudget, read_mesh
+from scanline.scene import MAX_CORNERS, MAX_FACES, MAX_PIXELS, MAX_VERTICES, Scene, load_scene
+
+FULL = os.environ.get("STRESS_FULL") == "1"
+DATA = Path(__file__).parent.parent / "data"
+RESULTS = Path(__file__).parent.parent.parent / "benchmarks" / "results" / "fuzz.json"
+
+EXAMPLES = {"structured": 20000, "scene_bytes": 10000, "mesh_bytes": 10000} if FULL else {
+    "structured": 300, "scene_bytes": 200, "mesh_bytes": 250,
+}  # fmt: skip
+
+SETTINGS = dict(
+    deadline=datetime.timedelta(seconds=3),  # a slower input counts as a hang
+    derandomize=not FULL,  # CI is deterministic; the full run explores
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+MESHES = ["cube.obj", "pyramid-vtvn.obj", "cube-ascii.ply", "cube-le.ply", "cube-be.ply",
+          "pyramid-mixed-le.ply"]  # fmt: skip
+
+SEED_TEXT = """
+[camera]
+eye = [0, 1.5, 6]
+look_at = [0, 0, 0]
+up = [0, 1, 0]
+fov = 40
+width = 48
+height = 32
+background = [0.1, 0.1, 0.2]
+
+[materials.red]
+ka = 0.1
+kd = [0.8, 0.1, 0.1]
+ks = 0.4
+n = 40
+
+[[objects]]
+primitive = "sphere"
+slices = 12
+stacks = 6
+material = "red"
+
+[[objects]]
+primitive = "cube"
+scale = [1, 2, 0.5]
+rotate = {y = 30, x = 10}
+translate = [1, 0, 0]
+shading = "flat"
+material = { kd = 0.5, ks = [0.1, 0.2, 0.3], n = 20, kt = 0.2 }
+
+[[objects]]
+points = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]]
+faces = [[0, 1, 2, 3, 4, 5]]
+type = "open"
+
+[[objects]]
+mesh = "meshes/cube.obj"
+rotate = [0, 45, 0]
+shading = "gouraud"
+crease_angle = 30
+
+[[objects]]
+mesh = "meshes/pyramid-mixed-le.ply"
+scale = 0.5
+
+[[lights]]
+type = "ambient"
+intensity = 0.1
+
+[[lights]]
+type = "point"
+position = [2, 3, 4]
+attenuation = [0, 1, 0]
+
+[[lights]]
+type = "directional"
+direction = [0, -1, -1]
+intensity = [1, 0.9, 0.8]
+
+[[lights]]
+type = "spot"
+position = [0, 5, 0]
+direction = [0, -1, 0]
+exponent = 5
+cutoff = 30
+flaps = { x = [-1, 1], z = [-2, 2] }
+
+[render]
+specular = "blinn"
+"""
+SEED = tomllib.loads(SEED_TEXT)
+
+# --- what happened, for the report -------------------------------------------------------------
+
+COUNTS: dict[str, Counter] = {kind: Counter() for kind in EXAMPLES}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _write_figures():
+    yield
+    if not FULL:
+        return
+    total = Counter()
+    for counts in COUNTS.values():
+        total.update(counts)
+    figures = {
+        "command": "make stress  (STRESS_FULL=1 python -m pytest -q tests/stress)",
+        "kinds": {kind: dict(counts) for kind, counts in COUNTS.items()},
+        "total": {key: total[key] for key in ("tried", "loaded", "rejected", "crashes")},
+    }
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    temporary = RESULTS.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(figures, indent=2) + "\n")
+    temporary.replace(RESULTS)
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    """A folder with the mesh files the seed scene refers to."""
+    root = tmp_path_factory.mktemp("hostile")
+    (root / "meshes").mkdir()
+    for name in MESHES:
+        shutil.copy(DATA / name, root / "meshes" / name)
+    return root
+
+
+def _check_loaded(scene: Scene) -> None:
+    """What a scene that loads must hold: finite numbers, within the limits."""
+    cam = scene.camera
+    assert 1 <= cam.width_px and 1 <= cam.height_px and cam.width_px * cam.height_px <= MAX_PIXELS
+    for array in (cam.eye, cam.look_at, cam.up, cam.background_linear):
+        assert np.isfinite(array).all()
+    assert np.isfinite([cam.fov_deg, cam.view_height, cam.near]).all()
+    faces = vertices = 0
+    for obj in scene.objects:
+        mesh = obj.mesh
+        assert np.isfinite(mesh.points).all() and np.isfinite(obj.world_from_model).all()
+        lengths = np.diff(mesh.face_start)
+        assert (lengths >= 3).all()
+        assert len(mesh.face_vertices) == 0 or (
+            mesh.face_vertices.min() >= 0 and mesh.face_vertices.max() < len(mesh.points)
+        )
+        for value in (obj.material.ka, obj.material.kd, obj.material.ks, obj.material.kt):
+            assert np.isfinite(value).all() and (value >= 0).all()
+        assert (obj.material.kt <= 1).all()
+        faces += mesh.face_count
+        vertices += len(mesh.points)
+    assert faces <= MAX_FACES and vertices <= MAX_VERTICES
+    for light in scene.lights:
+        assert np.isfinite(light.intensity).all() and np.isfinite(light.position).all()
+        assert np.isfinite(light.direction).all() and np.isfinite(light.attenuation).all()
+        if light.kind in ("directional", "spot"):
+            assert math.isclose(float(np.linalg.norm(light.direction)), 1.0, rel_tol=1e-9)
+
+
+def _outcome(kind: str, action, file: Path) -> None:
+    """Run one input; count it; anything but a Scene or a one-line InputError fails the test."""
+    COUNTS[kind]["tried"] += 1
+    try:
+        result = action()
+    except InputError as error:
+        message = str(error)
+        assert "\n" not in message and "\r" not in message, message
+        assert message.startswith(one_line(error.file)), message
+        COUNTS[kind]["rejected"] += 1
+        return
+    except BaseException:
+        COUNTS[kind]["crashes"] += 1
+        raise
+    if isinstance(result, Scene):
+        _check_loaded(result)
+    COUNTS[kind]["loaded"] += 1
+
+
+# --- writing TOML (the standard library only reads it) -----------------------------------------
+
+
+def toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value).replace("\x7f", "\\u007f")
+    if isinstance(value, datetime.date | datetime.time):
+        return value.isoformat()
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(type(value))
+
+
+def toml_document(data: dict) -> str:
+    return "".join(f"{json.dumps(key)} = {toml_value(value)}\n" for key, value in data.items())
+
+
+def test_toml_writer_round_trips_the_seed():
+    assert tomllib.loads(toml_document(SEED)) == SEED
+
+
+# --- structured mutations ----------------------------------------------------------------------
+
+HOSTILE_VALUES = st.one_of(
+    st.sampled_from(
+        [
+            math.nan,
+            math.inf,
+            -math.inf,
+            1e308,
+            -1e308,
+            5e-324,
+            1e-300,
+            0,
+            0.0,
+            -0.0,
+            -1,
+            1,
+            2,
+            2**31,
+            2**63 - 1,
+            -(2**63),
+            10**30,
+            True,
+            False,
+            "",
+            "nan",
+            "1",
+            "phong",
+            "spot",
+            "sphere",
+            "point",
+            "../../etc/passwd",
+            "/dev/zero",
+            "meshes/cube.obj",
+            "meshes/cube-be.ply",
+            "meshes",
+            "a\x00b",
+            "\u00e9\u7403",
+            datetime.date(1979, 5, 27),
+            datetime.time(7, 32),
+            [],
+            {},
+            [0, 0, 0],
+            [1, 2],
+            [[1, 2, 3]],
+            [math.nan] * 3,
+            [0, 1, 0],
+            {"type": "point"},
+            {"x": 1},
+            [[0, 1, 2]],
+            [[0, 1]],
+            [[0, 1, 99]],
+        ]
+    ),  # fmt: skip
+    st.integers(-10, 100),
+    st.floats(),
+    st.text(max_size=12),
+    st.lists(st.floats(-10, 10), max_size=5),
+    st.lists(st.integers(-3, 10), max_size=5),
+    st.dictionaries(st.text(max_size=6), st.integers(-2, 5), max_size=3),
+)
+KNOWN_KEYS = sorted(
+    {"type", "eye", "look_at", "up", "width", "height", "fov", "mesh", "points", "faces",
+     "primitive", "slices", "stacks", "sides", "divisions", "material", "kd", "kt", "n",
+     "direction", "position", "attenuation", "cutoff", "exponent", "flaps", "x", "rotate",
+     "scale", "specular", "camera", "objects", "lights", "materials", "render", "view_height"}
+)  # fmt: skip
+
+
+def _places(node, path=()) -> list[tuple]:
+    """Every (path) to a value inside the scene data, containers included."""
+    out = [path]
+    if isinstance(node, dict):
+        for key, value in node.items():
+            out += _places(value, (*path, key))
+    elif isinstance(node, list):
+        for index, value in enumerate(node):
+            out += _places(value, (*path, index))
+    return out
+
+
+def _get(node, path):
+    for part in path:
+        node = node[part]
+    return node
+
+
+def _mutate(scene: dict, data) -> None:
+    path = data.draw(st.sampled_from(_places(scene)), label="path")
+    target = _get(scene, path)
+    operation = data.draw(
+        st.sampled_from(["replace", "delete", "add", "wrap_array", "wrap_table", "duplicate"]),
+        label="operation",
+    )
+    if operation in ("add", "duplicate") or not path:
+        if isinstance(target, dict):
+            key = data.draw(
+                st.one_of(st.sampled_from(KNOWN_KEYS), st.text(max_size=8)), label="key"
+            )
+            target[key] = copy.deepcopy(data.draw(HOSTILE_VALUES, label="value"))
+        elif isinstance(target, list) and target:
+            count = data.draw(st.integers(1, 40), label="copies")
+            target.extend(copy.deepcopy(target[-1]) for _ in range(count))
+        return
+    parent, last = _get(scene, path[:-1]), path[-1]
+    if operation == "delete":
+        del parent[last]
+    elif operation == "replace":
+        parent[last] = copy.deepcopy(data.draw(HOSTILE_VALUES, label="value"))
+    elif operation == "wrap_array":
+        parent[last] = [target]
+    else:
+        parent[last] = {data.draw(st.sampled_from(KNOWN_KEYS), label="key"): target}
+
+
+@settings(max_examples=EXAMPLES["structured"], **SETTINGS)
+@given(data=st.data())
+def test_structured_mutations_load_or_are_rejected(workdir, data):
+    scene = copy.deepcopy(SEED)
+    for _ in range(data.draw(st.integers(1, 4), label="mutations")):
+        _mutate(scene, data)
+    path = workdir / "structured.toml"
+    path.write_text(toml_document(scene), encoding="utf-8")
+    _outcome("structured", lambda: load_scene(path), path)
+
+
+# --- byte-level mutations ----------------------------------------------------------------------
+
+TOKENS = [
+    b"[", b"]", b"[[", b"]]", b"{", b"}", b"=", b",", b".", b'"', b"'", b"\n", b"#", b"-",
+    b"nan", b"inf", b"-inf", b"1e999", b"0", b"-1", b"99999999999999999999", b"true",
+    b"\x00", b"\xff", b"\xef\xbb\xbf", b"\xe9", b"\n[[objects]]\n", b"\n[[lights]]\n",
+    b"\n[camera]\n", b'mesh = "meshes/cube.obj"\n', b"type = ", b"\\u0000", b"1979-05-27",
+]  # fmt: skip
+
+
+@st.composite
+def mutated_bytes(draw, seed: bytes, tokens: list[bytes]) -> bytes:
+    data = bytearray(seed)
+    for _ in range(draw(st.integers(1, 6), label="edits")):
+        at = draw(st.integers(0, len(data)), label="at")
+        edit = draw(st.sampled_from(["flip", "insert", "token", "delete", "duplicate", "truncate"]))
+        if edit == "flip" and at < len(data):
+            data[at] ^= 1 << draw(st.integers(0, 7))
+        elif edit == "insert":
+            data[at:at] = draw(st.binary(min_size=1, max_size=8))
+        elif edit == "token":
+            data[at:at] = draw(st.sampled_from(tokens))
+        elif edit == "delete":
+            del data[at : at + draw(st.integers(1, 16))]
+        elif edit == "duplicate":
+            data[at:at] = data[at : at + draw(st.integers(1, 64))]
+        elif edit == "truncate":
+            del data[at:]
+    return bytes(data)
+
+
+@settings(max_examples=EXAMPLES["scene_bytes"], **SETTINGS)
+@given(blob=mutated_bytes(SEED_TEXT.encode(), TOKENS))
+def test_byte_mutations_of_scene_files_load_or_are_rejected(workdir, blob):
+    path = workdir / "bytes.toml"
+    path.write_bytes(blob)
+    _outcome("scene_bytes", lambda: load_scene(path), path)
+
+
+MESH_TOKENS = [
+    b"\n", b" ", b"-", b"nan", b"inf", b"1e999", b"0", b"-1", b"4294967295", b"/", b"//",
+    b"\nf 1 2 99\n", b"\nf 0 0 0\n", b"\nf -9 1 2\n", b"\nv 1 2\n", b"\nv nan 0 0\n",
+    b"\x00", b"\xff", b"element face 99999999\n", b"property list uchar int vertex_indices\n",
+    b"end_header\n", b"format ascii 1.0\n", b"comment \n",
+]  # fmt: skip
+
+
+@st.composite
+def lying_mesh(draw) -> tuple[str, bytes]:
+    name = draw(st.sampled_from(MESHES), label="mesh")
+    blob = (DATA / name).read_bytes()
+    counts = list(re.finditer(rb"(element \w+ )(\d+)", blob))  # PLY headers only
+    if counts and draw(st.booleans(), label="lie about a count"):
+        match = draw(st.sampled_from(counts))
+        lie = str(draw(st.sampled_from([0, 1, 2, 7, 9, 2**31, 2**40, 10**15]))).encode()
+        blob = blob[: match.start(2)] + lie + blob[match.end(2) :]
+    return name, draw(mutated_bytes(blob, MESH_TOKENS))
+
+
+@settings(max_examples=EXAMPLES["mesh_bytes"], **SETTINGS)
+@given(mesh=lying_mesh())
+def test_byte_mutations_of_mesh_files_load_or_are_rejected(workdir, mesh):
+    name, blob = mesh
+    path = workdir / f"fuzzed{Path(name).suffix}"
+    path.write_bytes(blob)
+    budget = MeshBudget(faces=MAX_FACES, vertices=MAX_VERTICES, corners=MAX_CORNERS)
+
+    def read():
+        result = read_mesh(path, budget=budget)
+        assert np.isfinite(result.points).all() and (np.diff(result.face_start) >= 3).all()
+        assert result.face_vertices.min() >= 0
+        assert result.face_vertices.max() < len(result.points)
+        return result
+
+    _outcome("mesh_bytes", read, path)
