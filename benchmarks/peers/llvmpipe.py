@@ -61,6 +61,8 @@ fill rule on exact edge samples          OpenGL's rule; a sample on (or within f
 depth: 24-bit window z over a range      visibility only; near/far are fitted to the scene's
 fitted to the scene                      vertices (never closer than the camera's near plane),
                                          so no geometry in front of the near plane is lost
+hard light boundaries (Warn cone and     float32 against float64 on either side of the limit:
+flaps)                                   1 pixel of 446000 on cylinder-spots' floor (0.13)
 non-planar faces                         culled per triangle by winding (ours: per face)
 lights                                   every light is evaluated for every object (ours skips
                                          a spot that cannot reach an object; same image)
@@ -152,7 +154,6 @@ uniform sampler2D u_materials;  // RGBA32F, (objects, 3): rows ka, kd, ks; ks.a 
 uniform vec3 u_ambient;         // sum of the ambient lights' intensities, Ia
 uniform vec3 u_eye_world;
 uniform vec3 u_forward_world;   // unit view direction
-uniform bool u_two_sided;       // open objects: light back faces with the flipped normal
 """
 
 _LIGHT_UNIFORMS = """
@@ -184,14 +185,19 @@ vec3 to_viewer(vec3 p_world) {
 #endif
 }
 
-// +1 when the face's Newell normal faces the eye (tested at its barycentre), else -1
+// +1 when the face's Newell normal faces the eye (tested at its barycentre), else -1; open
+// objects only (TWO_SIDED): OpenGL has culled the back faces of closed ones
 float seen_side(vec3 n_face_world, vec3 p_centroid_world) {
+#if TWO_SIDED
 #if PERSPECTIVE
     float facing = dot(n_face_world, p_centroid_world - u_eye_world);
 #else
     float facing = dot(n_face_world, u_forward_world);
 #endif
-    return (u_two_sided && !(facing < 0.0)) ? -1.0 : 1.0;
+    return facing < 0.0 ? 1.0 : -1.0;
+#else
+    return 1.0;
+#endif
 }
 
 // kd * N.L + ks * spec^n for one light, zero where N.L <= 0
@@ -373,9 +379,19 @@ def _light_code(scene: Scene) -> tuple[str, list]:
 
 
 def _shader_sources(
-    scene: Scene, view: View, technique: int, interpolation: str
+    scene: Scene, view: View, technique: int, interpolation: str, *, two_sided: bool
 ) -> tuple[str, str]:
-    """Vertex and fragment shader source for one shading technique (0 flat, 1 gouraud, 2 phong)."""
+    """Vertex and fragment shader source of one draw group.
+
+    Parameters
+    ----------
+    technique : int
+        0 flat, 1 gouraud, 2 phong (:data:`scanline.prepare.SHADING_CODES`).
+    interpolation : str
+        A key of :data:`INTERPOLATIONS`.
+    two_sided : bool
+        Open objects: faces seen from behind are lit with the flipped normal.
+    """
     code, direct = _light_code(scene)
     qualifier = INTERPOLATIONS[interpolation]
     weighted = interpolation == "screen" and technique != _FLAT
@@ -384,6 +400,7 @@ def _shader_sources(
         f"#define PERSPECTIVE {int(view.perspective)}\n"
         f"#define SPECULAR_PHONG {int(scene.specular == 'phong')}\n"
         f"#define FLAT {int(technique == _FLAT)}\n"
+        f"#define TWO_SIDED {int(two_sided)}\n"
     )
     common = (
         _HEADER
@@ -555,34 +572,35 @@ class LlvmpipeRenderer:
         self.triangle_count = len(geometry.triangles)
         setup["prepare_s"], clock = _lap(clock)
 
-        # Compile one program per technique in use
-        techniques = sorted({technique for technique, _, _, _ in geometry.groups})
+        # Compile one program per draw group: technique, and closed (culled) or two-sided
         self.programs = {}
-        for technique in techniques:
-            vertex, fragment = _shader_sources(scene, self.view, technique, interpolation)
-            self.programs[technique] = self.ctx.program(
+        for technique, closed, _, _ in geometry.groups:
+            vertex, fragment = _shader_sources(
+                scene, self.view, technique, interpolation, two_sided=not closed
+            )
+            self.programs[technique, closed] = self.ctx.program(
                 vertex_shader=vertex, fragment_shader=fragment
             )
         setup["compile_s"], clock = _lap(clock)
 
-        # Upload vertex streams, triangles, materials and uniforms
-        self._buffers = {name: self.ctx.buffer(a.tobytes()) for name, a in geometry.streams.items()}
+        # Upload the vertex streams some program reads, the triangles, materials, uniforms
+        used = [n for n in geometry.streams if any(n in p for p in self.programs.values())]
+        self._buffers = {name: self.ctx.buffer(geometry.streams[name].tobytes()) for name in used}
         self._index = self.ctx.buffer(geometry.triangles.tobytes())
         self._materials = self._material_texture()
         self._draws = []
         for technique, closed, first, count in geometry.groups:
-            program = self.programs[technique]
+            program = self.programs[technique, closed]
             content = [
                 (self._buffers[name], "1i" if name == "in_object" else "3f", name)
-                for name in geometry.streams
+                for name in used
                 if name in program
             ]
             vao = self.ctx.vertex_array(program, content, self._index, index_element_size=4)
-            # the compiler drops u_two_sided when nothing reads it (no direct light)
-            two_sided = program["u_two_sided"] if "u_two_sided" in program else None
-            self._draws.append((vao, two_sided, closed, 3 * first, 3 * count))
+            self._draws.append((vao, closed, 3 * first, 3 * count))
         for program in self.programs.values():
             self._set_uniforms(program)
+        self.vertex_bytes = sum(b.size for b in self._buffers.values()) + self._index.size
         setup["upload_s"], clock = _lap(clock)
 
         # Framebuffers: RGBA32F (multisampled, then resolved, when msaa)
@@ -622,14 +640,12 @@ class LlvmpipeRenderer:
         self._target.clear(*background, 0.0, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.front_face = "ccw"
-        for vao, two_sided, closed, first, count in self._draws:
+        for vao, closed, first, count in self._draws:
             # back faces of closed objects are culled; open objects are two-sided
             if closed:
                 ctx.enable(moderngl.CULL_FACE)
             else:
                 ctx.disable(moderngl.CULL_FACE)
-            if two_sided is not None:
-                two_sided.value = not closed
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
         if self.msaa:
             ctx.copy_framebuffer(self._resolved, self._target)  # resolve: mean of the samples
@@ -669,6 +685,7 @@ class LlvmpipeRenderer:
             "qualifier": INTERPOLATIONS[self.interpolation],
             "screen_space_by_w_weighting": self.interpolation == "screen",
             "triangles": self.triangle_count,
+            "vertex_bytes": self.vertex_bytes,
             "depth_range": [self.near, self.far],
             "setup": dict(self.setup_seconds),
         }
