@@ -1,0 +1,157 @@
+"""The thesis' timing table (section 5.4) on the timing sphere, 400 x 400, 760 faces.
+
+    python benchmarks/thesis_timing.py [--repeats N] [--json PATH]
+
+For each row the renderer can run (shading x light kind; transparency rows wait for the
+transparency issue) it prints the warm per-frame time (median of N renders after warm-up, in
+this process) next to the thesis' seconds on a SPARCstation 370, then the time from a fresh
+process to the first image with an empty and with a warm Numba cache. Results go to
+benchmarks/results/thesis_timing.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import scanline  # noqa: E402
+from scanline.scene import Light  # noqa: E402
+
+SCENE = ROOT / "scenes" / "thesis" / "timing-sphere.toml"
+# (shading, transparency, light kind, thesis seconds)
+THESIS_ROWS = [
+    ("flat", False, "point", 14.0),
+    ("flat", True, "point", 24.0),
+    ("gouraud", False, "point", 16.0),
+    ("gouraud", True, "point", 26.0),
+    ("phong", False, "point", 19.0),
+    ("phong", False, "directional", 18.0),
+    ("phong", False, "spot", 20.0),
+    ("phong", True, "point", 34.0),
+]
+
+
+def with_light(scene, kind: str):
+    """The timing scene with its point light replaced by a light of another kind."""
+    point = next(light for light in scene.lights if light.kind == "point")
+    if kind == "point":
+        return scene
+    axis = -point.position / np.linalg.norm(point.position)
+    if kind == "directional":
+        light = Light("directional", point.intensity / 3.0, direction=axis)
+    else:
+        light = dataclasses.replace(point, kind="spot", direction=axis, exponent=4.0, cutoff_deg=35.0)
+    lights = tuple(light if x is point else x for x in scene.lights)
+    return dataclasses.replace(scene, lights=lights)
+
+
+def warm_ms(scene, shading: str, repeats: int) -> dict:
+    options = scanline.RenderOptions(shading=shading)
+    for _ in range(5):
+        scanline.render(scene, options)
+    times, stages = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        frame = scanline.render(scene, options)
+        times.append((time.perf_counter() - start) * 1e3)
+        stages.append(frame.timings_ms)
+    return {
+        "median_ms": statistics.median(times),
+        "p10_ms": float(np.percentile(times, 10)),
+        "p90_ms": float(np.percentile(times, 90)),
+        "stages_median_ms": {k: statistics.median(s[k] for s in stages) for k in stages[0]},
+    }
+
+
+FIRST_IMAGE = """
+import time; start = time.perf_counter()
+import scanline
+frame = scanline.render(scanline.load_scene({scene!r}))
+print((time.perf_counter() - start) * 1e3)
+"""
+
+
+def cold_start_ms(cache_dir: str) -> dict:
+    """A fresh process to the first 400 x 400 image: in-process ms and whole-process ms."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    start = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_IMAGE.format(scene=str(SCENE))], env=env, capture_output=True,
+        text=True, check=True, cwd=ROOT,
+    )  # fmt: skip
+    return {"process_ms": (time.perf_counter() - start) * 1e3, "import_to_image_ms": float(out.stdout.split()[-1])}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=60)
+    parser.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results" / "thesis_timing.json")
+    args = parser.parse_args(argv)
+
+    scene = scanline.load_scene(SCENE)
+    rows = []
+    print(f"{'shading':8} {'transp.':7} {'light':12} {'thesis s':>8} {'ours ms':>8} {'p90 ms':>7} {'speed-up':>9}")
+    for shading, transparent, kind, thesis_s in THESIS_ROWS:
+        row = {"shading": shading, "transparency": transparent, "light": kind, "thesis_s": thesis_s}
+        if transparent:
+            row["status"] = "not yet testable: needs the transparency issue"
+            print(f"{shading:8} {'yes':7} {kind:12} {thesis_s:8.0f} {'-':>8} {'-':>7} {'-':>9}")
+        else:
+            row.update(warm_ms(with_light(scene, kind), shading, args.repeats))
+            row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
+            print(f"{shading:8} {'no':7} {kind:12} {thesis_s:8.0f} {row['median_ms']:8.2f} "
+                  f"{row['p90_ms']:7.2f} {row['speedup_vs_thesis']:8.0f}x")  # fmt: skip
+        rows.append(row)
+
+    with tempfile.TemporaryDirectory() as cache:
+        empty = cold_start_ms(cache)
+        warm = cold_start_ms(cache)
+    print(f"first image, fresh process: empty JIT cache {empty['process_ms']:.0f} ms "
+          f"(import to image {empty['import_to_image_ms']:.0f} ms); warm cache {warm['process_ms']:.0f} ms "
+          f"(import to image {warm['import_to_image_ms']:.0f} ms)")  # fmt: skip
+
+    import numba
+
+    result = {
+        "scene": str(SCENE.relative_to(ROOT)),
+        "width": scene.camera.width_px,
+        "height": scene.camera.height_px,
+        "faces": scene.face_count,
+        "repeats": args.repeats,
+        "rows": rows,
+        "cold_start": {"empty_cache": empty, "warm_cache": warm},
+        "environment": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "threads": numba.config.NUMBA_NUM_THREADS,
+            "threading_layer": numba.threading_layer(),
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        },
+    }
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.json.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    tmp.replace(args.json)
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
