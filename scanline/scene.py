@@ -60,7 +60,7 @@ MAX_ABS = 1e9  # every number in a scene file lies in [-MAX_ABS, MAX_ABS]
 MIN_LENGTH = 1e-12  # shortest direction vector accepted (it gets normalised)
 MAX_STRING = 4096
 
-SHADING_TECHNIQUES = ("flat", "gouraud", "phong")
+SHADING_TECHNIQUES = ("flat", "gouraud", "phong")  # the names used everywhere (STYLE.md)
 SPECULAR_MODELS = ("blinn", "phong")
 PRIMITIVE_KINDS = ("sphere", "cylinder", "cone", "cube", "plane")
 LIGHT_KINDS = ("ambient", "point", "directional", "spot")
@@ -82,8 +82,7 @@ def show(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
-        text = str(value) if abs(value) < 10**30 else f"an integer of {len(str(abs(value)))} digits"
-        return text
+        return str(value) if abs(value) < 10**30 else f"an integer of {len(str(abs(value)))} digits"
     if isinstance(value, float):
         if value != value:
             return "nan"
@@ -361,7 +360,7 @@ class ObjectSpec(_Strict):
     """``[[objects]]``: one of a primitive, a mesh file or an inline mesh, placed and shaded."""
 
     name: Text | None = None
-    primitive: Literal["sphere", "cylinder", "cone", "cube", "plane"] | None = None
+    primitive: Literal[PRIMITIVE_KINDS] | None = None
     slices: Int(3, 4096) = Field(38, description="Sphere: divisions around the y axis.")
     stacks: Int(2, 4096) = Field(20, description="Sphere: divisions from pole to pole.")
     sides: Int(3, 65536) = Field(20, description="Cylinder and cone: sides around the y axis.")
@@ -379,7 +378,7 @@ class ObjectSpec(_Strict):
         description="Degrees about x, y, z: an array (x, then y, then z) or a table (in order).",
     )
     translate: Vec3 = Field((0.0, 0.0, 0.0), description="Translation, world units.")
-    shading: Literal["flat", "gouraud", "phong"] = "phong"
+    shading: Literal[SHADING_TECHNIQUES] = "phong"
     crease_angle: Real(0.0, 180.0) = Field(
         60.0, description="Faces meeting below this angle (degrees) share vertex normals."
     )
@@ -535,7 +534,7 @@ LightSpec = Annotated[
 class RenderSpec(_Strict):
     """``[render]``: options of the illumination model that hold for the whole scene."""
 
-    specular: Literal["blinn", "phong"] = Field(
+    specular: Literal[SPECULAR_MODELS] = Field(
         "blinn", description='"blinn": half-way vector (the thesis\' code); "phong": mirror.'
     )
 
@@ -950,7 +949,7 @@ def _model_keys(annotation: Any) -> str:
     return ""
 
 
-def _describe(error: dict, location: tuple, data: Any) -> tuple[tuple, str]:
+def _describe(error: dict, location: tuple) -> tuple[tuple, str]:
     """The key path and the 'expected ...' text for one pydantic error."""
     kind = error["type"]
     got = error.get("input")
@@ -997,10 +996,10 @@ def _light_tags() -> str:
     return ", ".join(f"'{t}'" for t in LIGHT_KINDS)
 
 
-def _input_error(exc: ValidationError, source: Path | str, data: Any) -> InputError:
+def _input_error(exc: ValidationError, source: Path | str) -> InputError:
     error = exc.errors(include_url=False)[0]  # the first, in the order of the schema's fields
     location, _ = _walk(tuple(error["loc"]))
-    location, expected = _describe(error, location, data)
+    location, expected = _describe(error, location)
     return InputError(source, key_path(location), expected)
 
 
@@ -1030,7 +1029,7 @@ def parse_scene(text: str, *, source: Path | str = "<string>", base: Path | None
     try:
         spec = SceneSpec.model_validate(data)
     except ValidationError as error:
-        raise _input_error(error, source, data) from None
+        raise _input_error(error, source) from None
     except RecursionError:
         raise InputError(source, "", "expected a scene (values nested too deeply)") from None
     base = Path(base) if base is not None else Path(str(source)).parent
