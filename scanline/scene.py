@@ -763,10 +763,11 @@ def _mesh_file(spec: ObjectSpec, base: Path, source: Path, key: str, budget: Mes
     path = base / spec.mesh
     try:
         found = path.is_file()
-    except (OSError, ValueError):
-        found = False
+        folder = not found and path.is_dir()
+    except (OSError, ValueError):  # a name too long for the file system
+        found = folder = False
     if not found:
-        what = "not a folder" if path.is_dir() else f"{path} not found"
+        what = "not a folder" if folder else f"{path} not found"
         raise InputError(source, f"{key}.mesh", f"expected an existing mesh file, {what}")
     if path.suffix.lower() not in (".obj", ".ply"):
         raise InputError(

@@ -298,6 +298,7 @@ def test_mesh_errors_name_the_mesh_file_and_where_in_it(tmp_path):
         ("", 'expected a file path, got ""'),
         ("a\\u0000b.obj", "expected a file path"),
         ("x" * 5000 + ".obj", "expected a string of at most 4096 characters"),
+        ("x" * 300 + ".obj", "expected an existing mesh file"),  # a name too long for the OS
         ("../data", "expected an existing mesh file, not a folder"),
         ("cube.stl", "expected an existing mesh file"),
         ("../test_scene.py", "expected a mesh file ending in .obj or .ply"),
