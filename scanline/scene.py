@@ -1086,6 +1086,7 @@ def scene_json_schema() -> dict:
     }  # fmt: skip
     schema["description"] = (
         "Generated from scanline.scene by `python -m scanline.schema`; see docs/scene-format.md. "
-        "Limits checked beyond this schema: " + ", ".join(f"{k}={v:g}" for k, v in limits.items())
+        "Limits checked beyond this schema: "
+        + ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in limits.items())
     )
     return schema
