@@ -35,7 +35,7 @@ class PeerUnavailable(RuntimeError):
 
 
 class PeerFailed(RuntimeError):
-    """A peer's process ended without a record; ``returncode`` 3 means the peer is unavailable."""
+    """A peer's process ended without a record: ``returncode`` 2 a bad scene, 3 no peer here."""
 
     def __init__(self, message: str, returncode: int) -> None:
         super().__init__(message)

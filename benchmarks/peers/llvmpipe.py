@@ -101,6 +101,7 @@ import numpy as np
 from benchmarks.peers import PeerUnavailable
 from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
 from scanline.camera import View, make_view
+from scanline.errors import InputError
 from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
 from scanline.scene import Scene, load_scene
 from scanline.triangulate import triangulate
@@ -828,6 +829,9 @@ def main(argv: list[str] | None = None) -> int:
             msaa=args.msaa, interpolation=args.interpolation, threads=args.threads,
             repeats=args.repeats, warmup=args.warmup, image_path=args.image,
         )  # fmt: skip
+    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
+        print(str(error), file=sys.stderr)
+        return 2
     except PeerUnavailable as error:
         print(f"llvmpipe peer unavailable: {error}", file=sys.stderr)
         return 3

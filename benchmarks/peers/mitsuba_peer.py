@@ -32,6 +32,7 @@ import numpy as np
 
 from benchmarks.peers import PeerUnavailable
 from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
+from scanline.errors import InputError
 
 SPP_LEVELS = (1, 4, 16, 64)
 
@@ -235,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
             threads=args.threads, repeats=args.repeats, warmup=args.warmup,
             image_dir=args.image_dir,
         )  # fmt: skip
+    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
+        print(str(error), file=sys.stderr)
+        return 2
     except PeerUnavailable as error:
         print(f"mitsuba peer unavailable: {error}", file=sys.stderr)
         return 3

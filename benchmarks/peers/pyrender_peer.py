@@ -35,6 +35,7 @@ import numpy as np
 
 from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
 from scanline.camera import make_view
+from scanline.errors import InputError
 from scanline.prepare import prepare_scene
 from scanline.scene import Scene, load_scene
 from scanline.triangulate import triangulate
@@ -232,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
             args.scene, width=args.width, height=args.height, shading=args.shading,
             repeats=args.repeats, warmup=args.warmup,
         )  # fmt: skip
+    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
+        print(str(error), file=sys.stderr)
+        return 2
     except ImportError as error:  # pyrender (an optional extra) is not installed
         print(f"pyrender peer unavailable: {error}", file=sys.stderr)
         return 3
