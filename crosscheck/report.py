@@ -117,6 +117,7 @@ class Row:
     variant: str = ""
     cached: bool = False
     triptych_png: bytes = b""
+    heat_max: float = 0.0
     images: dict = field(default_factory=dict)
 
     SCHEMA = (
@@ -279,7 +280,8 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
         interior_psnr_db=inside_psnr, interior_max_abs=inside_max,
         noise_floor=ref.meta.get("noise_floor", {}), variant=ref.meta.get("variant", ""),
         cached=bool(ref.meta.get("cached")),
-        triptych_png=triptych(rgb, ref.rgb, title=f"{sid} - {technique} vs {kind}"),
+        triptych_png=triptych(rgb, ref.rgb),
+        heat_max=heat_scale(metrics.difference_map(rgb, ref.rgb)),
         images={"scanline": rgb, "mitsuba": ref.rgb},
     )  # fmt: skip
 
@@ -541,39 +543,46 @@ def environment() -> dict:
 
 
 def _to_png(rgb_linear: np.ndarray) -> bytes:
+    """PNG bytes of a linear image, sRGB-encoded."""
+    return _png(metrics.encode_srgb(rgb_linear))
+
+
+def triptych(test_linear: np.ndarray, reference_linear: np.ndarray, *, title: str = "") -> bytes:
+    """PNG bytes: scanline | Mitsuba | difference heat map | colour bar, side by side.
+
+    The heat map is the per-pixel max over channels of the sRGB-encoded ``|difference|``,
+    through matplotlib's ``magma`` from 0 (black) to the bar's top, which is
+    :func:`heat_scale` (the largest difference, at least 1/255); ``title`` is unused in the
+    image (the HTML captions it).
+    """
+    from matplotlib import colormaps
+
+    diff = metrics.difference_map(test_linear, reference_linear)
+    vmax = heat_scale(diff)
+    h, w = diff.shape
+    gap = np.ones((h, max(2, w // 40), 3))
+    heat = colormaps["magma"](np.clip(diff / vmax, 0.0, 1.0))[..., :3]
+    bar = colormaps["magma"](np.linspace(1.0, 0.0, h))[:, None, :3].repeat(max(4, w // 16), 1)
+    strip = np.concatenate(
+        [metrics.encode_srgb(test_linear), gap, metrics.encode_srgb(reference_linear), gap,
+         heat, gap, bar],
+        axis=1,
+    )  # fmt: skip
+    return _png(strip)
+
+
+def heat_scale(diff: np.ndarray) -> float:
+    """Top of a heat map's colour bar: the largest difference, at least 1/255."""
+    return max(float(diff.max()), metrics.ONE_LSB)
+
+
+def _png(rgb01: np.ndarray) -> bytes:
     import matplotlib.image
 
     buf = io.BytesIO()
-    encoded = (metrics.encode_srgb(rgb_linear) * 255.0 + 0.5).astype(np.uint8)
-    matplotlib.image.imsave(buf, encoded, format="png")
-    return buf.getvalue()
-
-
-def triptych(test_linear: np.ndarray, reference_linear: np.ndarray, *, title: str) -> bytes:
-    """PNG bytes: scanline | Mitsuba | difference heat map (sRGB-encoded |diff|) with colour bar."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    diff = metrics.difference_map(test_linear, reference_linear)
-    fig, axes = plt.subplots(1, 3, figsize=(10.5, 3.6), dpi=72, layout="constrained")
-    for ax, img, name in (
-        (axes[0], test_linear, "scanline"),
-        (axes[1], reference_linear, "Mitsuba"),
-    ):
-        ax.imshow(metrics.encode_srgb(img), interpolation="nearest")
-        ax.set_title(name, fontsize=9)
-        ax.axis("off")
-    vmax = max(float(diff.max()), metrics.ONE_LSB)
-    heat = axes[2].imshow(diff, cmap="magma", vmin=0.0, vmax=vmax, interpolation="nearest")
-    axes[2].set_title("|difference| (sRGB, max over channels)", fontsize=9)
-    axes[2].axis("off")
-    fig.colorbar(heat, ax=axes[2], fraction=0.046)
-    fig.suptitle(title, fontsize=10)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
+    matplotlib.image.imsave(
+        buf, (np.clip(rgb01, 0, 1) * 255.0 + 0.5).astype(np.uint8), format="png"
+    )
     return buf.getvalue()
 
 
@@ -699,8 +708,10 @@ def index_html(ev: Evaluation, claims: list[dict], env: dict, image_links: dict)
         )
         parts.append(
             f"<h3 id='row{i}'>{e(r.scene)}: {r.technique} vs {r.reference}</h3>"
-            f"<p>PSNR {_fmt(r.psnr_db)} dB, SSIM {_fmt(r.ssim, 4)}, FLIP {_fmt(r.flip_ldr, 4)}. "
-            f"Full size: {links}</p><img alt='triptych' src='data:image/png;base64,{data}'>"
+            f"<p>Left to right: scanline, Mitsuba, |difference| (sRGB, max over channels) in "
+            f"magma from 0 to {r.heat_max:.4f} (colour bar at the right). PSNR {_fmt(r.psnr_db)} "
+            f"dB, SSIM {_fmt(r.ssim, 4)}, FLIP {_fmt(r.flip_ldr, 4)}. Full size: {links}</p>"
+            f"<img alt='triptych' src='data:image/png;base64,{data}'>"
         )
     parts.append("<h2>Environment</h2><table>")
     for k, v in env.items():

@@ -216,7 +216,9 @@ def ambient_dict(obj: SceneObject, ia: np.ndarray) -> dict:
     }
 
 
-def mesh_shapes(scene: Scene, *, shading: str | None, specular: str) -> dict[str, object]:
+def mesh_shapes(
+    scene: Scene, *, shading: str | None, specular: str, convex: bool = False
+) -> dict[str, object]:
     """The scanline renderer's own polygons, one ``mi.Mesh`` per object (``same-mesh``).
 
     Parameters
@@ -224,9 +226,13 @@ def mesh_shapes(scene: Scene, *, shading: str | None, specular: str) -> dict[str
     shading : {"flat", "gouraud", "phong"} or None
         The technique override given to the scanline renderer: ``flat`` gives every corner its
         face's Newell normal, the others the crease-averaged vertex normals.
+    specular : {"blinn", "phong"}
+    convex : bool
+        Every face is known to be convex (the generated fine tessellations): fan them
+        directly instead of asking :func:`scanline.triangulate.triangulate`.
     """
     prepared = prepare_scene(scene, shading=shading)
-    corners, triangle_face = triangulate(prepared)
+    corners, triangle_face = fan_triangles(prepared) if convex else triangulate(prepared)
     ia = ambient_intensity(scene)
     triangle_object = prepared.face_object[triangle_face]
     out = {}
@@ -277,11 +283,21 @@ def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
             fine_objects.append((index, dataclasses.replace(obj, shading="flat")))
     if fine_objects:
         sub = dataclasses.replace(scene, objects=tuple(o for _, o in fine_objects))
-        meshes = mesh_shapes(sub, shading=None, specular=specular)
+        meshes = mesh_shapes(sub, shading=None, specular=specular, convex=True)
         for local, (index, _) in enumerate(fine_objects):
             if (key := f"object_{local:03d}") in meshes:
                 out[f"object_{index:03d}"] = meshes[key]
     return out
+
+
+def fan_triangles(prepared) -> tuple[np.ndarray, np.ndarray]:
+    """Fans ``(s, s+k, s+k+1)`` of every face: (T, 3) corner indices and (T,) their faces."""
+    counts = np.diff(prepared.face_start)
+    n_tri = np.maximum(counts - 2, 0)
+    face_of = np.repeat(np.arange(len(counts)), n_tri)
+    k = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    s = prepared.face_start[face_of]
+    return np.stack([s, s + k + 1, s + k + 2], axis=1).astype(np.int64), face_of.astype(np.int64)
 
 
 def build_mesh(name: str, p_world: np.ndarray, n_world: np.ndarray, bsdf: dict, emitter: dict):
