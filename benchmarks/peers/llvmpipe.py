@@ -130,21 +130,31 @@ def use_threads(threads: int | None = None) -> int:
 
 
 def create_context():
-    """A headless OpenGL 3.3+ context on Mesa through EGL (no display, no GPU needed).
+    """A headless OpenGL 3.3+ context on Mesa's llvmpipe through EGL (no display, no GPU).
+
+    Mesa is asked for its software rasteriser (``LIBGL_ALWAYS_SOFTWARE``, ``GALLIUM_DRIVER``,
+    unless already set), and the context is refused unless its renderer is llvmpipe: on a
+    machine with a GPU the peer must still be the CPU rasteriser it claims to be.
 
     Raises
     ------
     PeerUnavailable
-        When moderngl is not installed or EGL cannot give a context.
+        When moderngl is not installed, EGL cannot give a context, or it is not llvmpipe.
     """
     try:
         import moderngl
     except ImportError as error:
         raise PeerUnavailable(f"moderngl is not installed ({error})") from None
+    os.environ.setdefault("LIBGL_ALWAYS_SOFTWARE", "1")
+    os.environ.setdefault("GALLIUM_DRIVER", "llvmpipe")
     try:
         ctx = moderngl.create_standalone_context(backend="egl", require=330)
     except Exception as error:  # moderngl raises plain Exception when EGL fails
         raise PeerUnavailable(f"cannot create a headless EGL context ({error})") from None
+    renderer = ctx.info["GL_RENDERER"]
+    if "llvmpipe" not in renderer:
+        ctx.release()
+        raise PeerUnavailable(f"EGL gave {renderer!r}, not Mesa's llvmpipe")
     return ctx
 
 
