@@ -13,6 +13,7 @@ vertices (all triangles, all quads); files that mix face sizes are read face by 
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 from array import array
@@ -76,6 +77,25 @@ def unlimited() -> MeshBudget:
     return MeshBudget(faces=2**62, vertices=2**62, corners=2**62)
 
 
+def read_bounded(path: Path, limit: int) -> bytes | None:
+    """The bytes of a file, or None if it holds more than ``limit``; never reads past it.
+
+    The size the file system reports is checked first (a sparse 4 GiB file is refused
+    without reading it), but not trusted: ``/proc`` files report 0 and a file may grow while
+    it is read, so the data is read in chunks up to the limit.
+    """
+    with path.open("rb") as stream:
+        size = os.fstat(stream.fileno()).st_size
+        if size > limit:
+            return None
+        chunks = [stream.read(size + 1)]  # one read for an honest file
+        total = len(chunks[0])
+        while total <= limit and len(chunks[-1]):
+            chunks.append(stream.read(min(2**20, limit + 1 - total)))
+            total += len(chunks[-1])
+    return None if total > limit else b"".join(chunks)
+
+
 def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
     """Read an OBJ or PLY file, chosen by its extension.
 
@@ -99,13 +119,12 @@ def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
         raise InputError(path, "", "expected a mesh file ending in .obj or .ply")
     limit = MAX_TEXT_MESH_BYTES if suffix == ".obj" else MAX_MESH_BYTES
     try:
-        with path.open("rb") as stream:
-            data = stream.read(limit + 1)  # never trust st_size
+        data = read_bounded(path, limit)
     except FileNotFoundError:
         raise InputError(path, "", "mesh file not found") from None
     except OSError as error:
         raise InputError(path, "", f"cannot read mesh file ({error.strerror or error})") from None
-    if len(data) > limit:
+    if data is None:
         raise InputError(path, "", f"expected a mesh file of at most {limit} bytes")
     if suffix == ".obj":
         points, face_start, face_vertices = _parse_obj(path, data, budget)

@@ -43,7 +43,7 @@ from pydantic.fields import FieldInfo
 from . import mesh as primitives
 from .errors import InputError, key_path
 from .mesh import Mesh, mesh_from_faces
-from .mesh_io import MAX_MESH_BYTES, MeshBudget, read_mesh
+from .mesh_io import MAX_MESH_BYTES, MeshBudget, read_bounded, read_mesh
 
 # --- limits (documented in docs/scene-format.md, checked before allocating) ----------------------
 
@@ -54,7 +54,7 @@ MAX_VERTICES = 2**22  # vertices in a whole scene
 MAX_CORNERS = 2**24  # face corners (vertex references) in a whole scene
 MAX_OBJECTS = 4096
 MAX_LIGHTS = 256
-MAX_PRIMITIVE_FACES = 2**18  # one primitive (sphere 512 x 512); built in Python, so kept modest
+MAX_PRIMITIVE_FACES = 2**18  # all primitives together (a 512 x 512 sphere): built in Python
 MAX_SCENE_BYTES = 2**20  # 1 MiB: TOML is parsed in Python; big meshes belong in mesh files
 MAX_ABS = 1e9  # every number in a scene file lies in [-MAX_ABS, MAX_ABS]
 MIN_LENGTH = 1e-12  # shortest direction vector accepted (it gets normalised)
@@ -564,14 +564,16 @@ class SceneSpec(_Strict):
                 )
         # the budget of what can be counted before building anything
         budget = MeshBudget(faces=MAX_FACES, vertices=MAX_VERTICES, corners=MAX_CORNERS)
+        primitive_faces = 0
         for i, obj in enumerate(self.objects):
             if obj.primitive is not None:
                 counts = primitive_counts(obj.primitive, obj.primitive_parameters())
-                if counts[1] > MAX_PRIMITIVE_FACES:
+                primitive_faces += counts[1]
+                if primitive_faces > MAX_PRIMITIVE_FACES:
                     raise _KeyedError(
                         ("objects", i),
-                        f"expected a primitive of at most {MAX_PRIMITIVE_FACES} faces, got "
-                        f"{counts[1]} (use a mesh file for more)",
+                        f"expected primitives of at most {MAX_PRIMITIVE_FACES} faces in all, got "
+                        f"{primitive_faces} with this one (use a mesh file for more)",
                     )
             elif obj.points is not None:
                 counts = (len(obj.points), len(obj.faces), sum(len(f) for f in obj.faces))
@@ -1055,13 +1057,12 @@ def load_scene(path: str | Path) -> Scene:
     try:
         if not path.is_file():
             raise InputError(path, "", "scene file not found")
-        with path.open("rb") as stream:
-            raw = stream.read(MAX_SCENE_BYTES + 1)  # never trust st_size
+        raw = read_bounded(path, MAX_SCENE_BYTES)
     except OSError as error:
         raise InputError(path, "", f"cannot read scene file ({error.strerror or error})") from None
     except ValueError:  # an embedded NUL in the name
         raise InputError(path, "", "scene file not found") from None
-    if len(raw) > MAX_SCENE_BYTES:
+    if raw is None:
         raise InputError(path, "", f"expected a scene file of at most {MAX_SCENE_BYTES} bytes")
     try:
         text = raw.decode("utf-8-sig")

@@ -16,7 +16,6 @@ from scanline import scene as scene_module
 from scanline.errors import InputError
 from scanline.mesh import cone, cube, cylinder, plane, sphere
 from scanline.scene import (
-    MAX_FACES,
     MAX_SCENE_BYTES,
     load_scene,
     parse_scene,
@@ -407,8 +406,8 @@ MISTAKES = [
     ("negative intensity", "intensity = 0.1", "intensity = -0.1", "lights[0].intensity", "expected a number in [0, 1e+09], got -0.1"),
     ("unknown specular", "[camera]", '[render]\nspecular = "cook-torrance"\n[camera]', "render.specular", 'expected one of "blinn" or "phong", got "cook-torrance"'),
     ("unknown render option", "[camera]", "[render]\nshadows = true\n[camera]", "render.shadows", "unknown key (expected one of: specular)"),
-    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected a primitive of at most 262144 faces, got 8388608 (use a mesh file for more)"),
-    ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 1024', "objects[0]", "got 1048576"),
+    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected primitives of at most 262144 faces in all, got 8388608 with this one (use a mesh file for more)"),
+    ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 1024', "objects[0]", "got 1048576 with this one"),
 ]  # fmt: skip
 
 
@@ -467,11 +466,18 @@ def test_limits_on_objects_and_lights(monkeypatch):
     assert rejected(BASE).key == "objects"
 
 
-def test_many_primitives_exhaust_the_face_budget():
-    big = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 512\n'  # 262 144 faces
-    error = rejected(BASE + big * 16)  # 15 fit beside BASE's 767 faces, the 16th does not
-    assert error.key == "objects[18]"
-    assert f"expected at most {MAX_FACES - 767 - 15 * 512 * 512} faces" in error.expected
+def test_primitives_share_one_face_cap():
+    big = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 511\n'  # 261 632 faces
+    error = rejected(BASE + big)  # with BASE's sphere and cube, 262 398 faces
+    assert error.key == "objects[3]"
+    assert "expected primitives of at most 262144 faces in all, got 262398" in error.expected
+
+
+def test_inline_meshes_count_against_the_face_budget(monkeypatch):
+    monkeypatch.setattr(scene_module, "MAX_FACES", 1000)
+    assert parse_scene(BASE).face_count == 767
+    error = rejected(BASE + '[[objects]]\nprimitive = "sphere"\nslices = 20\nstacks = 12\n')
+    assert error.key == "objects[3]" and "expected at most 233 faces" in error.expected
 
 
 # --- files --------------------------------------------------------------------------------------

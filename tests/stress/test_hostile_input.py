@@ -27,7 +27,9 @@ import math
 import os
 import re
 import shutil
+import time
 import tomllib
+import tracemalloc
 from collections import Counter
 from pathlib import Path
 
@@ -446,3 +448,69 @@ def test_byte_mutations_of_mesh_files_load_or_are_rejected(workdir, mesh):
         return result
 
     _outcome("mesh_bytes", read, path)
+
+
+# --- bombs: inputs built to exhaust memory or time are refused at once -------------------------
+
+CAMERA = "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n"
+BIG_SPHERE = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 512\n'
+PLY_HEADER = (
+    "ply\nformat {fmt} 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+    "property float z\nelement face {faces}\nproperty list {count} int vertex_indices\nend_header\n"
+)
+
+
+def _bomb(workdir: Path, name: str) -> Path:
+    folder = workdir / "bombs"
+    folder.mkdir(exist_ok=True)
+    scene = folder / f"{name}.toml"
+    if name == "primitive of 16M faces":
+        scene.write_text(
+            CAMERA + '[[objects]]\nprimitive = "sphere"\nslices = 4096\nstacks = 4096\n'
+        )
+    elif name == "two 512 x 512 spheres":
+        scene.write_text(CAMERA + BIG_SPHERE * 2)
+    elif name == "image of 2^28 pixels":
+        scene.write_text(CAMERA.replace("[camera]\n", "[camera]\nwidth = 16384\nheight = 16384\n"))
+    elif name == "sparse 4 GiB scene file":
+        scene.write_bytes(CAMERA.encode())
+        os.truncate(scene, 2**32)
+    elif name == "arrays nested 10^5 deep":
+        scene.write_text(CAMERA + "background = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    else:
+        mesh = folder / f"{name}.ply"
+        if name == "sparse 4 GiB mesh file":
+            mesh.write_bytes(PLY_HEADER.format(fmt="ascii", faces=1, count="uchar").encode())
+            os.truncate(mesh, 2**32)
+        elif name == "PLY header claiming 2^40 faces":
+            header = PLY_HEADER.format(fmt="binary_little_endian", faces=2**40, count="uchar")
+            mesh.write_bytes(header.encode() + bytes(36 + 13))
+        elif name == "PLY list of 2^32-1 indices":
+            header = PLY_HEADER.format(fmt="binary_little_endian", faces=1, count="uint")
+            mesh.write_bytes(header.encode() + bytes(36) + b"\xff\xff\xff\xff" + bytes(12))
+        scene.write_text(CAMERA + f'[[objects]]\nmesh = "{mesh.name}"\n')
+    return scene
+
+
+BOMBS = [
+    "primitive of 16M faces", "two 512 x 512 spheres", "image of 2^28 pixels",
+    "sparse 4 GiB scene file", "arrays nested 10^5 deep", "sparse 4 GiB mesh file",
+    "PLY header claiming 2^40 faces", "PLY list of 2^32-1 indices",
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", BOMBS)
+def test_bombs_are_refused_at_once_and_without_memory(workdir, name):
+    scene = _bomb(workdir, name)
+    tracemalloc.start()
+    start = time.perf_counter()
+    try:
+        with pytest.raises(InputError) as caught:
+            load_scene(scene)
+        elapsed = time.perf_counter() - start
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert "\n" not in str(caught.value)
+    assert elapsed < 2.0, f"{name}: {elapsed:.2f} s to refuse ({caught.value})"
+    assert peak < 64 * 2**20, f"{name}: {peak / 2**20:.0f} MiB allocated to refuse it"
