@@ -72,7 +72,7 @@ def clip_and_project(face_side, face_start, corner_vertex, p_world, corner_attr,
     return RasterPolygons(*arrays)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _plane(k, v, near, width, height):
     """Signed distance of vertex record ``v`` to clip plane ``k`` (>= 0 inside).
 
@@ -90,7 +90,7 @@ def _plane(k, v, near, width, height):
     return height - v[1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _clip_polygon(k, src, dst, n, near, width, height):
     """Sutherland-Hodgman against plane ``k``: ``src[:n]`` -> ``dst``; returns the new count."""
     m = 0
@@ -104,14 +104,20 @@ def _clip_polygon(k, src, dst, n, near, width, height):
             dst[m] = a
             m += 1
         if (da >= 0.0) != (db >= 0.0):
-            t = da / (da - db)
+            # interpolate from the inside end: the polygon on the other side of a shared edge
+            # walks it the other way and must get the very same vertex (no crack, no overlap)
+            if da >= 0.0:
+                inner, outer, d_in, d_out = a, b, da, db
+            else:
+                inner, outer, d_in, d_out = b, a, db, da
+            t = d_in / (d_in - d_out)
             for q in range(width_rec):
-                dst[m, q] = a[q] + t * (b[q] - a[q])
+                dst[m, q] = inner[q] + t * (outer[q] - inner[q])
             m += 1
     return m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _clip_and_project(
     face_side, face_start, corner_vertex, p_world, corner_attr, camera_from_world,
     x_scale, y_scale, perspective, near, width, height,

@@ -96,13 +96,16 @@ def raster_stage(scene, options):
     )  # fmt: skip
     n_attr = 0 if int(prepared.object_shading.max()) == 0 else 3
     attr = corner_attributes(prepared, side, corner_rgb, n_attr)
-    polygons = clip_and_project(side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
+    polygons = clip_and_project(
+        side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view
+    )
     return prepared, view, polygons, n_attr
 
 
 def _affine_fit(xs, ys, values):
     """Coefficients (a, b, c) of v = a x + b y + c through three raster vertices (longdouble)."""
     m = np.array([[LD(x), LD(y), LD(1)] for x, y in zip(xs[:3], ys[:3], strict=True)])
+
     # Cramer's rule, so everything stays in longdouble (numpy's solver is float64)
     def det3(a):
         return (
@@ -152,7 +155,9 @@ def _edge_distance(xs, ys, px, py):
     return best
 
 
-def kernel_errors(width: int, height: int, shading: str, band_height: int, threads: int = 2) -> dict:
+def kernel_errors(
+    width: int, height: int, shading: str, band_height: int, threads: int = 2
+) -> dict:
     """Render the folded quad and compare the kernel's output with exact values.
 
     Returns
@@ -212,7 +217,9 @@ def kernel_errors(width: int, height: int, shading: str, band_height: int, threa
         "pixels": int(covered.sum()),
         "coverage_mismatch": int((frame.aovs["coverage"] != exact_cov).sum()),
         "min_edge_distance_px": float(distance.min()),
-        "depth_rel": float((np.abs(depth[covered] - exact_depth[covered]) / exact_depth[covered]).max()),
+        "depth_rel": float(
+            (np.abs(depth[covered] - exact_depth[covered]) / exact_depth[covered]).max()
+        ),
     }
     if shading == "gouraud":
         rgb = frame.rgb.astype(LD)
@@ -250,7 +257,9 @@ def _step(seed_value, increment, first, last, band_height, dtype):
     return lines, out
 
 
-def replica_errors(width: int, height: int, shading: str, band_height: int, *, kernel_coverage=None) -> dict:
+def replica_errors(
+    width: int, height: int, shading: str, band_height: int, *, kernel_coverage=None
+) -> dict:
     """Step the real edge table as the kernel does, in float64 and float32; compare with exact.
 
     Returns

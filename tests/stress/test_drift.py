@@ -27,7 +27,9 @@ WIDTH = 16  # narrow: the edges are long, the image cheap
 X_PX, RELATIVE = 1e-3, 1e-5  # the issue's targets
 
 CASES = [
-    pytest.param(height, band, shading, id=f"h{height}-{'bands64' if band == 64 else 'one-band'}-{shading}")
+    pytest.param(
+        height, band, shading, id=f"h{height}-{'bands64' if band == 64 else 'one-band'}-{shading}"
+    )
     for height in HEIGHTS
     for band in sorted({64, height})
     for shading in ("gouraud", "phong")
@@ -72,6 +74,8 @@ def test_float32_stepping_needs_the_bands():
     """What float32 stepping would cost: bands of 64 keep it in target, one band does not."""
     banded = replica_errors(WIDTH, 16384, "gouraud", 64)["float32"]
     single = replica_errors(WIDTH, 16384, "gouraud", 16384)["float32"]
-    assert banded["x_px"] < X_PX and banded["depth_rel"] < RELATIVE and banded["attr_rel"] < RELATIVE, banded
+    assert (
+        banded["x_px"] < X_PX and banded["depth_rel"] < RELATIVE and banded["attr_rel"] < RELATIVE
+    ), banded
     # without re-seeding, float32 error grows with the number of steps past the targets
     assert single["x_px"] > X_PX and single["depth_rel"] > RELATIVE, single
