@@ -41,7 +41,7 @@ def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
     return side
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, error_model="numpy", parallel=True)
 def _cull_parallel(n_face, centroid, face_object, object_closed, eye, forward, perspective, side):
     n_chunks = (len(side) + CHUNK - 1) // CHUNK
     for c in nb.prange(n_chunks):
@@ -51,7 +51,7 @@ def _cull_parallel(n_face, centroid, face_object, object_closed, eye, forward, p
         )  # fmt: skip
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cull_range(f0, f1, n_face, centroid, face_object, object_closed, eye, forward, perspective, side):
     for f in range(f0, f1):
         if perspective:

@@ -76,7 +76,7 @@ def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: i
     return EdgeTable(*arrays, band_height=band_height)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _build(poly_start, xs, ys, zs, attr, height, band_height):
     n_polys = len(poly_start) - 1
     n_attr = attr.shape[1]

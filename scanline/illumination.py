@@ -101,18 +101,17 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -
         if light.kind == "ambient":
             ambient += light.intensity
 
-    # which lights can reach which object: bounding sphere against cone and flaps
+    # which lights can reach which object: bounding box and sphere against cone and flaps
     starts, reach = [0], []
     for o in range(len(scene.objects)):
-        points = prepared.p_world[_object_vertices(prepared, o)]
-        centre = points.mean(axis=0) if len(points) else np.zeros(3)
-        radius = float(np.sqrt(((points - centre) ** 2).sum(axis=1).max())) if len(points) else 0.0
+        lo, hi = prepared.object_lo_world[o], prepared.object_hi_world[o]
+        centre = 0.5 * (lo + hi)
+        radius = 0.5 * float(np.linalg.norm(hi - lo))
         for index, light in enumerate(direct):
             if not np.any(light.intensity > 0):
                 continue
             if light.kind == "spot" and not _sphere_meets_spot(light, cos_cutoff[index], centre, radius):
                 continue
-            lo, hi = points.min(axis=0), points.max(axis=0)
             if np.any(hi < light.flaps[:, 0]) or np.any(lo > light.flaps[:, 1]):
                 continue
             reach.append(index)
@@ -138,13 +137,6 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -
     )
 
 
-def _object_vertices(prepared: PreparedScene, o: int) -> np.ndarray:
-    faces = np.flatnonzero(prepared.face_object == o)
-    if len(faces) == 0:
-        return np.zeros(0, np.int64)
-    return np.unique(prepared.corner_vertex[prepared.face_start[faces[0]] : prepared.face_start[faces[-1] + 1]])
-
-
 def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: float) -> bool:
     """Conservative test: can any point of the sphere lie inside the spot's cone?"""
     if cos_cutoff == NO_CUTOFF:
@@ -159,7 +151,16 @@ def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: flo
     return angle - spread <= half_angle
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy")
+def _inside_flaps(flaps, i, px, py, pz):
+    return (
+        flaps[i, 0, 0] <= px <= flaps[i, 0, 1]
+        and flaps[i, 1, 0] <= py <= flaps[i, 1, 1]
+        and flaps[i, 2, 0] <= pz <= flaps[i, 2, 1]
+    )
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
     """Linear RGB leaving a surface point toward the viewer.
 
@@ -197,8 +198,9 @@ def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
             if d == 0.0:
                 continue  # a light exactly at the point: no direction, contributes nothing
             lx, ly, lz = dx / d, dy / d, dz / d
-            c = lights.attenuation[i]
-            weight = 1.0 / (c[0] + c[1] * d + c[2] * d * d)
+            # (index the arrays directly: a row view costs reference counting per call)
+            c0, c1, c2 = lights.attenuation[i, 0], lights.attenuation[i, 1], lights.attenuation[i, 2]
+            weight = 1.0 / (c0 + c1 * d + c2 * d * d)
             if kind == SPOT:
                 # gamma: angle between the spot axis and the direction light -> point
                 cos_gamma = -(
@@ -208,11 +210,7 @@ def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
                     continue  # outside Warn's cone
                 if lights.exponent[i] > 0.0:
                     weight *= max(cos_gamma, 0.0) ** lights.exponent[i]
-                f = lights.flaps[i]
-                if (
-                    px < f[0, 0] or px > f[0, 1] or py < f[1, 0] or py > f[1, 1]
-                    or pz < f[2, 0] or pz > f[2, 1]
-                ):  # fmt: skip
+                if not _inside_flaps(lights.flaps, i, px, py, pz):
                     continue  # outside Warn's flaps
         n_dot_l = nx * lx + ny * ly + nz * lz
         if n_dot_l <= 0.0:

@@ -45,6 +45,10 @@ class PreparedScene:
     object_shading : (O,) int32
         0 flat, 1 gouraud, 2 phong (:data:`SHADING_CODES`).
     object_closed : (O,) bool
+    object_vertex_start : (O + 1,) int64
+        Object ``o`` owns vertices ``object_vertex_start[o]:object_vertex_start[o + 1]``.
+    object_lo_world, object_hi_world : (O, 3) float64
+        Axis-aligned bounds of every object (zeros for an empty one).
     """
 
     p_world: np.ndarray
@@ -57,6 +61,9 @@ class PreparedScene:
     n_corner_world: np.ndarray
     object_shading: np.ndarray
     object_closed: np.ndarray
+    object_vertex_start: np.ndarray
+    object_lo_world: np.ndarray
+    object_hi_world: np.ndarray
 
     @property
     def face_count(self) -> int:
@@ -73,7 +80,7 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         Override every object's shading technique (None keeps the scene's).
     """
     points, starts, corners, face_object, face_local = [], [np.zeros(1, np.int64)], [], [], []
-    crease_cos, shading_codes, closed = [], [], []
+    crease_cos, shading_codes, closed, vertex_starts = [], [], [], [0]
     vertex_base = corner_base = 0
     for index, obj in enumerate(scene.objects):
         mesh = obj.mesh
@@ -90,6 +97,7 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         closed.append(obj.closed)
         vertex_base += len(mesh.points)
         corner_base += len(mesh.face_vertices)
+        vertex_starts.append(vertex_base)
 
     p_world = np.concatenate(points) if points else np.zeros((0, 3))
     face_start = np.concatenate(starts)
@@ -111,10 +119,13 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         n_corner_world=n_corner,
         object_shading=np.asarray(shading_codes, np.int32),
         object_closed=np.asarray(closed, np.bool_),
+        object_vertex_start=np.asarray(vertex_starts, np.int64),
+        object_lo_world=np.array([pts.min(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
+        object_hi_world=np.array([pts.max(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
     )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def face_normals_and_centroids(p_world, face_start, corner_vertex):
     """Newell normal (unit, or zero when degenerate) and vertex mean of every face."""
     n_faces = len(face_start) - 1
@@ -138,7 +149,7 @@ def face_normals_and_centroids(p_world, face_start, corner_vertex):
     return normals, centroids
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def corner_normals(n_vertices, face_start, corner_vertex, n_face, face_crease_cos):
     """Per-corner shading normals, averaging the faces around a vertex within the crease angle.
 

@@ -36,7 +36,7 @@ _PERSPECTIVE, _X_SCALE, _Y_SCALE, _WIDTH, _HEIGHT, _NEAR = 12, 13, 14, 15, 16, 1
 _EYE, _FORWARD = 18, 21
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, error_model="numpy", parallel=True)
 def scan_bands(
     e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
     band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
@@ -70,7 +70,7 @@ def scan_bands(
             )  # fmt: skip
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _scan_band(
     open_slot, line_begin, line_end, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0,
     e_da, line_start, line_edge, poly_face, face_object, face_side, object_shading,
@@ -205,7 +205,7 @@ def _scan_band(
         n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def enter_edges(
     j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
     act_edge, act_x, act_z, act_a, n_active,
@@ -227,7 +227,7 @@ def enter_edges(
     return n_active
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def sort_active(act_edge, act_x, act_z, act_a, n_active):
     """Insertion sort of the active list by x: one pass when coherence holds."""
     n_attr = act_a.shape[1]
@@ -249,7 +249,7 @@ def sort_active(act_edge, act_x, act_z, act_a, n_active):
         act_edge[b], act_x[b], act_z[b] = e, x, z
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active):
     """Step the active edges from line ``j`` to ``j + 1`` and drop those ending on ``j``.
 
@@ -270,7 +270,7 @@ def advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n
     return kept
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _surface_point(i, j, depth, view):
     """World-space point seen through the centre of pixel (i, j) at camera depth ``depth``."""
     x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
@@ -283,7 +283,7 @@ def _surface_point(i, j, depth, view):
     return px, py, pz
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _to_viewer(px, py, pz, view):
     """Unit direction from a world point to the viewer."""
     if view[_PERSPECTIVE] == 0.0:
@@ -295,7 +295,7 @@ def _to_viewer(px, py, pz, view):
     return vx / v, vy / v, vz / v
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world):
     m = camera_from_world
     vnx = m[0, 0] * nx + m[0, 1] * ny + m[0, 2] * nz

@@ -50,7 +50,7 @@ def shade_faces_and_corners(
     return face_rgb, corner_rgb
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, error_model="numpy", parallel=True)
 def _shade_parallel(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
     centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
@@ -65,7 +65,7 @@ def _shade_parallel(
         )  # fmt: skip
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _shade_range(
     f0, f1, face_side, face_object, object_shading, face_start, corner_vertex, p_world,
     n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
@@ -95,7 +95,7 @@ def _shade_range(
                 corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _to_viewer(px, py, pz, eye, forward, perspective):
     """Unit direction from a world point to the viewer."""
     if not perspective:
