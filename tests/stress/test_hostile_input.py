@@ -2,12 +2,15 @@
 
 Every input, however broken, must either load (and then hold only finite numbers within the
 documented limits) or raise :class:`~scanline.errors.InputError` whose message is one line
-naming the file. Any other exception is a crash, and a slow input is a hang (hypothesis'
-deadline). Three kinds of input:
+naming the file. Any other exception is a crash, and an input that takes more than 3 s to load
+or refuse is a hang. Every scene that loads is also rendered (at most 32 x 32) and must give
+finite pixels: "either renders or ends with a one-line error". Four kinds of input:
 
 - **structured mutations** of a valid scene: values replaced by wrong types, NaN, infinities,
   huge, tiny and negative numbers; keys deleted, unknown keys added, known keys added at the
   wrong level; values nested in arrays or tables where they should not be; entries duplicated;
+- **legal extremes**: numbers replaced by numbers at the edges of what is allowed (1e9, 1e-9,
+  0, ...), so that many scenes still load and reach the renderer;
 - **byte-level mutations** of a valid scene file: bytes flipped, inserted, deleted, duplicated,
   the file truncated, TOML-significant tokens spliced in;
 - **byte-level mutations** of mesh files (OBJ, ASCII PLY, binary PLY of both byte orders), plus
@@ -15,7 +18,8 @@ deadline). Three kinds of input:
 
 The fast form (the default, in CI) runs a bounded, derandomised number of examples; with
 ``STRESS_FULL=1`` (``make stress``) it runs many more, randomly, and writes the figures (inputs
-tried, loaded, rejected, crashes) to ``benchmarks/results/fuzz.json``.
+tried, loaded, rendered, rejected, crashes) to ``benchmarks/results/fuzz.json``; the bombs
+(inputs built to exhaust memory or time) run in both forms.
 """
 
 from __future__ import annotations
@@ -46,12 +50,13 @@ FULL = os.environ.get("STRESS_FULL") == "1"
 DATA = Path(__file__).parent.parent / "data"
 RESULTS = Path(__file__).parent.parent.parent / "benchmarks" / "results" / "fuzz.json"
 
-EXAMPLES = {"structured": 20000, "scene_bytes": 10000, "mesh_bytes": 10000} if FULL else {
-    "structured": 300, "scene_bytes": 200, "mesh_bytes": 250,
-}  # fmt: skip
+EXAMPLES = {"structured": 20000, "extremes": 3000, "scene_bytes": 10000, "mesh_bytes": 10000}
+if not FULL:
+    EXAMPLES = {"structured": 300, "extremes": 150, "scene_bytes": 200, "mesh_bytes": 250}
 
+LOAD_DEADLINE_S = 3.0  # loading (or refusing) one input slower than this counts as a hang
 SETTINGS = dict(
-    deadline=datetime.timedelta(seconds=3),  # a slower input counts as a hang
+    deadline=None,  # the load is timed by _outcome; a render may first compile a kernel
     derandomize=not FULL,  # CI is deterministic; the full run explores
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
@@ -134,7 +139,8 @@ SEED = tomllib.loads(SEED_TEXT)
 
 # --- what happened, for the report -------------------------------------------------------------
 
-COUNTS: dict[str, Counter] = {kind: Counter() for kind in EXAMPLES}
+FIGURES = ("tried", "loaded", "rendered", "rejected", "crashes")
+COUNTS: dict[str, Counter] = {kind: Counter(dict.fromkeys(FIGURES, 0)) for kind in EXAMPLES}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -148,7 +154,13 @@ def _write_figures():
     figures = {
         "command": "make stress  (STRESS_FULL=1 python -m pytest -q tests/stress)",
         "kinds": {kind: dict(counts) for kind, counts in COUNTS.items()},
-        "total": {key: total[key] for key in ("tried", "loaded", "rejected", "crashes")},
+        "total": {key: total[key] for key in FIGURES},
+        "examples_per_kind": EXAMPLES,
+        "load_deadline_s": LOAD_DEADLINE_S,
+        "meaning": "tried = inputs run; loaded = returned a Scene (whose numbers were all "
+        "checked finite and within limits); rendered = of those, rendered at <= 32 x 32 with "
+        "finite pixels; rejected = raised InputError with a one-line message; crashes = any "
+        "other exception (the test fails on the first)",
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     temporary = RESULTS.with_suffix(".json.tmp")
@@ -158,11 +170,13 @@ def _write_figures():
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory) -> Path:
-    """A folder with the mesh files the seed scene refers to."""
+    """A folder with the mesh files the seed scene refers to; the renderer warmed up on it."""
     root = tmp_path_factory.mktemp("hostile")
     (root / "meshes").mkdir()
     for name in MESHES:
         shutil.copy(DATA / name, root / "meshes" / name)
+    (root / "seed.toml").write_text(SEED_TEXT)
+    _check_renders(load_scene(root / "seed.toml"))  # compiles the kernels outside the deadline
     return root
 
 
@@ -198,9 +212,11 @@ def _check_loaded(scene: Scene) -> None:
 def _outcome(kind: str, action, file: Path) -> None:
     """Run one input; count it; anything but a Scene or a one-line InputError fails the test."""
     COUNTS[kind]["tried"] += 1
+    start = time.perf_counter()
     try:
         result = action()
     except InputError as error:
+        _check_time(start, file)
         message = str(error)
         assert "\n" not in message and "\r" not in message, message
         assert message.startswith(one_line(error.file)), message
@@ -209,9 +225,29 @@ def _outcome(kind: str, action, file: Path) -> None:
     except BaseException:
         COUNTS[kind]["crashes"] += 1
         raise
+    _check_time(start, file)
+    COUNTS[kind]["loaded"] += 1
     if isinstance(result, Scene):
         _check_loaded(result)
-    COUNTS[kind]["loaded"] += 1
+        _check_renders(result)
+        COUNTS[kind]["rendered"] += 1
+
+
+def _check_time(start: float, file: Path) -> None:
+    elapsed = time.perf_counter() - start
+    assert elapsed < LOAD_DEADLINE_S, f"{file} took {elapsed:.1f} s to load or refuse (a hang)"
+
+
+def _check_renders(scene: Scene) -> None:
+    """A scene that loads renders (at most 32 x 32 here), with finite values in every pixel."""
+    from scanline.render import RenderOptions, render
+
+    options = RenderOptions(
+        width_px=min(scene.camera.width_px, 32), height_px=min(scene.camera.height_px, 32)
+    )
+    frame = render(scene, options)
+    assert frame.rgb.shape == (options.height_px, options.width_px, 3)
+    assert np.isfinite(frame.rgb).all(), "a loaded scene rendered NaN or infinity"
 
 
 # --- writing TOML (the standard library only reads it) -----------------------------------------
@@ -308,6 +344,12 @@ HOSTILE_VALUES = st.one_of(
     st.lists(st.integers(-3, 10), max_size=5),
     st.dictionaries(st.text(max_size=6), st.integers(-2, 5), max_size=3),
 )
+# numbers that a scene may legally hold, at the edges of what is allowed
+EXTREME_NUMBERS = st.one_of(
+    st.sampled_from([1e9, -1e9, 1e-9, -1e-9, 1e-300, 0, 0.0, 1, 179.999, 1e6, 3, 2]),
+    st.floats(-1e9, 1e9),
+    st.integers(-5, 64),
+)
 KNOWN_KEYS = sorted(
     {"type", "eye", "look_at", "up", "width", "height", "fov", "mesh", "points", "faces",
      "primitive", "slices", "stacks", "sides", "divisions", "material", "kd", "kt", "n",
@@ -334,13 +376,16 @@ def _get(node, path):
     return node
 
 
-def _mutate(scene: dict, data) -> None:
-    path = data.draw(st.sampled_from(_places(scene)), label="path")
+OPERATIONS = ["replace", "renumber", "delete", "add", "wrap_array", "wrap_table", "duplicate"]
+
+
+def _mutate(scene: dict, data, operations: list[str] = OPERATIONS) -> None:
+    places = _places(scene)
+    if operations == ["renumber"]:
+        places = [p for p in places if isinstance(_get(scene, p), int | float)] or places
+    path = data.draw(st.sampled_from(places), label="path")
     target = _get(scene, path)
-    operation = data.draw(
-        st.sampled_from(["replace", "delete", "add", "wrap_array", "wrap_table", "duplicate"]),
-        label="operation",
-    )
+    operation = data.draw(st.sampled_from(operations), label="operation")
     if operation in ("add", "duplicate") or not path:
         if isinstance(target, dict):
             key = data.draw(
@@ -354,7 +399,9 @@ def _mutate(scene: dict, data) -> None:
     parent, last = _get(scene, path[:-1]), path[-1]
     if operation == "delete":
         del parent[last]
-    elif operation == "replace":
+    elif operation == "renumber" and isinstance(target, int | float):
+        parent[last] = data.draw(EXTREME_NUMBERS, label="number")  # often still valid
+    elif operation in ("replace", "renumber"):
         parent[last] = copy.deepcopy(data.draw(HOSTILE_VALUES, label="value"))
     elif operation == "wrap_array":
         parent[last] = [target]
@@ -371,6 +418,17 @@ def test_structured_mutations_load_or_are_rejected(workdir, data):
     path = workdir / "structured.toml"
     path.write_text(toml_document(scene), encoding="utf-8")
     _outcome("structured", lambda: load_scene(path), path)
+
+
+@settings(max_examples=EXAMPLES["extremes"], **SETTINGS)
+@given(data=st.data())
+def test_legal_extremes_load_and_render_or_are_rejected(workdir, data):
+    scene = copy.deepcopy(SEED)
+    for _ in range(data.draw(st.integers(1, 3), label="mutations")):
+        _mutate(scene, data, ["renumber"])
+    path = workdir / "extremes.toml"
+    path.write_text(toml_document(scene), encoding="utf-8")
+    _outcome("extremes", lambda: load_scene(path), path)
 
 
 # --- byte-level mutations ----------------------------------------------------------------------
