@@ -139,14 +139,13 @@ def Real(
     return Annotated[float, Field(allow_inf_nan=False, **bounds), BeforeValidator(check)]
 
 
-def Int(lo: int, hi: int) -> Any:
+def Int(lo: int, hi: int, what: str = "") -> Any:
     """An integer in ``[lo, hi]``; floats (even ``3.0``) and bools are not integers."""
+    wanted = what or f"an integer in [{lo}, {hi}]"
 
     def check(value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _KeyedError((), f"expected an integer in [{lo}, {hi}], got {show(value)}")
-        if not lo <= value <= hi:
-            raise _KeyedError((), f"expected an integer in [{lo}, {hi}], got {show(value)}")
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise _KeyedError((), f"expected {wanted}, got {show(value)}")
         return value
 
     return Annotated[int, Field(ge=lo, le=hi), BeforeValidator(check)]
@@ -369,7 +368,7 @@ class ObjectSpec(_Strict):
         None, description="An OBJ or PLY file, relative to the scene file's folder."
     )
     points: list[Vec3] | None = Field(None, description="Inline mesh: vertex positions.")
-    faces: list[list[Int(0, MAX_CORNERS)]] | None = Field(
+    faces: list[list[Int(0, MAX_CORNERS, "a point index (an integer from 0)")]] | None = Field(
         None, description="Inline mesh: faces as lists of point indices (from 0), 3 or more."
     )
     scale: Scale = Field(1.0, description="Scale factor, or one per axis.")

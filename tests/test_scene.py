@@ -379,7 +379,7 @@ MISTAKES = [
     ("faces without points", "points = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]", "", "objects[2].points", "required key is missing (faces need points)"),
     ("points without faces", "faces = [[0, 1, 2, 3]]", "", "objects[2].faces", "required key is missing (points need faces)"),
     ("face index out of range", "faces = [[0, 1, 2, 3]]", "faces = [[0, 1, 2], [0, 2, 4]]", "objects[2].faces[1][2]", "expected a point index in 0..3, got 4"),
-    ("negative face index", "faces = [[0, 1, 2, 3]]", "faces = [[0, -1, 2]]", "objects[2].faces[0][1]", "expected an integer in [0, 16777216], got -1"),
+    ("negative face index", "faces = [[0, 1, 2, 3]]", "faces = [[0, -1, 2]]", "objects[2].faces[0][1]", "expected a point index (an integer from 0), got -1"),
     ("face of two vertices", "faces = [[0, 1, 2, 3]]", "faces = [[0, 1, 2], [0, 1]]", "objects[2].faces[1]", "expected a face of at least 3 point indices, got 2"),
     ("fractional face index", "faces = [[0, 1, 2, 3]]", "faces = [[0, 1.5, 2]]", "objects[2].faces[0][1]", "got 1.5"),
     ("point of two numbers", "[1, 1, 0], [0, 1, 0]]", "[1, 1], [0, 1, 0]]", "objects[2].points[2]", "expected an array of 3 numbers, got an array of 2"),
