@@ -127,22 +127,31 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
 
 @nb.njit(cache=True, error_model="numpy")
 def face_normals_and_centroids(p_world, face_start, corner_vertex):
-    """Newell normal (unit, or zero when degenerate) and vertex mean of every face."""
+    """Newell normal (unit, or zero when degenerate) and vertex mean of every face.
+
+    (Kernels here index arrays element by element: a row view costs reference counting.)
+    """
     n_faces = len(face_start) - 1
     normals = np.zeros((n_faces, 3))
     centroids = np.zeros((n_faces, 3))
     for f in range(n_faces):
         s, e = face_start[f], face_start[f + 1]
         nx = ny = nz = 0.0
+        cx = cy = cz = 0.0
         for c in range(s, e):
-            a = p_world[corner_vertex[c]]
-            b = p_world[corner_vertex[c + 1 if c + 1 < e else s]]
+            a = corner_vertex[c]
+            b = corner_vertex[c + 1 if c + 1 < e else s]
+            ax, ay, az = p_world[a, 0], p_world[a, 1], p_world[a, 2]
+            bx, by, bz = p_world[b, 0], p_world[b, 1], p_world[b, 2]
             # Newell: each edge adds its projected signed area on the three planes
-            nx += (a[1] - b[1]) * (a[2] + b[2])
-            ny += (a[2] - b[2]) * (a[0] + b[0])
-            nz += (a[0] - b[0]) * (a[1] + b[1])
-            centroids[f] += a
-        centroids[f] /= e - s
+            nx += (ay - by) * (az + bz)
+            ny += (az - bz) * (ax + bx)
+            nz += (ax - bx) * (ay + by)
+            cx += ax
+            cy += ay
+            cz += az
+        count = e - s
+        centroids[f, 0], centroids[f, 1], centroids[f, 2] = cx / count, cy / count, cz / count
         length = math.sqrt(nx * nx + ny * ny + nz * nz)
         if length > 0.0:
             normals[f, 0], normals[f, 1], normals[f, 2] = nx / length, ny / length, nz / length
@@ -195,5 +204,5 @@ def corner_normals(n_vertices, face_start, corner_vertex, n_face, face_crease_co
             if length > 1e-12:
                 out[c, 0], out[c, 1], out[c, 2] = sx / length, sy / length, sz / length
             else:
-                out[c] = n_face[f]
+                out[c, 0], out[c, 1], out[c, 2] = n_face[f, 0], n_face[f, 1], n_face[f, 2]
     return out

@@ -126,8 +126,9 @@ def _scan_band(
             span_poly[n_spans] = p
             span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
             span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
-            span_al[n_spans] = act_a[o]
-            span_ar[n_spans] = act_a[a]
+            for q in range(n_attr):
+                span_al[n_spans, q] = act_a[o, q]
+                span_ar[n_spans, q] = act_a[a, q]
             n_spans += 1
         for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
             open_slot[e_poly[act_edge[a]]] = -1

@@ -77,19 +77,20 @@ def _shade_range(
         obj = face_object[f]
         technique = object_shading[obj]
         if technique == 0:
-            p = centroid[f]
-            vx, vy, vz = _to_viewer(p[0], p[1], p[2], eye, forward, perspective)
+            px, py, pz = centroid[f, 0], centroid[f, 1], centroid[f, 2]
+            vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
             r, g, b = illuminate(
-                p[0], p[1], p[2], side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
+                px, py, pz, side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
                 vx, vy, vz, obj, lights,
             )  # fmt: skip
             face_rgb[f, 0], face_rgb[f, 1], face_rgb[f, 2] = r, g, b
         elif technique == 1:
             for c in range(face_start[f], face_start[f + 1]):
-                p = p_world[corner_vertex[c]]
-                vx, vy, vz = _to_viewer(p[0], p[1], p[2], eye, forward, perspective)
+                v = corner_vertex[c]
+                px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+                vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
                 r, g, b = illuminate(
-                    p[0], p[1], p[2], side * n_corner[c, 0], side * n_corner[c, 1],
+                    px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1],
                     side * n_corner[c, 2], vx, vy, vz, obj, lights,
                 )  # fmt: skip
                 corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
