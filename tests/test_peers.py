@@ -91,17 +91,24 @@ def test_lambertian_quad_at_60_degrees(gl_available, shading, interpolation):
     assert np.all(rgb[:, :2] == 0.0) and np.all(rgb[:2, :] == 0.0)
 
 
-def test_point_light_linear_law_at_the_foot_point(gl_available):
+@pytest.mark.parametrize("shading", ["flat", "phong"])
+def test_point_light_linear_law_at_the_foot_point(gl_available, shading):
     # light on the quad's axis at d = 2 with att = 1/(k d), k = 0.5: I = Ip kd / (k d)
     scene = _scene(
-        _QUAD.format(divisions=1, shading="phong")
+        _QUAD.format(divisions=1, shading=shading)
         + '[[lights]]\ntype = "point"\nposition = [0.0, 0.0, 2.0]\nintensity = 1.0\n'
         "attenuation = [0.0, 0.5, 0.0]\n",
         camera=_camera(width=41, height=41),
     )
     rgb = _render(scene)
+    foot = 0.8 / (0.5 * 2.0)
     # pixel (20, 20) has its centre on the view axis, which meets the quad at the foot point
-    np.testing.assert_allclose(rgb[20, 20], 0.8 / (0.5 * 2.0), atol=1e-3)
+    np.testing.assert_allclose(rgb[20, 20], foot, atol=1e-3)
+    if shading == "flat":
+        # one evaluation at the barycentre, which is the foot point: the whole quad reads it
+        np.testing.assert_allclose(rgb[8:33, 8:33], foot, atol=1e-5)
+    else:
+        assert np.all(rgb[8, 8] < foot - 0.1)  # farther and slanted: darker
 
 
 @pytest.mark.parametrize("projection", ["perspective", "parallel"])
@@ -240,3 +247,85 @@ def test_run_peer_times_a_scene_in_its_own_process(gl_available, tmp_path):
     assert record["frame"]["repeats"] == 3 and record["frame"]["median_s"] > 0.0
     assert record["machine"]["cpu_count"] >= 1
     assert np.load(image).shape == (24, 32, 3)
+
+
+def _triangle_obj(path: Path, mesh) -> None:
+    """Write a mesh as a Wavefront OBJ of triangles (fans of its faces)."""
+    lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in mesh.points]
+    for face in mesh.faces():
+        corners = [int(i) + 1 for i in face]
+        for k in range(1, len(corners) - 1):
+            lines.append(f"f {corners[0]} {corners[k]} {corners[k + 1]}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+_EVERY_LIGHT = """
+[render]
+specular = "{specular}"
+
+[[objects]]
+mesh = "sphere.obj"
+shading = "{shading}"
+material = {{ ka = [0.2, 0.1, 0.1], kd = [0.6, 0.4, 0.3], ks = 0.5, n = 20.0 }}
+
+[[objects]]
+mesh = "floor.obj"
+scale = [3.0, 1.0, 3.0]
+translate = [0.0, -0.5, 0.0]
+shading = "{shading}"
+type = "open"
+material = {{ ka = 0.1, kd = 0.5, ks = 0.2, n = 5.0 }}
+
+[[lights]]
+type = "ambient"
+intensity = 0.2
+
+[[lights]]
+type = "point"
+position = [1.5, 1.5, 1.0]
+intensity = 0.8
+attenuation = [0.5, 0.5, 0.1]
+
+[[lights]]
+type = "directional"
+direction = [0.3, -1.0, -0.4]
+intensity = [0.3, 0.3, 0.5]
+
+[[lights]]
+type = "spot"
+position = [-1.0, 2.0, 1.0]
+direction = [0.4, -1.0, -0.4]
+intensity = 1.2
+exponent = 4.0
+cutoff = 25.0
+flaps = {{ x = [-0.8, 10.0] }}
+"""
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize("specular", ["blinn", "phong"])
+@pytest.mark.parametrize("projection", ["perspective", "parallel"])
+def test_llvmpipe_matches_the_scanline_renderer_on_triangles_under_every_light(
+    gl_available, tmp_path, shading, specular, projection
+):
+    # On triangles both interpolate the same way (screen-space barycentric), so every
+    # pixel agrees to float32 precision except samples within float32 of an edge or of a
+    # hard light boundary (Warn cone, flaps): allowed on at most 0.2% of the pixels.
+    import scanline
+    from scanline import mesh as primitives
+
+    _triangle_obj(tmp_path / "sphere.obj", primitives.sphere(24, 12))
+    _triangle_obj(tmp_path / "floor.obj", primitives.plane(6))
+    camera = (
+        "[camera]\neye = [0.6, 1.2, 3.0]\nlook_at = [0.0, -0.1, 0.0]\n"
+        f'projection = "{projection}"\nfov = 40.0\nview_height = 2.4\n'
+        "width = 96\nheight = 80\nbackground = [0.05, 0.05, 0.1]\n"
+    )
+    path = tmp_path / "scene.toml"
+    path.write_text(camera + _EVERY_LIGHT.format(shading=shading, specular=specular))
+    scene = scanline.load_scene(path)
+    ours = scanline.render(scene).rgb
+    peer = _render(scene)
+    error = np.abs(peer - ours).max(axis=-1)
+    assert np.mean(error > 1e-4) <= 0.002, f"max {error.max():.3g}"
+    assert np.median(error) < 1e-6
