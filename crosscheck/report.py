@@ -253,6 +253,32 @@ def evaluate(
     return Evaluation(rows, scenes, quick, raytraced=raytraced, timing=timing, notes=notes)
 
 
+def compare_one(
+    scene: Scene,
+    *,
+    scene_name: str,
+    technique: str,
+    reference: str,
+    width: int,
+    height: int,
+    cache: Path | None = None,
+    frame=None,
+    repeats: int = 1,
+) -> Row:
+    """One row: the scanline render (or ``frame``, e.g. a deliberately broken one) scored
+    against one reference kind. Raises :class:`~crosscheck.to_mitsuba.NoTrueSurface`."""
+    scanline_ms = math.nan
+    if frame is None:
+        frame, scanline_ms = render_scanline(
+            scene, technique=technique, width=width, height=height, repeats=repeats
+        )
+    ref = refs.get_reference(
+        scene, reference=reference, technique=technique, width_px=width, height_px=height,
+        cache=cache,
+    )  # fmt: skip
+    return _row(scene_name, scene, technique, reference, frame, ref, scanline_ms)
+
+
 def interior_mask(scene: Scene, frame, reference_rgb: np.ndarray) -> np.ndarray:
     """Pixels inside the silhouettes of both images, one pixel in from any edge of either.
 
