@@ -222,7 +222,8 @@ def test_thresholds_reject_a_broken_render(mitsuba, ref_cache, entries, fault):
     best = max(row.psnr_db for row in good)
     if visibility > best - DETECTABLE_MARGIN_DB:
         pytest.skip(
-            f"{entries[0]['scene']} {entries[0]['technique']}: {fault} changes the image by {visibility:.1f} dB PSNR, less than the technique's "
+            f"{entries[0]['scene']} {entries[0]['technique']}: {fault} changes the image by "
+            f"{visibility:.1f} dB PSNR, less than the technique's "
             f"own error ({best:.1f} dB against the closest reference): undetectable by design"
         )
     caught, missed = [], []
