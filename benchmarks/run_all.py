@@ -1,0 +1,171 @@
+"""``make bench``: every benchmark suite, written to benchmarks/results/latest.{json,md} and plots.
+
+    python benchmarks/run_all.py [--quick] [--only thesis,peers,error,scaling,cold,features,memory]
+
+The machine must be otherwise idle: the figures are medians of repeated runs, and on two
+cores any other load distorts the parallel kernels most. The machine, versions and thread
+counts are recorded with the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks import suites, thesis_timing  # noqa: E402
+from benchmarks.peers.timing import machine_info  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory")
+
+
+def thesis(*, quick: bool) -> dict:
+    scene = thesis_timing.scanline.load_scene(thesis_timing.SCENE)
+    rows = []
+    for shading, transparent, kind, thesis_s in thesis_timing.THESIS_ROWS:
+        row = {"shading": shading, "transparency": transparent, "light": kind, "thesis_s": thesis_s}
+        if transparent:
+            row["status"] = "not yet testable: needs the transparency issue"
+        else:
+            row.update(thesis_timing.warm_ms(thesis_timing.with_light(scene, kind), shading, 15 if quick else 60))
+            row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
+        rows.append(row)
+    return {"rows": rows}
+
+
+def markdown(result: dict) -> str:
+    out = [f"# Benchmarks ({result['date']})", "", f"Machine: {result['machine']}", ""]
+    if "thesis" in result:
+        out += ["## The thesis' timing table (400 x 400, 760 faces)", "",
+                "| shading | transparency | light | thesis (s) | ours (ms) | speed-up |", "|---|---|---|---|---|---|"]  # fmt: skip
+        for r in result["thesis"]["rows"]:
+            ours = f"{r['median_ms']:.2f}" if "median_ms" in r else r.get("status", "-")
+            speed = f"{r['speedup_vs_thesis']:.0f}x" if "speedup_vs_thesis" in r else "-"
+            out.append(f"| {r['shading']} | {'yes' if r['transparency'] else 'no'} | {r['light']} | {r['thesis_s']:.0f} | {ours} | {speed} |")
+        out.append("")
+    if "peers" in result:
+        p = result["peers"]
+        out += ["## Peers: scanline vs Mesa llvmpipe (same scene, camera and model)", "",
+                "| scene | faces | size | shading | scanline (ms) | llvmpipe (ms) | ratio | PSNR vs llvmpipe (dB) |",
+                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in p["rows"]:
+            llvm = f"{r['llvmpipe_ms']:.2f}" if "llvmpipe_ms" in r else "n/a"
+            ratio = f"{r['ratio_scanline_over_llvmpipe']:.2f}" if "ratio_scanline_over_llvmpipe" in r else "n/a"
+            ps = f"{r['psnr_db_vs_llvmpipe']:.1f}" if "psnr_db_vs_llvmpipe" in r else "n/a"
+            out.append(f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {llvm} | {ratio} | {ps} |")
+        out += ["", f"llvmpipe 4x MSAA: {p['msaa']}", f"Mitsuba (ms by spp): {p['mitsuba_ms_by_spp']}",
+                f"pyrender: {p['pyrender']}", ""]  # fmt: skip
+    if "error" in result and "points" in result["error"]:
+        e = result["error"]
+        out += [f"## Run time against error ({e['scene']}, {e['size']}^2, reference: {e['reference']})", "",
+                "| renderer | setting | time (ms) | PSNR (dB) |", "|---|---|---|---|"]  # fmt: skip
+        out += [f"| {q['renderer']} | {q['setting']} | {q['time_ms']:.1f} | {q['psnr_db']:.2f} |" for q in e["points"]]
+        out.append("")
+    if "scaling" in result:
+        s = result["scaling"]
+        out += ["## Scaling", "", "| mesh | faces | ms | covered px |", "|---|---|---|---|"]
+        out += [f"| {r['mesh']} | {r['faces']} | {r['ms']:.2f} | {r['covered_px']} |" for r in s["faces"]]
+        out += ["", "| size | ms | covered px |", "|---|---|---|"]
+        out += [f"| {r['width']}x{r['height']} | {r['ms']:.2f} | {r['covered_px']} |" for r in s["resolution"]]
+        out += ["", f"log-log slopes: time vs faces (sphere) {s['slope_time_vs_faces_sphere']:.2f}, "
+                f"time vs pixels {s['slope_time_vs_pixels']:.2f}, time vs covered pixels "
+                f"{s['slope_time_vs_covered_pixels']:.2f}", ""]  # fmt: skip
+    if "cold" in result:
+        c = result["cold"]
+        out += ["## Cold start (fresh process to the first 400 x 400 image)", "",
+                f"- empty JIT cache: {c['empty_cache']['process_ms']:.0f} ms",
+                f"- warm JIT cache: {c['warm_cache_median_process_ms']:.0f} ms (import to image {c['warm_cache_median_import_to_image_ms']:.0f} ms)",
+                f"- the package's own cache: {c['package_cache_median_process_ms']:.0f} ms", ""]  # fmt: skip
+    if "features" in result:
+        out += ["## Feature cost (present but unused vs absent)", "", "| feature | without (ms) | with (ms) | cost |", "|---|---|---|---|"]
+        for name, r in result["features"].items():
+            if isinstance(r, dict):
+                out.append(f"| {name} | {r['without_ms']:.3f} | {r['with_ms']:.3f} | {r['cost_percent']:+.1f}% |")
+        out.append("")
+    if "memory" in result:
+        m = result["memory"]
+        out += ["## Memory", "", f"{m['width']} x {m['height']} {m['scene']}: peak RSS {m['peak_rss_mib']:.0f} MiB ({m['note']})", ""]
+    return "\n".join(out)
+
+
+def plots(result: dict) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    if "scaling" in result:
+        s = result["scaling"]
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for mesh in ("sphere", "terrain"):
+            rows = [r for r in s["faces"] if r["mesh"] == mesh]
+            axes[0].loglog([r["faces"] for r in rows], [r["ms"] for r in rows], "o-", label=mesh)
+        axes[0].set(xlabel="faces", ylabel="ms per frame (400 x 400, phong)", title="time vs faces")
+        axes[0].legend()
+        rows = s["resolution"]
+        axes[1].loglog([r["width"] * r["height"] for r in rows], [r["ms"] for r in rows], "o-")
+        axes[1].set(xlabel="pixels", ylabel="ms per frame", title=f"time vs pixels (slope {s['slope_time_vs_pixels']:.2f})")
+        fig.tight_layout()
+        path = RESULTS / "scaling.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    if "error" in result and "points" in result["error"]:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for renderer in sorted({p["renderer"] for p in result["error"]["points"]}):
+            pts = [p for p in result["error"]["points"] if p["renderer"] == renderer]
+            ax.semilogx([p["time_ms"] for p in pts], [p["psnr_db"] for p in pts], "o-", label=renderer)
+            for p in pts:
+                ax.annotate(p["setting"], (p["time_ms"], p["psnr_db"]), fontsize=8)
+        ax.set(xlabel="ms per frame", ylabel="PSNR vs reference (dB)", title="run time against error")
+        ax.legend()
+        fig.tight_layout()
+        path = RESULTS / "pareto.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, smaller cases")
+    parser.add_argument("--only", default=",".join(SUITES))
+    args = parser.parse_args(argv)
+    chosen = [s for s in args.only.split(",") if s]
+    unknown = set(chosen) - set(SUITES)
+    if unknown:
+        parser.error(f"unknown suites {sorted(unknown)}; expected some of {', '.join(SUITES)}")
+    runners = {
+        "thesis": thesis, "peers": suites.peers, "error": suites.time_vs_error, "scaling": suites.scaling,
+        "cold": suites.cold_start, "features": suites.feature_cost, "memory": suites.memory,
+    }  # fmt: skip
+    import numba
+
+    result = {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "machine": {**machine_info(), "numba_threads": numba.config.NUMBA_NUM_THREADS},
+        "quick": args.quick,
+    }
+    for name in chosen:
+        start = time.perf_counter()
+        print(f"[bench] {name} ...", flush=True)
+        result[name] = runners[name](quick=args.quick)
+        print(f"[bench] {name} done in {time.perf_counter() - start:.0f} s", flush=True)
+    suites.main_json(result, RESULTS / "latest.json")
+    (RESULTS / "latest.md").write_text(markdown(result))
+    for path in plots(result):
+        print(f"[bench] wrote {path}")
+    print(markdown(result))
+    print(f"[bench] wrote {RESULTS / 'latest.json'} and {RESULTS / 'latest.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

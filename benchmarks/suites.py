@@ -1,0 +1,328 @@
+"""The benchmark suites of ``make bench`` (issue 4). Each returns a JSON-ready dict.
+
+Every figure is a median of repeated runs after warm-up; every comparison is a ratio measured
+in the same run; peers run in processes of their own (``benchmarks.peers.run_peer``).
+The scanline renderer is timed in this process with its prepared geometry reused between
+frames (``render(..., prepared=...)``: the counterpart of a GPU peer's one-time upload);
+``total_with_prepare_ms`` is also reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import scanline  # noqa: E402
+from scanline.prepare import prepare_scene  # noqa: E402
+from scanline.scene import Light, parse_scene  # noqa: E402
+
+TIMING_SPHERE = ROOT / "scenes" / "thesis" / "timing-sphere.toml"
+SPHERE_100K = ROOT / "benchmarks" / "scenes" / "sphere-100k.toml"
+
+
+def time_scanline(scene, options, *, repeats: int, warmup: int = 3) -> dict:
+    """Median per-frame time of the scanline renderer, prepared geometry reused."""
+    prepared = prepare_scene(scene, shading=options.shading)
+    for _ in range(warmup):
+        frame = scanline.render(scene, options, prepared=prepared)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        frame = scanline.render(scene, options, prepared=prepared)
+        times.append(time.perf_counter() - start)
+    start = time.perf_counter()
+    scanline.render(scene, options)
+    with_prepare = time.perf_counter() - start
+    return {
+        "median_ms": 1e3 * statistics.median(times),
+        "min_ms": 1e3 * min(times),
+        "p90_ms": 1e3 * float(np.percentile(times, 90)),
+        "total_with_prepare_ms": 1e3 * with_prepare,
+        "repeats": repeats,
+        "frame": frame,
+    }
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR in dB of two linear images clipped to [0, 1] (data range 1)."""
+    mse = float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2))
+    return math.inf if mse == 0 else 10 * math.log10(1.0 / mse)
+
+
+# --- suite 2: peers ---------------------------------------------------------------------------
+
+
+def peers(*, quick: bool) -> dict:
+    from benchmarks.peers import PeerFailed, run_peer
+
+    repeats = 10 if quick else 40
+    cases = [(TIMING_SPHERE, 400, 400), (TIMING_SPHERE, 1920, 1080)]
+    if not quick:
+        cases += [(SPHERE_100K, 400, 400), (SPHERE_100K, 1920, 1080)]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for path, width, height in cases:
+            scene = scanline.load_scene(path)
+            for shading in ("gouraud", "phong"):
+                options = scanline.RenderOptions(width_px=width, height_px=height, shading=shading)
+                ours = time_scanline(scene, options, repeats=repeats)
+                row = {
+                    "scene": path.stem, "faces": scene.face_count, "width": width, "height": height,
+                    "shading": shading, "scanline_ms": ours["median_ms"],
+                    "scanline_with_prepare_ms": ours["total_with_prepare_ms"],
+                }  # fmt: skip
+                image = Path(tmp) / f"{path.stem}-{shading}-{width}.npy"
+                try:
+                    record = run_peer(
+                        "llvmpipe", str(path), "--width", str(width), "--height", str(height),
+                        "--shading", shading, "--repeats", str(repeats), "--image", str(image),
+                    )  # fmt: skip
+                    row["llvmpipe_ms"] = 1e3 * record["frame"]["median_s"]
+                    row["ratio_scanline_over_llvmpipe"] = row["scanline_ms"] / row["llvmpipe_ms"]
+                    row["psnr_db_vs_llvmpipe"] = psnr(ours["frame"].rgb, np.load(image))
+                except PeerFailed as error:
+                    row["llvmpipe"] = f"unavailable: {error}"
+                rows.append(row)
+        msaa = {}
+        try:
+            record = run_peer("llvmpipe", str(TIMING_SPHERE), "--shading", "phong", "--msaa", "4",
+                              "--repeats", str(repeats))  # fmt: skip
+            msaa = {"llvmpipe_msaa4_phong_400_ms": 1e3 * record["frame"]["median_s"],
+                    "scanline": "antialiasing not implemented yet (a later issue)"}  # fmt: skip
+        except PeerFailed as error:
+            msaa = {"llvmpipe": f"unavailable: {error}"}
+        mitsuba = {}
+        try:
+            record = run_peer("mitsuba_peer", str(TIMING_SPHERE), "--spp", "1", "4", "16", "64",
+                              "--repeats", "3" if quick else "5")  # fmt: skip
+            mitsuba = {spp: 1e3 * v["median_s"] for spp, v in record["frames"].items()}
+        except PeerFailed as error:
+            mitsuba = {"unavailable": str(error)}
+        pyrender = {}
+        try:
+            record = run_peer("pyrender_peer", str(TIMING_SPHERE), "--repeats", str(repeats))
+            pyrender = {"phong_400_ms": 1e3 * record["frame"]["median_s"]}
+        except PeerFailed as error:
+            pyrender = {"unavailable": str(error)}
+    return {"rows": rows, "msaa": msaa, "mitsuba_ms_by_spp": mitsuba, "pyrender": pyrender}
+
+
+# --- suite 3: run time against error ----------------------------------------------------------
+
+
+def time_vs_error(*, quick: bool) -> dict:
+    """Scanline techniques and Mitsuba sample counts, timed, against one reference image.
+
+    The reference is Mitsuba on the true (analytic) surfaces at 64 stratified samples per pixel:
+    what a user would call the right picture. Each scanline technique is one point (time,
+    error); Mitsuba on the same mesh at 1, 4, 16, 64 spp are the others.
+    """
+    from benchmarks.peers import PeerFailed, run_peer
+
+    path = ROOT / "scenes" / "thesis" / "spheres.toml"
+    size = 200 if quick else 400
+    points = []
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            run_peer("mitsuba_peer", str(path), "--width", str(size), "--height", str(size),
+                     "--reference", "true-surface", "--spp", "64", "--repeats", "1",
+                     "--image-dir", tmp)  # fmt: skip
+            reference = np.load(Path(tmp) / "mitsuba_spp64.npy")
+        except PeerFailed as error:
+            return {"unavailable": str(error)}
+        scene = scanline.load_scene(path)
+        for shading in ("flat", "gouraud", "phong"):
+            options = scanline.RenderOptions(width_px=size, height_px=size, shading=shading)
+            ours = time_scanline(scene, options, repeats=10)
+            points.append({"renderer": "scanline", "setting": shading, "time_ms": ours["median_ms"],
+                           "psnr_db": psnr(ours["frame"].rgb, reference)})  # fmt: skip
+        same = Path(tmp) / "same"
+        same.mkdir()
+        record = run_peer("mitsuba_peer", str(path), "--width", str(size), "--height", str(size),
+                          "--spp", "1", "4", "16", "64", "--repeats", "2", "--image-dir", str(same))  # fmt: skip
+        for spp, frame in record["frames"].items():
+            image = np.load(same / f"mitsuba_spp{spp}.npy")
+            points.append({"renderer": "mitsuba same-mesh", "setting": f"{spp} spp",
+                           "time_ms": 1e3 * frame["median_s"], "psnr_db": psnr(image, reference)})  # fmt: skip
+    return {"scene": path.stem, "size": size, "reference": "mitsuba true-surface 64 spp", "points": points}
+
+
+# --- suite 4: scaling -------------------------------------------------------------------------
+
+
+def _sphere_scene(slices: int, stacks: int):
+    text = TIMING_SPHERE.read_text().replace("slices = 38", f"slices = {slices}")
+    return parse_scene(text.replace("stacks = 20", f"stacks = {stacks}"), source=TIMING_SPHERE)
+
+
+def _terrain_scene(divisions: int):
+    """A height-field terrain of divisions^2 quads seen from above at an angle."""
+    text = TIMING_SPHERE.read_text().replace("slices = 38", "slices = 3").replace("stacks = 20", "stacks = 2")
+    scene = parse_scene(text, source=TIMING_SPHERE)
+    t = np.linspace(-0.5, 0.5, divisions + 1)
+    xs, zs = np.meshgrid(t, t, indexing="ij")
+    ys = 0.05 * np.sin(17 * xs) * np.cos(13 * zs)
+    points = np.stack([xs.ravel(), ys.ravel(), zs.ravel()], axis=1)
+    n = divisions + 1
+    i, k = np.meshgrid(np.arange(divisions), np.arange(divisions), indexing="ij")
+    a = (i * n + k).ravel()
+    quads = np.stack([a, a + 1, a + n + 1, a + n], axis=1)
+    mesh = scanline.mesh.Mesh(points, np.arange(0, 4 * len(quads) + 1, 4, dtype=np.int64), quads.ravel())
+    obj = dataclasses.replace(scene.objects[0], mesh=mesh, name="terrain", primitive=None,
+                              world_from_model=np.diag([2.5, 2.5, 2.5, 1.0]) @ _rot_x(35.0))  # fmt: skip
+    return dataclasses.replace(scene, objects=(obj,))
+
+
+def _rot_x(deg: float) -> np.ndarray:
+    from scanline.scene import rotation_deg
+
+    return rotation_deg("x", deg)
+
+
+def _fit_slope(x, y) -> float:
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def scaling(*, quick: bool) -> dict:
+    repeats = 5 if quick else 15
+    faces_rows = []
+    grids = [(10, 10), (38, 20), (100, 100), (320, 320)] + ([] if quick else [(1000, 1000)])
+    for slices, stacks in grids:
+        scene = _sphere_scene(slices, stacks)
+        result = time_scanline(scene, scanline.RenderOptions(shading="phong", aovs=("coverage",)), repeats=repeats)
+        covered = int(np.count_nonzero(result["frame"].aovs["coverage"]))
+        faces_rows.append({"mesh": "sphere", "faces": scene.face_count, "ms": result["median_ms"],
+                           "covered_px": covered})  # fmt: skip
+    for divisions in [30, 100] + ([] if quick else [300, 700]):
+        scene = _terrain_scene(divisions)
+        result = time_scanline(scene, scanline.RenderOptions(shading="phong", aovs=("coverage",)), repeats=repeats)
+        faces_rows.append({"mesh": "terrain", "faces": scene.face_count, "ms": result["median_ms"],
+                           "covered_px": int(np.count_nonzero(result["frame"].aovs["coverage"]))})  # fmt: skip
+    res_rows = []
+    scene = scanline.load_scene(TIMING_SPHERE)
+    sizes = [(256, 256), (512, 512), (1024, 1024), (1920, 1080)] + ([] if quick else [(3840, 2160)])
+    for width, height in sizes:
+        options = scanline.RenderOptions(width_px=width, height_px=height, shading="phong", aovs=("coverage",))
+        result = time_scanline(scene, options, repeats=repeats)
+        res_rows.append({"width": width, "height": height, "ms": result["median_ms"],
+                         "covered_px": int(np.count_nonzero(result["frame"].aovs["coverage"]))})  # fmt: skip
+    spheres = [r for r in faces_rows if r["mesh"] == "sphere"]
+    return {
+        "faces": faces_rows,
+        "resolution": res_rows,
+        "slope_time_vs_faces_sphere": _fit_slope([r["faces"] for r in spheres], [r["ms"] for r in spheres]),
+        "slope_time_vs_pixels": _fit_slope([r["width"] * r["height"] for r in res_rows], [r["ms"] for r in res_rows]),
+        "slope_time_vs_covered_pixels": _fit_slope([r["covered_px"] for r in res_rows], [r["ms"] for r in res_rows]),
+        "note": "timed with the coverage AOV on (it counts covered pixels); phong shading",
+    }
+
+
+# --- suite 5: cold start ----------------------------------------------------------------------
+
+FIRST_IMAGE = """
+import time; start = time.perf_counter()
+import scanline
+frame = scanline.render(scanline.load_scene({scene!r}))
+print((time.perf_counter() - start) * 1e3)
+"""
+
+
+def cold_start(*, quick: bool) -> dict:
+    def once(env) -> dict:
+        start = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", FIRST_IMAGE.format(scene=str(TIMING_SPHERE))],
+                             env=env, capture_output=True, text=True, check=True, cwd=ROOT)  # fmt: skip
+        return {"process_ms": 1e3 * (time.perf_counter() - start), "import_to_image_ms": float(out.stdout.split()[-1])}
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        empty = once(env)
+        warm = [once(env) for _ in range(2 if quick else 5)]
+    installed = [once(dict(os.environ)) for _ in range(2 if quick else 5)]
+    return {
+        "empty_cache": empty,
+        "warm_cache_median_process_ms": statistics.median(w["process_ms"] for w in warm),
+        "warm_cache_median_import_to_image_ms": statistics.median(w["import_to_image_ms"] for w in warm),
+        "package_cache_median_process_ms": statistics.median(w["process_ms"] for w in installed),
+    }
+
+
+# --- suite 6: feature cost --------------------------------------------------------------------
+
+
+def feature_cost(*, quick: bool) -> dict:
+    """The same opaque scene with a feature present but unused, against without it.
+
+    Interleaved runs (A, B, A, B, ...) so that drift of the machine hits both alike.
+    """
+    repeats = 20 if quick else 80
+    base = scanline.load_scene(TIMING_SPHERE)
+    far_spot = Light("spot", np.ones(3), position=np.array([0.0, 50.0, 0.0]),
+                     direction=np.array([0.0, 1.0, 0.0]), attenuation=np.array([0.0, 1.0, 0.0]),
+                     exponent=2.0, cutoff_deg=10.0)  # fmt: skip
+    offscreen = dataclasses.replace(base.objects[0], name="off-screen",
+                                    world_from_model=np.array([[1, 0, 0, 40], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]))  # fmt: skip
+    cases = {
+        "spot that reaches nothing": dataclasses.replace(base, lights=base.lights + (far_spot,)),
+        "object outside the view": dataclasses.replace(base, objects=base.objects + (offscreen,)),
+    }
+    options = scanline.RenderOptions(shading="phong")
+    out = {}
+    for name, scene in cases.items():
+        prepared_a, prepared_b = prepare_scene(base), prepare_scene(scene)
+        a, b = [], []
+        for _ in range(3):
+            scanline.render(base, options, prepared=prepared_a)
+            scanline.render(scene, options, prepared=prepared_b)
+        for _ in range(repeats):
+            start = time.perf_counter()
+            scanline.render(base, options, prepared=prepared_a)
+            a.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            scanline.render(scene, options, prepared=prepared_b)
+            b.append(time.perf_counter() - start)
+        out[name] = {"without_ms": 1e3 * statistics.median(a), "with_ms": 1e3 * statistics.median(b),
+                     "cost_percent": 100 * (statistics.median(b) / statistics.median(a) - 1)}  # fmt: skip
+    out["not yet measurable"] = "transparency, antialiasing and shadows land in later issues"
+    return out
+
+
+# --- memory -----------------------------------------------------------------------------------
+
+PEAK = """
+import resource, scanline
+frame = scanline.render(scanline.load_scene({scene!r}), scanline.RenderOptions(width_px=7680, height_px=4320))
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def memory(*, quick: bool) -> dict:
+    out = subprocess.run([sys.executable, "-c", PEAK.format(scene=str(TIMING_SPHERE))], capture_output=True,
+                         text=True, check=True, cwd=ROOT)  # fmt: skip
+    peak_kib = int(out.stdout.split()[-1])
+    return {"scene": TIMING_SPHERE.stem, "width": 7680, "height": 4320, "peak_rss_mib": peak_kib / 1024,
+            "note": "opaque scene; the transparency scene comes with the transparency issue"}  # fmt: skip
+
+
+def main_json(result: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=2, default=str))
+    tmp.replace(path)
+
+
+_ = resource  # used in the PEAK child
