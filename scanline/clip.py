@@ -12,7 +12,8 @@ Each kept face is clipped (Sutherland-Hodgman) in two steps:
    triangle at the border does not change a single value inside it, and coordinates stay
    bounded however close to the eye a vertex lies.
 
-A face wholly inside skips both clippers; a face wholly outside one plane is dropped. The
+A face wholly inside skips both clippers; a face wholly outside one plane is dropped, and so is
+a face whose projection has no area (all corners within ``FLAT_PX`` of one line). The
 depth key the Z-buffer compares is ``-1 / depth`` (perspective; affine in screen space,
 smaller is nearer) or ``depth`` (parallel).
 
@@ -24,12 +25,15 @@ Blinn, J. F., Newell, M. E. (1978). Clipping using homogeneous coordinates. SIGG
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 
 N_PLANES = 5
+# a projected face whose corners all lie within this many pixels of one line has no area
+FLAT_PX = 1e-9
 
 
 @dataclass(frozen=True)
@@ -117,6 +121,29 @@ def _clip_polygon(k, src, dst, n, near, width, height):
     return m
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _flat_in_raster(src, n):
+    """True when every raster vertex lies within ``FLAT_PX`` of one line: a zero-area face.
+
+    Such a face (collinear corners, a face seen exactly edge-on) covers no pixel centre by the
+    fill rule, but its crossings, rounded apart by an ulp, could pair into spans containing
+    the centres that lie exactly on the line; it is dropped instead.
+    """
+    # the chord from vertex 0 to the vertex farthest from it, then the widest offset from it
+    far, far_d2 = 0, 0.0
+    for c in range(1, n):
+        d2 = (src[c, 0] - src[0, 0]) ** 2 + (src[c, 1] - src[0, 1]) ** 2
+        if d2 > far_d2:
+            far, far_d2 = c, d2
+    if far_d2 == 0.0:
+        return True
+    ux, uy = src[far, 0] - src[0, 0], src[far, 1] - src[0, 1]
+    width = 0.0
+    for c in range(1, n):
+        width = max(width, abs(ux * (src[c, 1] - src[0, 1]) - uy * (src[c, 0] - src[0, 0])))
+    return width <= FLAT_PX * math.sqrt(far_d2)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _clip_and_project(
     face_side, face_start, corner_vertex, p_world, corner_attr, camera_from_world,
@@ -185,7 +212,7 @@ def _clip_and_project(
                 src, dst = dst, src
                 if n < 3:
                     break
-        if n < 3:
+        if n < 3 or _flat_in_raster(src, n):
             continue
         for c in range(n):
             out[n_out + c] = src[c]
