@@ -60,13 +60,17 @@ class View:
         ).astype(np.float64)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """``camera_from_world`` for a camera at ``eye`` looking at ``target``."""
     forward = target - eye
     forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, up)
+    right = _cross(forward, up)
     right = right / np.linalg.norm(right)
-    true_up = np.cross(right, forward)
+    true_up = _cross(right, forward)
     m = np.eye(4)
     m[0, :3], m[1, :3], m[2, :3] = right, true_up, -forward
     m[:3, 3] = -m[:3, :3] @ eye

@@ -25,11 +25,12 @@ from .errors import InputError
 from .frame import AOV_NAMES, Frame
 from .illumination import build_light_table
 from .prepare import SHADING_CODES, PreparedScene, prepare_scene
-from .scan import scan_bands
+from .scan import scan_bands, scan_bands_serial
 from .scene import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS, Scene
 from .shade import shade_faces_and_corners
 
 MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
+PARALLEL_MIN_PIXELS = 256 * 256  # below this the scan runs on the calling thread
 
 
 @dataclass(frozen=True)
@@ -148,6 +149,9 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
             )
     reasons.append("no transparent object, no antialiasing, no shadows: opaque kernel")
     threads = options.threads or nb.config.NUMBA_NUM_THREADS
+    if options.threads is None and width * height < PARALLEL_MIN_PIXELS:
+        threads = 1
+        reasons.append(f"fewer than {PARALLEL_MIN_PIXELS} pixels: one thread (waking another costs more)")
     band = options.band_height or min(MAX_BAND_HEIGHT, max(4, math.ceil(height / (4 * threads))))
     return RenderPlan(
         width_px=width,
@@ -264,7 +268,8 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
     obj = np.full((height, width) if ids else (0, 0), -1, np.int32)
     face = np.full((height, width) if ids else (0, 0), -1, np.int32)
     coverage = np.zeros((height, width) if "coverage" in want else (0, 0), np.int32)
-    scan_bands(
+    scan = scan_bands if plan.threads > 1 else scan_bands_serial
+    scan(
         edges.poly, edges.first_line, edges.last_line, edges.x0, edges.z0, edges.dx, edges.dz,
         edges.a0, edges.da, edges.line_start, edges.line_edge, edges.band_height, plan.threads,
         max(polygons.count, 1), polygons.poly_face, prepared.face_object, face_side,
