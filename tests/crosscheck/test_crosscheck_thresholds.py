@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, THRESHOLDS
+from crosscheck_testing import ROOT, THRESHOLDS
 
 from scanline.scene import load_scene
 
