@@ -9,8 +9,9 @@ For every scanline of a band (thesis figs. 3.6, 5.9, 5.12):
    polygons give several spans on one line);
 4. the line buffer keeps, per pixel, the nearest span (the Z-buffer test on one line);
    pixel ``i`` belongs to a span ``[x_l, x_r)`` when ``x_l <= i + 0.5 < x_r`` (the left half
-   of the top-left fill rule). Equal depths go to the lower face index, so z-fighting is
-   deterministic and independent of thread count;
+   of the top-left fill rule). Depths equal to within ``DEPTH_TIE`` (relative) go to the lower
+   face index, so z-fighting of coplanar faces is deterministic and independent of thread
+   count and band height;
 5. each visible pixel is shaded once: flat colour, Gouraud colour interpolated along the
    span, or the Phong normal interpolated and the model evaluated at the pixel's exact
    surface point (reconstructed from its depth);
@@ -29,6 +30,8 @@ import numba as nb
 import numpy as np
 
 from .illumination import illuminate
+
+DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 
 # view packing (see View.as_array): world_from_camera[:3, :] then the rest
 _W2C = 0
@@ -174,11 +177,17 @@ def _scan_band(
                     out_coverage[j, i] += 1
             for i in range(i0, i1):
                 z = span_zl[s] + (i + 0.5 - xl) * dzdx
-                if z < line_z[i] or (
-                    z == line_z[i] and face < poly_face[span_poly[line_span[i]]]
-                ):
-                    line_z[i] = z
-                    line_span[i] = s
+                current = line_span[i]
+                if current >= 0:
+                    # depths within DEPTH_TIE of each other are a tie: coplanar faces reach the
+                    # same plane through different edges, a few ulps apart
+                    tie = DEPTH_TIE * abs(line_z[i])
+                    if z > line_z[i] + tie:
+                        continue
+                    if z >= line_z[i] - tie and face > poly_face[span_poly[current]]:
+                        continue
+                line_z[i] = z
+                line_span[i] = s
 
         # 5. shade every visible pixel once
         perspective = view[_PERSPECTIVE] != 0.0

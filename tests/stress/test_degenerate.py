@@ -33,13 +33,6 @@ def test_degenerate_case_is_identical_across_runs_and_threads(case):
                 assert one.aovs[name].tobytes() == other.aovs[name].tobytes(), name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="scan.py resolves equal depth by the lower face index only when the depth keys are "
-    "bit-equal; coplanar faces with different corners get keys a few ulps apart, so the overlap "
-    "speckles (z-fighting decided by rounding, and the pattern moves with the band height). "
-    "Needs a relative tolerance in the depth test of scan.py (lead's file).",
-)
 def test_coplanar_overlap_goes_to_the_lower_face_index():
     case = BY_NAME["coplanar overlapping faces"]
     for band in (4, 8, 64):
