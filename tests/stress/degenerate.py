@@ -175,16 +175,16 @@ def check_duplicate_faces(frames, case):
 
 
 def check_coplanar(frames, case):
-    """Coplanar faces with different corners: the nearer by rounding wins; deterministic."""
+    """Coplanar faces with different corners: a depth tie, the lower face index wins."""
     out = _summary(frames)
     for shading, f in frames.items():
         both = f.aovs["coverage"] == 2
         assert both.sum() > 0.05 * both.size
-        again = case.render(shading=shading, threads=1)
-        assert (again.aovs["object"] == f.aovs["object"]).all()
-        assert (again.rgb == f.rgb).all()
+        assert (f.aovs["object"][both] == 0).all()
+        for band in (3, 40):  # wherever the edges are re-seeded
+            other = case.render(shading=shading, band_height=band)
+            assert (other.aovs["object"] == f.aovs["object"]).all()
         out["overlap_px"] = int(both.sum())
-        out["overlap_won_by_higher_index_px"] = int((f.aovs["object"][both] == 1).sum())
     return out
 
 
@@ -396,11 +396,11 @@ CASES = [
             extra="material = { kd = [0.1, 0.9, 0.1] }",
         )
         + LIGHTS,
-        "z-fighting: in the overlap each pixel goes to whichever face's interpolated depth "
-        "rounds nearer (a speckle of both colours); identical across runs and thread counts "
-        "at a given band height, but the pattern changes with the band height",
-        "the two faces' depths at a pixel are computed from different edges and differ by a "
-        "few ulps; the tie rule (lower face index) applies only to exactly equal depths",
+        "the lower face index wins every pixel of the overlap, whatever the band height "
+        "and thread count (no z-fighting speckle)",
+        "the two faces' depth keys at a pixel come from different edges and differ by a few "
+        "ulps; keys within 1e-10 relative (scan.DEPTH_TIE) are a tie, and a tie goes to the "
+        "lower face index",
         check_coplanar,
     ),
     Case(

@@ -7,12 +7,13 @@
 - Across **band heights**: the band height decides where edges are re-seeded, so the float64
   edge values differ by ulps from one band height to another. The float32 outputs absorb that
   on ordinary scenes (asserted below on the thesis scenes: bit-identical at bands of 1, 7, 64
-  and the full height), but not where a decision hangs on an ulp: coplanar faces with
-  different corners (z-fighting) and pixel centres exactly on an edge. There the band height
-  can change the result.
+  and the full height), and coplanar faces tie (``scan.DEPTH_TIE``) instead of z-fighting, but
+  a decision that hangs on one ulp can still move: a pixel centre lying *exactly* on a sloped
+  edge is inside or outside depending on how the edge's x was rounded there (asserted below
+  on an edge of slope 1/3 through pixel centres).
 - With the **default** band height, which ``render.make_plan`` derives from the thread count
-  (``ceil(H / (4 * threads))``, capped at 64), thread counts change the band height for images
-  under 512 lines, and so the result of the cases above: a strict xfail below.
+  (``ceil(H / (4 * threads))``, between 4 and 64), an explicit thread count changes the band
+  height for images under 512 lines, and so such a decision: a strict xfail below.
 """
 
 from __future__ import annotations
@@ -20,10 +21,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import scanline
-from tests.conftest import assert_finite
+from tests.conftest import assert_finite, scene_text
 from tests.stress.degenerate import AOVS, BY_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -62,25 +64,48 @@ def test_band_height_changes_no_output_bit_on_ordinary_scenes(path):
         assert _identical(reference, _render(path, threads=2, band_height=band)), band
 
 
-def test_band_height_can_change_a_z_fight():
-    """Where the result hangs on an ulp, the band height shows: documented, not a bug."""
+# an edge of slope 1/3 from the pixel centre (3.5, 0.5): exactly through a pixel centre on
+# every third scanline, where its rounded x decides the fill rule
+EDGE_CAMERA = """eye = [0.0, 0.0, 10.0]
+look_at = [0.0, 0.0, 0.0]
+projection = "parallel"
+view_height = 32.0"""
+EDGE_BODY = """[[objects]]
+points = [[-12.5, 15.5, 0.0], [-2.166666666666668, -15.5, 0.0], [-16.0, -15.9, 0.0]]
+faces = [[0, 1, 2]]
+type = "open"
+shading = "flat"
+"""
+
+
+def _edge_frame(**options):
+    scene = scanline.parse_scene(scene_text(EDGE_BODY, width=32, height=32, camera=EDGE_CAMERA))
+    frame = scanline.render(scene, scanline.RenderOptions(aovs=AOVS, **options))
+    assert_finite(frame)
+    return frame
+
+
+def test_coplanar_faces_tie_at_every_band_height():
     case = BY_NAME["coplanar overlapping faces"]
-    objects = {
-        band: case.render(shading="flat", band_height=band).aovs["object"].tobytes()
-        for band in (4, 7, 40)
-    }
-    assert len(set(objects.values())) > 1
+    frames = [case.render(shading="flat", band_height=band) for band in (3, 4, 7, 40)]
+    assert all(_identical(frames[0], other) for other in frames[1:])
+
+
+def test_band_height_can_move_a_pixel_centre_exactly_on_an_edge():
+    """Documented, not a bug: the fill rule on an exact hit is decided by rounding."""
+    four, eight = _edge_frame(threads=1, band_height=4), _edge_frame(threads=1, band_height=8)
+    differ = np.argwhere(four.aovs["coverage"] != eight.aovs["coverage"])
+    assert len(differ) > 0
+    for row, col in differ:  # only centres exactly on the edge x = 3.5 + (row + 0.5 - 0.5) / 3
+        assert row % 3 == 0 and col == 3 + row // 3
 
 
 @pytest.mark.xfail(
     strict=True,
     reason="render.make_plan derives the default band height from the thread count "
-    "(ceil(H / (4 * threads)), cap 64), so below 512 lines threads=1 and threads=2 scan with "
-    "different bands and an ulp-level decision (here a z-fight) can differ. Needs a default "
-    "band height that depends on the image only (render.py, lead's file).",
+    "(ceil(H / (4 * threads)), between 4 and 64), so below 512 lines threads=1 and threads=2 "
+    "scan with different bands, and a pixel centre exactly on an edge can change side. Needs "
+    "a default band height that depends on the image only (render.py, lead's file).",
 )
 def test_default_options_bit_identical_across_thread_counts():
-    case = BY_NAME["coplanar overlapping faces"]
-    one = case.render(shading="flat", threads=1, band_height=None)
-    two = case.render(shading="flat", threads=2, band_height=None)
-    assert _identical(one, two)
+    assert _identical(_edge_frame(threads=1), _edge_frame(threads=2))
