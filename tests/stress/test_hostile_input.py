@@ -43,8 +43,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scanline.errors import InputError, one_line
-from scanline.mesh_io import MeshBudget, read_mesh
-from scanline.scene import MAX_CORNERS, MAX_FACES, MAX_PIXELS, MAX_VERTICES, Scene, load_scene
+from scanline.scene import MAX_FACES, MAX_PIXELS, MAX_VERTICES, Scene, load_scene
 
 FULL = os.environ.get("STRESS_FULL") == "1"
 DATA = Path(__file__).parent.parent / "data"
@@ -160,7 +159,8 @@ def _write_figures():
         "meaning": "tried = inputs run; loaded = returned a Scene (whose numbers were all "
         "checked finite and within limits); rendered = of those, rendered at <= 32 x 32 with "
         "finite pixels; rejected = raised InputError with a one-line message; crashes = any "
-        "other exception (the test fails on the first)",
+        "other exception (the test fails on the first). mesh_bytes: each fuzzed mesh file is "
+        "loaded through a scene that refers to it.",
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     temporary = RESULTS.with_suffix(".json.tmp")
@@ -496,16 +496,9 @@ def test_byte_mutations_of_mesh_files_load_or_are_rejected(workdir, mesh):
     name, blob = mesh
     path = workdir / f"fuzzed{Path(name).suffix}"
     path.write_bytes(blob)
-    budget = MeshBudget(faces=MAX_FACES, vertices=MAX_VERTICES, corners=MAX_CORNERS)
-
-    def read():
-        result = read_mesh(path, budget=budget)
-        assert np.isfinite(result.points).all() and (np.diff(result.face_start) >= 3).all()
-        assert result.face_vertices.min() >= 0
-        assert result.face_vertices.max() < len(result.points)
-        return result
-
-    _outcome("mesh_bytes", read, path)
+    scene = workdir / "fuzzed-mesh.toml"
+    scene.write_text(CAMERA + f'[[objects]]\nmesh = "{path.name}"\n')
+    _outcome("mesh_bytes", lambda: load_scene(scene), path)  # checked, then rendered
 
 
 # --- bombs: inputs built to exhaust memory or time are refused at once -------------------------
