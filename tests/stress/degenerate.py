@@ -137,10 +137,11 @@ def check_covered_once(frames, case):
 
 
 def check_sliver(frames, case):
-    """A sliver covers only the few centres inside it, once each, or none."""
+    """The 0.01 px sliver covers exactly the centres inside it (column 24, rows 5-34), once."""
+    expected = np.zeros((case.height, case.width), np.int32)
+    expected[5:35, 24] = 1
     for f in frames.values():
-        assert f.aovs["coverage"].max() <= 1
-        assert f.aovs["coverage"].sum() <= case.width  # at most about one per column
+        assert (f.aovs["coverage"] == expected).all()
     return _summary(frames)
 
 
@@ -336,12 +337,16 @@ CASES = [
     ),
     Case(
         "slivers",
-        obj([[-1.3, -0.5, 0.0], [1.3, 0.41, 0.0], [1.3, 0.41002, 0.0]], [[0, 1, 2]])
-        + obj([[-1.3, 0.7, 0.0], [1.3, 0.7, 0.0], [1.3, 0.7 + 1e-9, 0.0]], [[0, 1, 2]])
+        # parallel camera: raster x = world x + 24, raster y = 20 - world y
+        obj([[0.495, 15.0, 0.0], [0.505, 15.0, 0.0], [0.5, -15.0, 0.0]], [[0, 1, 2]])
+        + obj([[-20.0, 0.7, 0.0], [20.0, 0.7, 0.0], [20.0, 0.7 + 1e-7, 0.0]], [[0, 1, 2]])
         + LIGHTS,
-        "only the pixel centres strictly inside are covered (a few or none), once each",
+        "only the pixel centres inside are covered, once each: a 0.01 px wide sliver 30 rows "
+        "tall covers its 30 centres; one 1e-7 px thin between two scanlines covers none",
         "coverage is decided per pixel centre by the top-left rule, never by area",
         check_sliver,
+        camera='eye = [0.0, 0.0, 10.0]\nlook_at = [0.0, 0.0, 0.0]\nprojection = "parallel"\n'
+        "view_height = 40.0",
     ),
     Case(
         "non-planar polygon",
