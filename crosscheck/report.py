@@ -33,6 +33,7 @@ import os
 import platform
 import sys
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,7 +50,11 @@ TECHNIQUES = ("flat", "gouraud", "phong")
 QUICK_SIDE = 128
 #: Resolution of the timing study (claim 3), the thesis' own: 400 x 400 pixels.
 TIMING_SIDE = 400
-TIMING_REPEATS = 9
+TIMING_REPEATS = 15
+#: Claim 6: round-robin passes of the paired scanline / Mitsuba timing.
+SPEED_ROUNDS = 9
+#: Pause before a timing study, so that worker threads of earlier work stop spinning.
+SETTLE_S = 0.3
 #: Claim 1/2: a technique "suits" a surface when it is this many dB better than another.
 MARGIN_DB = 3.0
 #: Claim 1: a planar surface is rendered "fine" at this PSNR (dB) against the true surface.
@@ -60,11 +65,6 @@ LITTLE_RATIO = 1.5
 #: Claim 6: "much faster" = at least this many times faster than Mitsuba at equal error.
 MUCH_FASTER = 2.0
 CURVED = {"sphere", "cylinder", "cone"}
-LIGHT_TIMING_SCENES = (
-    ("point", "thesis/cylinder-point"),
-    ("directional", "thesis/cylinder-directional"),
-    ("spot", "thesis/cylinder-spots"),
-)
 PLANAR = {"cube", "plane"}
 
 CLAIMS = {
@@ -250,6 +250,8 @@ def evaluate(
             m = metrics.compare(same.rgb, true.rgb)
             raytraced[sid] = {"metrics": m.as_dict(), "mitsuba_ms": same.meta["mitsuba_ms"]}
     timing = _timing_study(scenes) if timing_study else {}
+    if timing_study:
+        timing["speed"] = _speed_study(scenes, quick=quick)
     return Evaluation(rows, scenes, quick, raytraced=raytraced, timing=timing, notes=notes)
 
 
@@ -312,35 +314,121 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
     )  # fmt: skip
 
 
+def _scanline_timer(
+    scene: Scene, *, technique: str, width: int, height: int, threads: int | None = None
+):
+    """A callable that renders once and returns the scanline renderer's total time (ms)."""
+    import scanline
+
+    options = scanline.RenderOptions(
+        width_px=width, height_px=height, shading=technique, threads=threads
+    )
+    scanline.render(scene, options)  # compile
+    return lambda: scanline.render(scene, options).timings_ms["total"]
+
+
+def interleaved_best(timers: dict, *, rounds: int) -> dict:
+    """Best time (ms) of each timer over ``rounds`` round-robin passes.
+
+    Round-robin, after a short pause to let the previous work's spinning threads go idle, so
+    that load from other processes on a shared machine falls on all timers alike; the best,
+    not the mean, because interference only ever adds time.
+    """
+    time.sleep(SETTLE_S)
+    best = {k: math.inf for k in timers}
+    for _ in range(rounds):
+        for k, timer in timers.items():
+            best[k] = min(best[k], timer())
+    return best
+
+
 def _timing_study(scenes: dict[str, Scene]) -> dict:
-    """Claim 3: scanline times per shading model and per light type, at 400 x 400."""
+    """Claim 3: scanline times per shading model and per light type, at 400 x 400.
+
+    One thread, as the thesis' renderer had: relative times are then about the algorithm and
+    robust to other processes holding a core of a small shared machine.
+    """
     study: dict = {"side_px": TIMING_SIDE, "repeats": TIMING_REPEATS}
-    sphere = scenes.get("thesis/timing-sphere") or scenes.get("technique/sphere-highlight")
-    if sphere is not None:
-        name = (
-            "thesis/timing-sphere"
-            if "thesis/timing-sphere" in scenes
-            else "technique/sphere-highlight"
-        )
-        study["shading"] = {
-            "scene": name,
-            "ms": {
-                t: render_scanline(sphere, technique=t, width=TIMING_SIDE, height=TIMING_SIDE,
-                                   repeats=TIMING_REPEATS)[1]
-                for t in TECHNIQUES
-            },
-        }  # fmt: skip
-    lights = {}
-    for kind, sid in LIGHT_TIMING_SCENES:
-        if sid in scenes:
-            lights[kind] = {
-                "scene": sid,
-                "ms": render_scanline(scenes[sid], technique="phong", width=TIMING_SIDE,
-                                      height=TIMING_SIDE, repeats=TIMING_REPEATS)[1],
-            }  # fmt: skip
-    if lights:
-        study["lights"] = lights
+    name = next((n for n in ("thesis/timing-sphere", "technique/sphere-highlight") if n in scenes),
+                None)  # fmt: skip
+    if name is not None:
+        timers = {
+            t: _scanline_timer(
+                scenes[name], technique=t, width=TIMING_SIDE, height=TIMING_SIDE, threads=1
+            )  # fmt: skip
+            for t in TECHNIQUES
+        }
+        study["shading"] = {"scene": name, "ms": interleaved_best(timers, rounds=TIMING_REPEATS)}
+    if name is not None and (variants := light_variants(scenes[name])):
+        timers = {
+            kind: _scanline_timer(
+                variant, technique="phong", width=TIMING_SIDE, height=TIMING_SIDE, threads=1
+            )
+            for kind, variant in variants.items()
+        }
+        best = interleaved_best(timers, rounds=TIMING_REPEATS)
+        study["lights"] = {k: {"scene": f"{name} ({k} light)", "ms": v} for k, v in best.items()}
     return study
+
+
+def light_variants(scene: Scene) -> dict[str, Scene]:
+    """The thesis' light-type timing (one sphere, Phong, 1P / 1D / 1S): the scene's single point
+    light as it is, as a directional light along the same line, and as a Phong spot aimed at
+    the object (exponent 10, Warn cone of 30 degrees). Empty when the scene has no point light.
+    """
+    import dataclasses
+
+    points = [light for light in scene.lights if light.kind == "point"]
+    if len(points) != 1 or not scene.objects:
+        return {}
+    point = points[0]
+    others = tuple(light for light in scene.lights if light is not point)
+    target = scene.objects[0].world_from_model[:3, 3]
+    axis = (target - point.position) / np.linalg.norm(target - point.position)
+    sun = dataclasses.replace(point, kind="directional", direction=axis)
+    spot = dataclasses.replace(point, kind="spot", direction=axis, exponent=10.0, cutoff_deg=30.0)
+    return {
+        kind: dataclasses.replace(scene, lights=others + (light,))
+        for kind, light in (("point", point), ("directional", sun), ("spot", spot))
+    }
+
+
+def _speed_study(scenes: dict[str, Scene], *, quick: bool) -> dict:
+    """Claim 6: Phong scanline against Mitsuba on the same mesh, timed in alternation.
+
+    Mitsuba's time is its scene load (acceleration structure; best of two) plus its best
+    render; the scanline renderer's total includes its own preparation. Both warm.
+    """
+    out = {}
+    for sid, scene in scenes.items():
+        if not sid.startswith("thesis/"):
+            continue
+        width, height = image_size(scene, quick=quick)
+        description = tm.scene_dict(scene, reference="same-mesh", shading="phong",
+                                    width_px=width, height_px=height)  # fmt: skip
+        loads = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            mi_scene = tm.mi().load_dict(description)
+            loads.append((time.perf_counter() - t0) * 1e3)
+        tm.render(mi_scene)  # compile
+
+        def mitsuba_render(mi_scene=mi_scene):
+            t0 = time.perf_counter()
+            tm.render(mi_scene)
+            return (time.perf_counter() - t0) * 1e3
+
+        timers = {
+            "scanline": _scanline_timer(scene, technique="phong", width=width, height=height),
+            "mitsuba_render": mitsuba_render,
+        }
+        best = interleaved_best(timers, rounds=SPEED_ROUNDS)
+        out[sid] = {
+            "width": width, "height": height, "scanline_ms": best["scanline"],
+            "mitsuba_load_ms": min(loads), "mitsuba_render_ms": best["mitsuba_render"],
+            "mitsuba_ms": min(loads) + best["mitsuba_render"],
+        }  # fmt: skip
+    return out
 
 
 # --- the claims ------------------------------------------------------------------------------
@@ -485,47 +573,55 @@ def _claim_3(ev: Evaluation) -> dict:
         r = max(ms.values()) / min(ms.values())
         ratios.append(r)
         parts.append(
-            "Phong cylinder by light type: "
+            "Phong sphere by light type: "
             + ", ".join(f"{k} {v:.1f} ms" for k, v in ms.items())
             + f" (slowest/fastest {r:.2f})"
         )
     if len(ratios) < 2:
-        return _claim(3, "needs the timing sphere and the cylinder scenes with one light type "
-                      "each (scenes/thesis)" + (": " + "; ".join(parts) if parts else ""),
+        return _claim(3, "needs the timing sphere (scenes/thesis/timing-sphere.toml) with its "
+                      "point light" + (": " + "; ".join(parts) if parts else ""),
                       "not yet testable")  # fmt: skip
     text = (
         "; ".join(parts)
-        + f". Best of {TIMING_REPEATS} warm renders each. Criterion: slowest/fastest at most "
-        f"{LITTLE_RATIO:g} (the thesis' own table: 1.36 across shading, 1.11 across lights)."
+        + f". One thread, best of {TIMING_REPEATS} interleaved warm renders each. Criterion: "
+        f"slowest/fastest at most {LITTLE_RATIO:g} (the thesis' own table: 1.36 across "
+        "shading, 1.11 across lights). Across shading models: "
+        + ("holds" if ratios[0] <= LITTLE_RATIO else "does not hold")
+        + "; across light types: "
+        + ("holds" if ratios[1] <= LITTLE_RATIO else "does not hold")
+        + "."
     )
     return _claim(3, text, "confirmed" if max(ratios) <= LITTLE_RATIO else "refuted")
 
 
 def _claim_6(ev: Evaluation) -> dict:
     items = []
+    speed = ev.timing.get("speed", {})
     for sid, rt in ev.raytraced.items():
         p = _pick(ev.rows, sid, "phong", "true-surface")
-        if p is None:
+        if p is None or sid not in speed:
             continue
-        items.append((sid, p.psnr_db, rt["metrics"]["psnr_db"], p.scanline_ms, rt["mitsuba_ms"],
-                      p.width, p.height))  # fmt: skip
-    thesis = [i for i in items if i[0].startswith("thesis/")] or items
-    if not thesis:
-        return _claim(6, "needs scenes with true-surface references", "not yet testable")
+        sp = speed[sid]
+        items.append((sid, p.psnr_db, rt["metrics"]["psnr_db"], sp["scanline_ms"],
+                      sp["mitsuba_ms"], sp["width"], sp["height"]))  # fmt: skip
+    if not items:
+        return _claim(6, "needs the thesis scenes with true-surface references and the speed "
+                      "study", "not yet testable")  # fmt: skip
     # Mitsuba on the same mesh is at the same or better error whenever its PSNR is higher
-    equal_or_better = [i for i in thesis if i[2] >= i[1]]
-    speedups = [mit / max(sl, 1e-9) for _, _, _, sl, mit, _, _ in thesis]
+    equal_or_better = [i for i in items if i[2] >= i[1]]
+    speedups = [mit / max(sl, 1e-9) for _, _, _, sl, mit, _, _ in items]
     text = (
         "Phong scanline vs Mitsuba ray tracing the same mesh per pixel, both scored against the "
-        "true surface (LDR PSNR, dB) and timed warm on this machine: "
+        "true surface (LDR PSNR, dB); times warm, best of "
+        f"{SPEED_ROUNDS} alternating runs (Mitsuba: scene load + render): "
         + "; ".join(
             f"{s} ({w}x{h}) scanline {ps:.1f} dB in {sl:.1f} ms, Mitsuba {pm:.1f} dB in "
             f"{mit:.1f} ms (Mitsuba/scanline time {mit / max(sl, 1e-9):.2f})"
-            for s, ps, pm, sl, mit, w, h in thesis
+            for s, ps, pm, sl, mit, w, h in items
         )
-        + f". Mitsuba's error is the same or better on {len(equal_or_better)} of {len(thesis)}. "
-        f"Criterion: scanline at least {MUCH_FASTER:g}x faster on every scene. Mitsuba here "
-        "evaluates only the local model (no shadows, one ray per pixel), the cheapest ray "
+        + f". Mitsuba's error is the same or better on {len(equal_or_better)} of {len(items)}. "
+        f"Criterion: scanline at least {MUCH_FASTER:g}x faster on every thesis scene. Mitsuba "
+        "here evaluates only the local model (no shadows, one ray per pixel), the cheapest ray "
         "tracing there is; the thesis' ray tracer did more."
     )
     if ev.quick:
@@ -561,6 +657,7 @@ def environment() -> dict:
         "cpu": cpu,
         "cores": os.cpu_count(),
         "platform": platform.platform(),
+        "load_average": " ".join(f"{v:.2f}" for v in os.getloadavg()),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
     }
 

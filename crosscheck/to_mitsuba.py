@@ -24,34 +24,43 @@ one sample, ``box`` filter), so the reference is deterministic.
 Where the translation cannot match the thesis model exactly
 -----------------------------------------------------------
 Each row is either a mismatch the comparison is *meant* to measure (it is the technique) or
-an unavoidable one, with its size as measured by ``tests/crosscheck``.
+an unavoidable one, with its size as measured (LDR = sRGB-encoded; quick = longer side 128 px;
+``tests/crosscheck`` pins each).
 
-===================================  ==========================================================
-thesis / scanline renderer           Mitsuba reference, and the size of the difference
-===================================  ==========================================================
-Phong: normals interpolated linearly  Barycentric in object (world) space, i.e. perspective-
-in *screen* space                     correct. Meant to be measured: it is most of the residual
-                                      of ``phong`` against ``same-mesh`` (see the report).
-Gouraud: intensities at the vertices  The model evaluated per pixel with interpolated normals.
-                                      Meant to be measured (it is the technique).
-Flat: one evaluation at the face's    The model per pixel with the face normal: ``V`` and ``L``
-barycentre                            vary across the face. Meant to be measured.
-Polygons scan-converted as they are   Triangles (fan or ear clipping of the same corners): the
-                                      same point set for planar faces; non-planar faces differ
-                                      by their triangulation (none in the shipped scenes).
-Top-left fill rule on shared edges    Embree's watertight ray-triangle test: samples exactly on
-                                      an edge may go to the other face. Both are exact away
-                                      from edges; pixel centres on an edge are rare (measured
-                                      in ``frac_over_1_255`` together with the rest).
-float64 / Numba arithmetic            float32 throughout Dr.Jit: about 1e-6 relative on shaded
-                                      values (the analytic-pixel test bounds it).
-Back faces of *closed* objects are    Shaded two-sided (the ray cannot skip them): differs only
-culled                                when a ray first meets a closed object's back face
+====================================  =========================================================
+thesis / scanline renderer            Mitsuba reference, and the size of the difference
+====================================  =========================================================
+Phong: normals interpolated linearly  Barycentric on the triangle in world space, i.e.
+in *screen* space                     perspective-correct. Meant to be measured: it is all of
+                                      ``phong`` against ``same-mesh``: 69-88 dB PSNR, max
+                                      0.001-0.005 (LDR, quick) on the thesis scenes; zero
+                                      (149 dB, float rounding) under a parallel camera, where
+                                      the two interpolations coincide.
+Gouraud: intensities at the vertices  The model per pixel with interpolated normals. Meant to
+                                      be measured (the technique): 28-49 dB, max up to 0.36.
+Flat: one evaluation at the face's    The model per pixel with the face normal; ``V`` and
+barycentre                            ``L`` vary across a face. Meant to be measured: 28-61 dB.
+Polygons scan-converted as they are   Triangles (fans, or ear clipping, of the same corners):
+                                      the same point set for planar faces; a non-planar face
+                                      differs by its triangulation (none in shipped scenes).
+Top-left fill rule on shared edges    Embree's watertight ray-triangle test: a sample exactly
+                                      on an edge may go to the other face. Measured: no pixel
+                                      off by more than 1/255 on the parallel open-sheet scene
+                                      (``test_crosscheck_convert``).
+float64 arithmetic                    float32 throughout Dr.Jit: at most 2.4e-6 absolute on
+                                      values up to 1.5 against a float64 oracle of the model
+                                      (``test_crosscheck_plugins``).
+Back faces of *closed* objects are    Shaded two-sided (the ray cannot skip them): differs
+culled                                only where a ray first meets a closed object's back face
                                       (camera inside it, or a closed mesh with holes); no
                                       shipped scene has such a pixel.
-Near plane clips polygons             ``near_clip`` on the camera: same depth limit.
-Exponent ``n`` with ``0^0``           ``0^0 = 1`` in both (``spec`` exactly zero only at grazing).
-===================================  ==========================================================
+Silhouette of a tessellated object    ``true-surface`` only: the analytic outline. Meant to be
+                                      measured; it dominates whole-image PSNR against the true
+                                      surface (about 30 dB), so the report adds a PSNR inside
+                                      both silhouettes.
+Near plane clips polygons             ``near_clip`` on the camera: the same depth limit.
+``spec^n`` with ``spec = 0, n = 0``   ``0^0 = 1`` in both.
+====================================  =========================================================
 """
 
 from __future__ import annotations
