@@ -151,17 +151,12 @@ def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: flo
     return angle - spread <= half_angle
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _inside_flaps(flaps, i, px, py, pz):
-    return (
-        flaps[i, 0, 0] <= px <= flaps[i, 0, 1]
-        and flaps[i, 1, 0] <= py <= flaps[i, 1, 1]
-        and flaps[i, 2, 0] <= pz <= flaps[i, 2, 1]
-    )
-
-
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
+def illuminate(
+    px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction, intensity,
+    attenuation, exponent, cos_cutoff, flaps, ambient, object_light_start, object_light,
+    ka, kd, ks, shininess_of, specular_phong,
+):  # fmt: skip
     """Linear RGB leaving a surface point toward the viewer.
 
     Parameters
@@ -174,60 +169,66 @@ def illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights):
         Unit direction from the point to the viewer, world space.
     obj : int
         Object index (material and reachable lights).
-    lights : LightTable
+    kind_of ... specular_phong
+        The fields of a :class:`LightTable`, in its order (``*table``). Kernels unpack the
+        table once, outside their loops, and pass the arrays: taking an array out of a tuple
+        costs reference counting, which in a per-pixel call was 5x the model itself.
 
     Returns
     -------
     (r, g, b) : floats, linear RGB
     """
-    r = lights.ambient[0] * lights.ka[obj, 0]
-    g = lights.ambient[1] * lights.ka[obj, 1]
-    b = lights.ambient[2] * lights.ka[obj, 2]
-    shininess = lights.n[obj]
-    for k in range(lights.object_light_start[obj], lights.object_light_start[obj + 1]):
-        i = lights.object_light[k]
-        kind = lights.kind[i]
+    # (no `continue` in this loop: each early exit made Numba keep reference counting of
+    # every array argument inside the loop, 13x slower per call)
+    r = ambient[0] * ka[obj, 0]
+    g = ambient[1] * ka[obj, 1]
+    b = ambient[2] * ka[obj, 2]
+    shininess = shininess_of[obj]
+    for k in range(object_light_start[obj], object_light_start[obj + 1]):
+        i = object_light[k]
+        kind = kind_of[i]
         weight = 1.0
-        if kind == DIRECTIONAL:
-            lx, ly, lz = -lights.direction[i, 0], -lights.direction[i, 1], -lights.direction[i, 2]
-        else:
-            dx = lights.position[i, 0] - px
-            dy = lights.position[i, 1] - py
-            dz = lights.position[i, 2] - pz
+        lx, ly, lz = -direction[i, 0], -direction[i, 1], -direction[i, 2]
+        if kind != DIRECTIONAL:
+            dx = position[i, 0] - px
+            dy = position[i, 1] - py
+            dz = position[i, 2] - pz
             d = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if d == 0.0:
-                continue  # a light exactly at the point: no direction, contributes nothing
-            lx, ly, lz = dx / d, dy / d, dz / d
-            # (index the arrays directly: a row view costs reference counting per call)
-            c0, c1, c2 = lights.attenuation[i, 0], lights.attenuation[i, 1], lights.attenuation[i, 2]
-            weight = 1.0 / (c0 + c1 * d + c2 * d * d)
+            if d > 0.0:
+                lx, ly, lz = dx / d, dy / d, dz / d
+                weight = 1.0 / (attenuation[i, 0] + attenuation[i, 1] * d + attenuation[i, 2] * d * d)
+            else:
+                weight = 0.0  # a light exactly at the point: no direction, contributes nothing
             if kind == SPOT:
                 # gamma: angle between the spot axis and the direction light -> point
-                cos_gamma = -(
-                    lx * lights.direction[i, 0] + ly * lights.direction[i, 1] + lz * lights.direction[i, 2]
-                )
-                if cos_gamma < lights.cos_cutoff[i]:
-                    continue  # outside Warn's cone
-                if lights.exponent[i] > 0.0:
-                    weight *= max(cos_gamma, 0.0) ** lights.exponent[i]
-                if not _inside_flaps(lights.flaps, i, px, py, pz):
-                    continue  # outside Warn's flaps
+                cos_gamma = -(lx * direction[i, 0] + ly * direction[i, 1] + lz * direction[i, 2])
+                if cos_gamma < cos_cutoff[i]:
+                    weight = 0.0  # outside Warn's cone
+                elif exponent[i] > 0.0:
+                    weight *= max(cos_gamma, 0.0) ** exponent[i]
+                if not (
+                    flaps[i, 0, 0] <= px <= flaps[i, 0, 1]
+                    and flaps[i, 1, 0] <= py <= flaps[i, 1, 1]
+                    and flaps[i, 2, 0] <= pz <= flaps[i, 2, 1]
+                ):
+                    weight = 0.0  # outside Warn's flaps
         n_dot_l = nx * lx + ny * ly + nz * lz
-        if n_dot_l <= 0.0:
-            continue
-        if lights.specular_phong:
-            # R: the mirror of L about N
-            rx, ry, rz = 2.0 * n_dot_l * nx - lx, 2.0 * n_dot_l * ny - ly, 2.0 * n_dot_l * nz - lz
-            s = rx * vx + ry * vy + rz * vz
-        else:
-            hx, hy, hz = lx + vx, ly + vy, lz + vz
-            h = math.sqrt(hx * hx + hy * hy + hz * hz)
-            s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
-        highlight = max(s, 0.0) ** shininess
-        w0 = weight * lights.intensity[i, 0]
-        w1 = weight * lights.intensity[i, 1]
-        w2 = weight * lights.intensity[i, 2]
-        r += w0 * (lights.kd[obj, 0] * n_dot_l + lights.ks[obj, 0] * highlight)
-        g += w1 * (lights.kd[obj, 1] * n_dot_l + lights.ks[obj, 1] * highlight)
-        b += w2 * (lights.kd[obj, 2] * n_dot_l + lights.ks[obj, 2] * highlight)
+        if n_dot_l > 0.0 and weight > 0.0:
+            if specular_phong:
+                # R: the mirror of L about N
+                rx = 2.0 * n_dot_l * nx - lx
+                ry = 2.0 * n_dot_l * ny - ly
+                rz = 2.0 * n_dot_l * nz - lz
+                s = rx * vx + ry * vy + rz * vz
+            else:
+                hx, hy, hz = lx + vx, ly + vy, lz + vz
+                h = math.sqrt(hx * hx + hy * hy + hz * hz)
+                s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
+            highlight = max(s, 0.0) ** shininess
+            w0 = weight * intensity[i, 0]
+            w1 = weight * intensity[i, 1]
+            w2 = weight * intensity[i, 2]
+            r += w0 * (kd[obj, 0] * n_dot_l + ks[obj, 0] * highlight)
+            g += w1 * (kd[obj, 1] * n_dot_l + ks[obj, 1] * highlight)
+            b += w2 * (kd[obj, 2] * n_dot_l + ks[obj, 2] * highlight)
     return r, g, b

@@ -106,6 +106,10 @@ def _scan_band(
     out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
 ):  # fmt: skip
     n_attr = e_a0.shape[1]
+    (
+        kind_of, position, direction, intensity, attenuation, exponent, cos_cutoff, flaps,
+        ambient, object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
+    ) = lights  # once, outside the loops (see illuminate)
     capacity = line_start[line_end] - line_start[line_begin]
     # the active edge list, kept sorted by x
     act_edge = np.empty(capacity, np.int64)
@@ -178,63 +182,69 @@ def _scan_band(
             for i in range(i0, i1):
                 z = span_zl[s] + (i + 0.5 - xl) * dzdx
                 current = line_span[i]
-                if current >= 0:
+                nearer = current < 0
+                if not nearer:
                     # depths within DEPTH_TIE of each other are a tie: coplanar faces reach the
                     # same plane through different edges, a few ulps apart
                     tie = DEPTH_TIE * abs(line_z[i])
-                    if z > line_z[i] + tie:
-                        continue
-                    if z >= line_z[i] - tie and face > poly_face[span_poly[current]]:
-                        continue
-                line_z[i] = z
-                line_span[i] = s
+                    nearer = z < line_z[i] - tie or (
+                        z <= line_z[i] + tie and face < poly_face[span_poly[current]]
+                    )
+                if nearer:
+                    line_z[i] = z
+                    line_span[i] = s
 
         # 5. shade every visible pixel once
         perspective = view[_PERSPECTIVE] != 0.0
+        # (no `continue` in the per-pixel loops: an early exit makes Numba keep reference
+        # counting of the kernel's arrays inside the loop)
         for i in range(width):
             s = line_span[i]
-            if s < 0:
-                continue
-            face = poly_face[span_poly[s]]
-            obj = face_object[face]
-            technique = object_shading[obj]
-            z_key = line_z[i]
-            depth = -1.0 / z_key if perspective else z_key
-            # where the pixel centre lies along its span: screen-space interpolation
-            xl = span_xl[s]
-            t = (i + 0.5 - xl) / (span_xr[s] - xl)
-            nx = ny = nz = 0.0
-            if technique == 0:
-                r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
-                side = face_side[face]
-                nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-            elif technique == 1:
-                r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-                g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-                b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-                if normal_slot >= 0:
-                    q = normal_slot
-                    nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
-                    ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
-                    nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
-            else:
-                nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-                ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-                nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-                length = math.sqrt(nx * nx + ny * ny + nz * nz)
-                if length > 0.0:
-                    nx, ny, nz = nx / length, ny / length, nz / length
-                px, py, pz = _surface_point(i, j, depth, view)
-                vx, vy, vz = _to_viewer(px, py, pz, view)
-                r, g, b = illuminate(px, py, pz, nx, ny, nz, vx, vy, vz, obj, lights)
-            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
-            if want_depth:
-                out_depth[j, i] = depth
-            if want_ids:
-                out_object[j, i] = obj
-                out_face[j, i] = face
-            if want_normal:
-                _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
+            if s >= 0:
+                face = poly_face[span_poly[s]]
+                obj = face_object[face]
+                technique = object_shading[obj]
+                z_key = line_z[i]
+                depth = -1.0 / z_key if perspective else z_key
+                # where the pixel centre lies along its span: screen-space interpolation
+                xl = span_xl[s]
+                t = (i + 0.5 - xl) / (span_xr[s] - xl)
+                nx = ny = nz = 0.0
+                if technique == 0:
+                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                    side = face_side[face]
+                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+                elif technique == 1:
+                    r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+                    g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+                    b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+                    if normal_slot >= 0:
+                        q = normal_slot
+                        nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
+                        ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
+                        nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
+                else:
+                    nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
+                    ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
+                    nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
+                    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+                    if length > 0.0:
+                        nx, ny, nz = nx / length, ny / length, nz / length
+                    px, py, pz = _surface_point(i, j, depth, view)
+                    vx, vy, vz = _to_viewer(px, py, pz, view)
+                    r, g, b = illuminate(
+                        px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction,
+                        intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
+                        object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
+                    )  # fmt: skip
+                out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
+                if want_depth:
+                    out_depth[j, i] = depth
+                if want_ids:
+                    out_object[j, i] = obj
+                    out_face[j, i] = face
+                if want_normal:
+                    _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
 
         # 6. step the active edges to the next line; drop those that end here
         n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)

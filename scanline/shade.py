@@ -70,18 +70,22 @@ def _shade_range(
     f0, f1, face_side, face_object, object_shading, face_start, corner_vertex, p_world,
     n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
 ):  # fmt: skip
+    (
+        kind_of, position, direction, intensity, attenuation, exponent, cos_cutoff, flaps,
+        ambient, object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
+    ) = lights  # once, outside the loops (see illuminate)
     for f in range(f0, f1):
         side = face_side[f]
-        if side == 0:
-            continue
         obj = face_object[f]
-        technique = object_shading[obj]
+        technique = object_shading[obj] if side != 0 else -1  # -1: dropped face, nothing to do
         if technique == 0:
             px, py, pz = centroid[f, 0], centroid[f, 1], centroid[f, 2]
             vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
             r, g, b = illuminate(
                 px, py, pz, side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
-                vx, vy, vz, obj, lights,
+                vx, vy, vz, obj, kind_of, position, direction, intensity, attenuation, exponent,
+                cos_cutoff, flaps, ambient, object_light_start, object_light, ka, kd, ks,
+                shininess_of, specular_phong,
             )  # fmt: skip
             face_rgb[f, 0], face_rgb[f, 1], face_rgb[f, 2] = r, g, b
         elif technique == 1:
@@ -91,7 +95,9 @@ def _shade_range(
                 vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
                 r, g, b = illuminate(
                     px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1],
-                    side * n_corner[c, 2], vx, vy, vz, obj, lights,
+                    side * n_corner[c, 2], vx, vy, vz, obj, kind_of, position, direction,
+                    intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
+                    object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
                 )  # fmt: skip
                 corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
 
