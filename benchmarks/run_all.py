@@ -46,7 +46,9 @@ def markdown(result: dict) -> str:
         for r in result["thesis"]["rows"]:
             ours = f"{r['median_ms']:.2f}" if "median_ms" in r else r.get("status", "-")
             speed = f"{r['speedup_vs_thesis']:.0f}x" if "speedup_vs_thesis" in r else "-"
-            out.append(f"| {r['shading']} | {'yes' if r['transparency'] else 'no'} | {r['light']} | {r['thesis_s']:.0f} | {ours} | {speed} |")
+            out.append(
+                f"| {r['shading']} | {'yes' if r['transparency'] else 'no'} | {r['light']} | {r['thesis_s']:.0f} | {ours} | {speed} |"
+            )
         out.append("")
     if "peers" in result:
         p = result["peers"]
@@ -57,7 +59,9 @@ def markdown(result: dict) -> str:
             llvm = f"{r['llvmpipe_ms']:.2f}" if "llvmpipe_ms" in r else "n/a"
             ratio = f"{r['ratio_scanline_over_llvmpipe']:.2f}" if "ratio_scanline_over_llvmpipe" in r else "n/a"
             ps = f"{r['psnr_db_vs_llvmpipe']:.1f}" if "psnr_db_vs_llvmpipe" in r else "n/a"
-            out.append(f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {llvm} | {ratio} | {ps} |")
+            out.append(
+                f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {llvm} | {ratio} | {ps} |"
+            )
         out += ["", f"llvmpipe 4x MSAA: {p['msaa']}", f"Mitsuba (ms by spp): {p['mitsuba_ms_by_spp']}",
                 f"pyrender: {p['pyrender']}", ""]  # fmt: skip
     if "error" in result and "points" in result["error"]:
@@ -82,14 +86,24 @@ def markdown(result: dict) -> str:
                 f"- warm JIT cache: {c['warm_cache_median_process_ms']:.0f} ms (import to image {c['warm_cache_median_import_to_image_ms']:.0f} ms)",
                 f"- the package's own cache: {c['package_cache_median_process_ms']:.0f} ms", ""]  # fmt: skip
     if "features" in result:
-        out += ["## Feature cost (present but unused vs absent)", "", "| feature | without (ms) | with (ms) | cost |", "|---|---|---|---|"]
+        out += [
+            "## Feature cost (present but unused vs absent)",
+            "",
+            "| feature | without (ms) | with (ms) | cost |",
+            "|---|---|---|---|",
+        ]
         for name, r in result["features"].items():
             if isinstance(r, dict):
                 out.append(f"| {name} | {r['without_ms']:.3f} | {r['with_ms']:.3f} | {r['cost_percent']:+.1f}% |")
         out.append("")
     if "memory" in result:
         m = result["memory"]
-        out += ["## Memory", "", f"{m['width']} x {m['height']} {m['scene']}: peak RSS {m['peak_rss_mib']:.0f} MiB ({m['note']})", ""]
+        out += [
+            "## Memory",
+            "",
+            f"{m['width']} x {m['height']} {m['scene']}: peak RSS {m['peak_rss_mib']:.0f} MiB ({m['note']})",
+            "",
+        ]
     return "\n".join(out)
 
 
@@ -110,7 +124,9 @@ def plots(result: dict) -> list[Path]:
         axes[0].legend()
         rows = s["resolution"]
         axes[1].loglog([r["width"] * r["height"] for r in rows], [r["ms"] for r in rows], "o-")
-        axes[1].set(xlabel="pixels", ylabel="ms per frame", title=f"time vs pixels (slope {s['slope_time_vs_pixels']:.2f})")
+        axes[1].set(
+            xlabel="pixels", ylabel="ms per frame", title=f"time vs pixels (slope {s['slope_time_vs_pixels']:.2f})"
+        )
         fig.tight_layout()
         path = RESULTS / "scaling.png"
         fig.savefig(path, dpi=100)

@@ -112,6 +112,4 @@ def raster_from_camera(view: View, p_camera: np.ndarray) -> np.ndarray:
     w = depth if view.perspective else np.ones_like(depth)
     x_ndc = view.x_scale * p_camera[..., 0] / w
     y_ndc = view.y_scale * p_camera[..., 1] / w
-    return np.stack(
-        [(x_ndc + 1.0) * 0.5 * view.width_px, (1.0 - y_ndc) * 0.5 * view.height_px, depth], axis=-1
-    )
+    return np.stack([(x_ndc + 1.0) * 0.5 * view.width_px, (1.0 - y_ndc) * 0.5 * view.height_px, depth], axis=-1)

@@ -45,7 +45,7 @@ class Mesh:
         return len(np.unique(pairs, axis=0))
 
     def faces(self) -> list[np.ndarray]:
-        return [self.face_vertices[s:e] for s, e in zip(self.face_start[:-1], self.face_start[1:])]
+        return [self.face_vertices[s:e] for s, e in zip(self.face_start[:-1], self.face_start[1:], strict=True)]
 
 
 def mesh_from_faces(points, faces) -> Mesh:
@@ -55,9 +55,7 @@ def mesh_from_faces(points, faces) -> Mesh:
     face_start = np.zeros(len(faces) + 1, dtype=np.int64)
     np.cumsum(lengths, out=face_start[1:])
     face_vertices = (
-        np.concatenate([np.asarray(f, dtype=np.int64) for f in faces])
-        if faces
-        else np.zeros(0, dtype=np.int64)
+        np.concatenate([np.asarray(f, dtype=np.int64) for f in faces]) if faces else np.zeros(0, dtype=np.int64)
     )
     return Mesh(points, face_start, face_vertices)
 
@@ -116,9 +114,7 @@ def cone(sides: int = 20) -> Mesh:
 
 def cube() -> Mesh:
     """Unit cube ``[-0.5, 0.5]^3``: 8 points, 6 quads."""
-    points = np.array(
-        [[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)], dtype=np.float64
-    )
+    points = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)], dtype=np.float64)
     # index = 4*ix + 2*iy + iz
     faces = [
         [4, 6, 7, 5],  # +x

@@ -310,7 +310,9 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
     edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
 
     camera = scene.camera
-    lens = f"fov {camera.fov_deg:g} deg" if camera.projection == "perspective" else f"view height {camera.view_height:g}"
+    lens = (
+        f"fov {camera.fov_deg:g} deg" if camera.projection == "perspective" else f"view height {camera.view_height:g}"
+    )
     lines = [
         f"scene {scene.path}",
         f"camera {camera.projection}, {lens}, eye {camera.eye.tolist()} -> {camera.look_at.tolist()}",
@@ -329,7 +331,8 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
         if light.kind in ("point", "spot"):
             extra = f" at {light.position.tolist()}, attenuation {light.attenuation.tolist()}"
         if light.kind == "spot":
-            extra += f", exponent {light.exponent:g}, cutoff {light.cutoff_deg} deg, flaps {'yes' if light.has_flaps else 'no'}"
+            flaps = "yes" if light.has_flaps else "no"
+            extra += f", exponent {light.exponent:g}, cutoff {light.cutoff_deg} deg, flaps {flaps}"
         if light.kind == "directional":
             extra = f" along {light.direction.tolist()}"
         lines.append(f"  {light.kind}: intensity {light.intensity.tolist()}{extra}")
