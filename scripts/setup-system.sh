@@ -5,7 +5,7 @@
 set -euo pipefail
 
 need=()
-if ! ls /usr/lib/*/libLLVM-19.so* /usr/lib/llvm-19/lib/libLLVM*.so* >/dev/null 2>&1; then
+if ! compgen -G "/usr/lib/*/libLLVM-19.so*" >/dev/null && ! compgen -G "/usr/lib/llvm-19/lib/libLLVM*.so*" >/dev/null; then
     need+=(libllvm19)
 fi
 if [[ "${1:-}" == "--bench" ]]; then
