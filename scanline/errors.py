@@ -17,9 +17,7 @@ def one_line(text: str) -> str:
     """``text`` with every character that is not printable escaped (``\\n``, ``\\x85``...)."""
     if text.isprintable():
         return text
-    return "".join(
-        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
-    )
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 class InputError(ValueError):

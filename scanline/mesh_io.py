@@ -29,9 +29,7 @@ MAX_MESH_BYTES = 2**30  # binary PLY files above 1 GiB are refused before readin
 MAX_TEXT_MESH_BYTES = 2**26  # OBJ and ASCII PLY files above 64 MiB are refused
 MAX_COORDINATE = 1e9  # every vertex coordinate lies in [-1e9, 1e9]
 MAX_PLY_HEADER_BYTES = 2**16
-_ENDS_EARLY = (
-    "expected more data: the file ends early (truncated, or the header's counts are wrong)"
-)
+_ENDS_EARLY = "expected more data: the file ends early (truncated, or the header's counts are wrong)"
 
 
 @dataclass
@@ -58,9 +56,7 @@ class MeshBudget:
         self.corners -= corners
         return None
 
-    def check(
-        self, path: Path, key: str, *, vertices: int = 0, faces: int = 0, corners: int = 0
-    ) -> None:
+    def check(self, path: Path, key: str, *, vertices: int = 0, faces: int = 0, corners: int = 0) -> None:
         """Raise :class:`InputError` unless the counts fit (without taking them)."""
         for what, wanted, left in (
             ("vertices", vertices, self.vertices),
@@ -68,9 +64,7 @@ class MeshBudget:
             ("face corners", corners, self.corners),
         ):
             if wanted > left:
-                raise InputError(
-                    path, key, f"expected at most {left} {what} (the scene limit), got {wanted}"
-                )
+                raise InputError(path, key, f"expected at most {left} {what} (the scene limit), got {wanted}")
 
 
 def unlimited() -> MeshBudget:
@@ -139,9 +133,7 @@ def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
 def _check_points(path: Path, points: np.ndarray, name: str) -> None:
     bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
     if len(bad):
-        raise InputError(
-            path, f"{name}[{bad[0]}]", f"expected finite coordinates, got {points[bad[0]].tolist()}"
-        )
+        raise InputError(path, f"{name}[{bad[0]}]", f"expected finite coordinates, got {points[bad[0]].tolist()}")
     bad = np.flatnonzero((np.abs(points) > MAX_COORDINATE).any(axis=1))
     if len(bad):
         raise InputError(
@@ -160,15 +152,11 @@ def _face_start(lengths: np.ndarray) -> np.ndarray:
 # --- Wavefront OBJ ------------------------------------------------------------------------------
 
 
-def _parse_obj(
-    path: Path, data: bytes, budget: MeshBudget
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _parse_obj(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise InputError(
-            path, "", f"expected a UTF-8 text OBJ file (invalid byte at offset {error.start})"
-        ) from None
+        raise InputError(path, "", f"expected a UTF-8 text OBJ file (invalid byte at offset {error.start})") from None
     coords = array("d")
     corners = array("q")
     lengths = array("q")
@@ -190,16 +178,12 @@ def _parse_obj(
             budget.check(path, where, vertices=vertex_count)
         elif words[0] == "f":
             if len(words) < 4:
-                raise InputError(
-                    path, where, f"expected a face of at least 3 vertices, got {len(words) - 1}"
-                )
+                raise InputError(path, where, f"expected a face of at least 3 vertices, got {len(words) - 1}")
             for token in words[1:]:
                 try:
                     index = int(token.split("/", 1)[0])
                 except ValueError:
-                    raise InputError(
-                        path, where, f"expected a vertex index, got {token!r}"
-                    ) from None
+                    raise InputError(path, where, f"expected a vertex index, got {token!r}") from None
                 if index > 0:
                     corners.append(index - 1)  # checked at the end: may refer forward
                 elif index < 0 and vertex_count + index >= 0:
@@ -243,9 +227,7 @@ def _check_points_obj(path: Path, points: np.ndarray, text: str) -> None:
             if words and words[0] == "v":
                 seen += 1
                 if seen == index:
-                    raise InputError(
-                        path, f"line {number}", error.expected + f" (vertex {index + 1})"
-                    ) from None
+                    raise InputError(path, f"line {number}", error.expected + f" (vertex {index + 1})") from None
         raise
 
 
@@ -292,9 +274,7 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
         raise InputError(path, "header", "expected a line break after 'end_header'")
     fmt = None
     elements: list[_Element] = []
-    for number, raw in enumerate(
-        data[:end].decode("ascii", errors="replace").splitlines(), start=1
-    ):
+    for number, raw in enumerate(data[:end].decode("ascii", errors="replace").splitlines(), start=1):
         words = raw.split()
         if not words or words[0] in ("ply", "comment", "obj_info"):
             continue
@@ -316,24 +296,16 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
                 raise InputError(path, where, "expected an 'element' line before any 'property'")
             if len(words) == 5 and words[1] == "list":
                 if words[2] not in _PLY_TYPES or words[3] not in _PLY_TYPES:
-                    raise InputError(
-                        path, where, f"expected list types among {', '.join(_PLY_TYPES)}"
-                    )
+                    raise InputError(path, where, f"expected list types among {', '.join(_PLY_TYPES)}")
                 if _PLY_TYPES[words[2]][0] == "f":
                     raise InputError(path, where, "expected an integer type for a list's length")
-                elements[-1].props.append(
-                    _Property(words[4], _PLY_TYPES[words[3]], _PLY_TYPES[words[2]])
-                )
+                elements[-1].props.append(_Property(words[4], _PLY_TYPES[words[3]], _PLY_TYPES[words[2]]))
             elif len(words) == 3 and words[1] in _PLY_TYPES:
                 elements[-1].props.append(_Property(words[2], _PLY_TYPES[words[1]]))
             else:
-                raise InputError(
-                    path, where, "expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'"
-                )
+                raise InputError(path, where, "expected 'property TYPE NAME' or 'property list TYPE TYPE NAME'")
         else:
-            raise InputError(
-                path, where, f"expected format, element, property or comment, got {words[0]!r}"
-            )
+            raise InputError(path, where, f"expected format, element, property or comment, got {words[0]!r}")
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise InputError(
             path,
@@ -343,31 +315,21 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
     return fmt, elements, newline + 1
 
 
-def _parse_ply(
-    path: Path, data: bytes, budget: MeshBudget
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     fmt, elements, body_start = _ply_header(path, data)
     if fmt == "ascii" and len(data) > MAX_TEXT_MESH_BYTES:
-        raise InputError(
-            path, "", f"expected an ASCII PLY file of at most {MAX_TEXT_MESH_BYTES} bytes"
-        )
+        raise InputError(path, "", f"expected an ASCII PLY file of at most {MAX_TEXT_MESH_BYTES} bytes")
     names = [e.name for e in elements]
     for required in ("vertex", "face"):
         if names.count(required) != 1:
-            raise InputError(
-                path, "header", f"expected one 'element {required}', got {names.count(required)}"
-            )
+            raise InputError(path, "header", f"expected one 'element {required}', got {names.count(required)}")
     vertex, face = elements[names.index("vertex")], elements[names.index("face")]
     props = [p.name for p in vertex.props]
     for axis in "xyz":
         if props.count(axis) != 1:
-            raise InputError(
-                path, f"header line {vertex.line}", "expected vertex properties x, y and z"
-            )
+            raise InputError(path, f"header line {vertex.line}", "expected vertex properties x, y and z")
     if any(p.is_list for p in vertex.props):
-        raise InputError(
-            path, f"header line {vertex.line}", "expected no list properties in 'element vertex'"
-        )
+        raise InputError(path, f"header line {vertex.line}", "expected no list properties in 'element vertex'")
     lists = [p for p in face.props if p.is_list]
     index_prop = next(
         (p for p in lists if p.name in ("vertex_indices", "vertex_index")),
@@ -380,9 +342,7 @@ def _parse_ply(
             "expected a list property vertex_indices in 'element face'",
         )
     if index_prop.dtype[0] == "f":
-        raise InputError(
-            path, f"header line {face.line}", "expected an integer type for vertex indices"
-        )
+        raise InputError(path, f"header line {face.line}", "expected an integer type for vertex indices")
     # the counts the header claims, before anything is allocated
     budget.check(path, f"header line {vertex.line}", vertices=vertex.count)
     budget.check(path, f"header line {face.line}", faces=face.count)
@@ -399,13 +359,9 @@ def _parse_ply(
     for element in elements:
         if element is vertex:
             columns = reader.scalars(element)
-            points = np.ascontiguousarray(
-                columns[:, [props.index(a) for a in "xyz"]], dtype=np.float64
-            )
+            points = np.ascontiguousarray(columns[:, [props.index(a) for a in "xyz"]], dtype=np.float64)
         elif element is face:
-            face_start, face_vertices = reader.lists(
-                element, element.props.index(index_prop), budget
-            )
+            face_start, face_vertices = reader.lists(element, element.props.index(index_prop), budget)
         else:
             reader.skip(element)
     reader.finish()
@@ -413,9 +369,7 @@ def _parse_ply(
     lengths = np.diff(face_start)
     short = np.flatnonzero(lengths < 3)
     if len(short):
-        raise InputError(
-            path, f"face[{short[0]}]", f"expected at least 3 vertices, got {lengths[short[0]]}"
-        )
+        raise InputError(path, f"face[{short[0]}]", f"expected at least 3 vertices, got {lengths[short[0]]}")
     bad = np.flatnonzero((face_vertices < 0) | (face_vertices >= len(points)))
     if len(bad):
         f = int(np.searchsorted(face_start, bad[0], side="right") - 1)
@@ -449,9 +403,7 @@ class _PlyAscii:
             return float(token) if dtype[0] == "f" else int(token)
         except ValueError:
             kind = "a number" if dtype[0] == "f" else "an integer"
-            raise InputError(
-                self.path, where, f"expected {kind}, got {token.decode('ascii', 'replace')!r}"
-            ) from None
+            raise InputError(self.path, where, f"expected {kind}, got {token.decode('ascii', 'replace')!r}") from None
 
     def scalars(self, element: _Element) -> np.ndarray:
         out = np.empty((element.count, len(element.props)), dtype=np.float64)
@@ -474,9 +426,7 @@ class _PlyAscii:
                 row.append(self._number(where, prop.dtype))
         return row
 
-    def lists(
-        self, element: _Element, which: int, budget: MeshBudget
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def lists(self, element: _Element, which: int, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray]:
         corners = array("q")
         lengths = array("q")
         for i in range(element.count):
@@ -485,9 +435,7 @@ class _PlyAscii:
             lengths.append(len(face))
             if len(corners) > budget.corners:
                 budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
-        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(
-            corners, np.int64
-        ).copy()
+        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
 
     def skip(self, element: _Element) -> None:
         for i in range(element.count):
@@ -521,9 +469,7 @@ class _PlyBinary:
     def scalars(self, element: _Element) -> np.ndarray:
         row = np.dtype([(f"p{j}", self.order + p.dtype) for j, p in enumerate(element.props)])
         if element.count * row.itemsize > len(self.body) - self.at:
-            raise self._truncated(
-                f"{element.name}[{(len(self.body) - self.at) // max(row.itemsize, 1)}]"
-            )
+            raise self._truncated(f"{element.name}[{(len(self.body) - self.at) // max(row.itemsize, 1)}]")
         table = np.frombuffer(self.body, dtype=row, count=element.count, offset=self.at)
         self.at += element.count * row.itemsize
         out = np.empty((element.count, len(element.props)), dtype=np.float64)
@@ -578,9 +524,7 @@ class _PlyBinary:
         n = len(first[which])
         return np.arange(element.count + 1, dtype=np.int64) * n, indices
 
-    def lists(
-        self, element: _Element, which: int, budget: MeshBudget
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def lists(self, element: _Element, which: int, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray]:
         fast = self._uniform(element, which)
         if fast is not None:
             budget.check(self.path, element.name, corners=len(fast[1]))
@@ -593,9 +537,7 @@ class _PlyBinary:
             lengths.append(len(face))
             if len(corners) > budget.corners:
                 budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
-        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(
-            corners, np.int64
-        ).copy()
+        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
 
     def skip(self, element: _Element) -> None:
         if not any(p.is_list for p in element.props):

@@ -130,9 +130,7 @@ def _real_checker(lo: float, hi: float, *, lo_open: bool, hi_open: bool) -> Call
     return check
 
 
-def Real(
-    lo: float = -MAX_ABS, hi: float = MAX_ABS, *, lo_open: bool = False, hi_open: bool = False
-) -> Any:
+def Real(lo: float = -MAX_ABS, hi: float = MAX_ABS, *, lo_open: bool = False, hi_open: bool = False) -> Any:
     """A finite float in a range; ints are accepted, bools and strings are not."""
     bounds = {("gt" if lo_open else "ge"): lo, ("lt" if hi_open else "le"): hi}
     check = _real_checker(lo, hi, lo_open=lo_open, hi_open=hi_open)
@@ -177,9 +175,7 @@ def _array_of(count: int, what: str) -> Callable:
         if not isinstance(value, list | tuple):
             raise _KeyedError((), f"expected an array of {count} {what}, got {show(value)}")
         if len(value) != count:
-            raise _KeyedError(
-                (), f"expected an array of {count} {what}, got an array of {len(value)}"
-            )
+            raise _KeyedError((), f"expected an array of {count} {what}, got an array of {len(value)}")
         return value
 
     return check
@@ -273,14 +269,10 @@ class CameraSpec(_Strict):
     fov: Real(0.0, 180.0, lo_open=True, hi_open=True) = Field(
         40.0, description="Vertical field of view in degrees (perspective)."
     )
-    view_height: Real(1e-9, MAX_ABS) = Field(
-        2.0, description="Height of the view in world units (parallel)."
-    )
+    view_height: Real(1e-9, MAX_ABS) = Field(2.0, description="Height of the view in world units (parallel).")
     width: Int(1, MAX_SIDE_PX) = Field(512, description="Image width in pixels.")
     height: Int(1, MAX_SIDE_PX) = Field(512, description="Image height in pixels.")
-    near: Real(1e-9, MAX_ABS) = Field(
-        1e-3, description="Near clipping distance along the view axis, world units."
-    )
+    near: Real(1e-9, MAX_ABS) = Field(1e-3, description="Near clipping distance along the view axis, world units.")
     background: Rgb = Field(0.0, description="Background colour, linear RGB.")
 
     @model_validator(mode="after")
@@ -364,9 +356,7 @@ class ObjectSpec(_Strict):
     stacks: Int(2, 4096) = Field(20, description="Sphere: divisions from pole to pole.")
     sides: Int(3, 65536) = Field(20, description="Cylinder and cone: sides around the y axis.")
     divisions: Int(1, 2048) = Field(1, description="Plane: quads along each side.")
-    mesh: PathText | None = Field(
-        None, description="An OBJ or PLY file, relative to the scene file's folder."
-    )
+    mesh: PathText | None = Field(None, description="An OBJ or PLY file, relative to the scene file's folder.")
     points: list[Vec3] | None = Field(None, description="Inline mesh: vertex positions.")
     faces: list[list[Int(0, MAX_CORNERS, "a point index (an integer from 0)")]] | None = Field(
         None, description="Inline mesh: faces as lists of point indices (from 0), 3 or more."
@@ -381,12 +371,8 @@ class ObjectSpec(_Strict):
     crease_angle: Real(0.0, 180.0) = Field(
         60.0, description="Faces meeting below this angle (degrees) share vertex normals."
     )
-    type: Literal["closed", "open"] = Field(
-        "closed", description="Back faces are dropped on closed objects."
-    )
-    material: MaterialRef = Field(
-        default_factory=MaterialSpec, description="A material name or an inline material."
-    )
+    type: Literal["closed", "open"] = Field("closed", description="Back faces are dropped on closed objects.")
+    material: MaterialRef = Field(default_factory=MaterialSpec, description="A material name or an inline material.")
 
     @model_validator(mode="after")
     def _one_source(self) -> ObjectSpec:
@@ -406,9 +392,7 @@ class ObjectSpec(_Strict):
             if key in self.model_fields_set and key not in allowed:
                 owners = [k for k, v in _PRIMITIVE_PARAMETERS.items() if key in v]
                 what = f'primitive "{self.primitive}"' if self.primitive else "a non-primitive"
-                raise _KeyedError(
-                    (key,), f"unknown key for {what} ({key} belongs to {' and '.join(owners)})"
-                )
+                raise _KeyedError((key,), f"unknown key for {what} ({key} belongs to {' and '.join(owners)})")
         if self.points is not None:
             for f, face in enumerate(self.faces):
                 if len(face) < 3:
@@ -437,16 +421,12 @@ class AmbientSpec(_Strict):
 
 def _check_attenuation(value: tuple[float, float, float]) -> None:
     if max(value) < 1e-9:
-        raise _KeyedError(
-            ("attenuation",), "expected at least one of c0, c1, c2 to be 1e-09 or more"
-        )
+        raise _KeyedError(("attenuation",), "expected at least one of c0, c1, c2 to be 1e-09 or more")
 
 
 def _check_direction(value: tuple[float, float, float]) -> None:
     if _length(value) < MIN_LENGTH:
-        raise _KeyedError(
-            ("direction",), f"expected a non-zero direction (length at least {MIN_LENGTH:g})"
-        )
+        raise _KeyedError(("direction",), f"expected a non-zero direction (length at least {MIN_LENGTH:g})")
 
 
 Attenuation = Annotated[
@@ -513,9 +493,7 @@ class SpotSpec(_Strict):
     intensity: Rgb = Field(1.0, description="Ii, linear RGB.")
     attenuation: Attenuation = (0.0, 1.0, 0.0)
     exponent: Real(0.0, 1e6) = Field(0.0, description="Phong spot exponent c of cos(gamma)^c.")
-    cutoff: Real(0.0, 180.0) | None = Field(
-        None, description="Warn cone half-angle in degrees; no cone when absent."
-    )
+    cutoff: Real(0.0, 180.0) | None = Field(None, description="Warn cone half-angle in degrees; no cone when absent.")
     flaps: FlapsSpec | None = None
 
     @model_validator(mode="after")
@@ -525,9 +503,7 @@ class SpotSpec(_Strict):
         return self
 
 
-LightSpec = Annotated[
-    AmbientSpec | PointSpec | DirectionalSpec | SpotSpec, Field(discriminator="type")
-]
+LightSpec = Annotated[AmbientSpec | PointSpec | DirectionalSpec | SpotSpec, Field(discriminator="type")]
 
 
 class RenderSpec(_Strict):
@@ -558,8 +534,7 @@ class SceneSpec(_Strict):
                 known = ", ".join(sorted(self.materials)) or "none defined"
                 raise _KeyedError(
                     ("objects", i, "material"),
-                    f"expected the name of a material in [materials] ({known}), "
-                    f"got {show(obj.material)}",
+                    f"expected the name of a material in [materials] ({known}), got {show(obj.material)}",
                 )
         # the budget of what can be counted before building anything
         budget = MeshBudget(faces=MAX_FACES, vertices=MAX_VERTICES, corners=MAX_CORNERS)
@@ -686,9 +661,7 @@ class Light:
     attenuation: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     exponent: float = 0.0
     cutoff_deg: float | None = None
-    flaps: np.ndarray = field(
-        default_factory=lambda: np.array([[-np.inf, np.inf]] * 3, dtype=np.float64)
-    )
+    flaps: np.ndarray = field(default_factory=lambda: np.array([[-np.inf, np.inf]] * 3, dtype=np.float64))
 
     @property
     def has_flaps(self) -> bool:
@@ -779,9 +752,7 @@ def _mesh_file(spec: ObjectSpec, base: Path, source: Path, key: str, budget: Mes
     return read_mesh(path, budget=budget)
 
 
-def _object_mesh(
-    spec: ObjectSpec, base: Path, source: Path, key: str, budget: MeshBudget
-) -> tuple[Mesh, dict | None]:
+def _object_mesh(spec: ObjectSpec, base: Path, source: Path, key: str, budget: MeshBudget) -> tuple[Mesh, dict | None]:
     if spec.primitive is not None:
         params = spec.primitive_parameters()
         mesh = primitives.PRIMITIVES[spec.primitive](**params)
@@ -881,10 +852,7 @@ def _unwrap(annotation: Any) -> tuple[Any, list]:
 
 
 def _is_tagged(metadata: list) -> bool:
-    return any(
-        isinstance(m, Discriminator) or (isinstance(m, FieldInfo) and m.discriminator)
-        for m in metadata
-    )
+    return any(isinstance(m, Discriminator) or (isinstance(m, FieldInfo) and m.discriminator) for m in metadata)
 
 
 def _member_tag(member: Any) -> str | None:
@@ -926,9 +894,7 @@ def _walk(location: tuple) -> tuple[tuple, Any]:
         elif origin in (list, tuple):
             args = typing.get_args(bare)
             current = (
-                args[0]
-                if origin is list
-                else (args[part] if isinstance(part, int) and part < len(args) else None)
+                args[0] if origin is list else (args[part] if isinstance(part, int) and part < len(args) else None)
             )
         elif origin is dict:
             current = typing.get_args(bare)[1]
@@ -959,9 +925,7 @@ def _describe(error: dict, location: tuple) -> tuple[tuple, str]:
     if isinstance(ctx.get("error"), _KeyedError):
         return location + ctx["error"].location, str(ctx["error"])
     if location and location[-1] == "[key]":  # a table key that is not allowed
-        return location[
-            :-1
-        ], f"unknown key (expected one of {_quoted_choices(ctx.get('expected', ''))})"
+        return location[:-1], f"unknown key (expected one of {_quoted_choices(ctx.get('expected', ''))})"
     if kind == "extra_forbidden":
         _, parent = _walk(error["loc"][:-1])
         keys = _model_keys(parent)
@@ -1025,9 +989,7 @@ def parse_scene(text: str, *, source: Path | str = "<string>", base: Path | None
     except tomllib.TOMLDecodeError as error:
         raise InputError(source, "", f"expected valid TOML ({error})") from None
     except RecursionError:
-        raise InputError(
-            source, "", "expected valid TOML (arrays or tables nested too deeply)"
-        ) from None
+        raise InputError(source, "", "expected valid TOML (arrays or tables nested too deeply)") from None
     try:
         spec = SceneSpec.model_validate(data)
     except ValidationError as error:
@@ -1066,9 +1028,7 @@ def load_scene(path: str | Path) -> Scene:
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        raise InputError(
-            path, "", f"expected a UTF-8 TOML file (invalid byte at offset {error.start})"
-        ) from None
+        raise InputError(path, "", f"expected a UTF-8 TOML file (invalid byte at offset {error.start})") from None
     return parse_scene(text, source=path, base=path.parent)
 
 

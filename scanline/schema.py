@@ -27,9 +27,7 @@ def schema_text() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m scanline.schema", description=__doc__.split("\n")[0]
-    )
+    parser = argparse.ArgumentParser(prog="python -m scanline.schema", description=__doc__.split("\n")[0])
     parser.add_argument("-o", "--output", type=Path, default=DEFAULT_PATH, help="where to write it")
     parser.add_argument("--check", action="store_true", help="only check that the file is current")
     args = parser.parse_args(argv)

@@ -1,4 +1,3 @@
-# ruff: noqa: E501  (one case per line)
 """Bad input through the real command line: exit status 2, one line on stderr, nothing written.
 
 Each case runs ``python -m scanline render SCENE -o OUT`` (and some ``info``) in a fresh

@@ -19,9 +19,7 @@ from scanline.mesh_io import MeshBudget, read_mesh
 
 DATA = Path(__file__).parent / "data"
 CUBE_FACES = [list(f) for f in cube().faces()]
-PYRAMID_POINTS = np.array(
-    [[-0.5, -0.5, -0.5], [0.5, -0.5, -0.5], [0.5, -0.5, 0.5], [-0.5, -0.5, 0.5], [0.0, 0.5, 0.0]]
-)
+PYRAMID_POINTS = np.array([[-0.5, -0.5, -0.5], [0.5, -0.5, -0.5], [0.5, -0.5, 0.5], [-0.5, -0.5, 0.5], [0.0, 0.5, 0.0]])
 PYRAMID_FACES = [[0, 1, 2, 3], [0, 3, 4], [3, 2, 4], [2, 1, 4], [1, 0, 4]]
 
 
@@ -156,9 +154,7 @@ def test_ply_header_counts_are_checked_before_allocating(tmp_path):
     budget = MeshBudget(faces=2**22, vertices=2**22, corners=2**24)
     with pytest.raises(InputError) as caught:
         read_mesh(path, budget=budget)
-    assert caught.value.key == "header line 7" and "expected at most 4194304 faces" in str(
-        caught.value
-    )
+    assert caught.value.key == "header line 7" and "expected at most 4194304 faces" in str(caught.value)
 
 
 # --- files that lie -------------------------------------------------------------------------------
@@ -277,9 +273,7 @@ def _ply_cases():
     )
     yield (
         "negative list length",
-        ply_bytes(PYRAMID_POINTS, [[0, 1, 2]], count="char").replace(
-            b"\x03\0\0\0\0", b"\xff\0\0\0\0"
-        ),
+        ply_bytes(PYRAMID_POINTS, [[0, 1, 2]], count="char").replace(b"\x03\0\0\0\0", b"\xff\0\0\0\0"),
         "face[0]",
         "expected a list length >= 0, got -1",
     )
@@ -348,9 +342,7 @@ def _ply_cases():
     )
 
 
-@pytest.mark.parametrize(
-    "data, key, expected", [c[1:] for c in _ply_cases()], ids=[c[0] for c in _ply_cases()]
-)
+@pytest.mark.parametrize("data, key, expected", [c[1:] for c in _ply_cases()], ids=[c[0] for c in _ply_cases()])
 def test_bad_ply(tmp_path, data, key, expected):
     error = error_of(write(tmp_path, "bad.ply", data))
     assert error.key.startswith(key) if key.endswith("[") else error.key == key, error

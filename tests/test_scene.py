@@ -1,4 +1,3 @@
-# ruff: noqa: E501  (the table of mistakes reads best one case per line)
 """Scene files: what loads, what it turns into, and the exact key path of every mistake."""
 
 from __future__ import annotations
@@ -159,15 +158,9 @@ def test_scale_then_rotate_then_translate():
 
 
 def test_rotations_are_right_handed():
-    np.testing.assert_allclose(
-        apply(world_from_model(1, (90, 0, 0), 0), (0, 1, 0)), (0, 0, 1), atol=1e-12
-    )
-    np.testing.assert_allclose(
-        apply(world_from_model(1, (0, 90, 0), 0), (0, 0, 1)), (1, 0, 0), atol=1e-12
-    )
-    np.testing.assert_allclose(
-        apply(world_from_model(1, (0, 0, 90), 0), (1, 0, 0)), (0, 1, 0), atol=1e-12
-    )
+    np.testing.assert_allclose(apply(world_from_model(1, (90, 0, 0), 0), (0, 1, 0)), (0, 0, 1), atol=1e-12)
+    np.testing.assert_allclose(apply(world_from_model(1, (0, 90, 0), 0), (0, 0, 1)), (1, 0, 0), atol=1e-12)
+    np.testing.assert_allclose(apply(world_from_model(1, (0, 0, 90), 0), (1, 0, 0)), (0, 1, 0), atol=1e-12)
 
 
 def test_rotate_array_applies_x_then_y_then_z():
@@ -218,9 +211,7 @@ def test_thesis_primitive_counts():
     ],
 )
 def test_primitive_counts_match_the_meshes(kind, params):
-    mesh = {"sphere": sphere, "cylinder": cylinder, "cone": cone, "cube": cube, "plane": plane}[
-        kind
-    ](**params)
+    mesh = {"sphere": sphere, "cylinder": cylinder, "cone": cone, "cube": cube, "plane": plane}[kind](**params)
     assert primitive_counts(kind, params) == (
         len(mesh.points),
         mesh.face_count,
@@ -245,8 +236,7 @@ def test_primitive_parameters_reach_the_mesh(lines, kind, faces):
 def test_inline_concave_polygon_is_kept_as_one_face():
     text = BASE.replace(
         "points = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]\nfaces = [[0, 1, 2, 3]]",
-        "points = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]]\n"
-        "faces = [[0, 1, 2, 3, 4, 5]]",
+        "points = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]]\nfaces = [[0, 1, 2, 3, 4, 5]]",
     )
     quad = parse_scene(text).objects[2]
     assert quad.mesh.face_count == 1 and quad.mesh.faces()[0].tolist() == [0, 1, 2, 3, 4, 5]
@@ -259,9 +249,7 @@ def _mesh_scene(mesh: str) -> str:
     return BASE.replace('primitive = "cube"', f'mesh = "{mesh}"')
 
 
-@pytest.mark.parametrize(
-    "name", ["cube.obj", "cube-ascii.ply", "cube-le.ply", "cube-be.ply", "pyramid-vtvn.obj"]
-)
+@pytest.mark.parametrize("name", ["cube.obj", "cube-ascii.ply", "cube-le.ply", "cube-be.ply", "pyramid-vtvn.obj"])
 def test_mesh_files_resolve_relative_to_the_scene_file(tmp_path, monkeypatch, name):
     (tmp_path / "scenes" / "meshes").mkdir(parents=True)
     shutil.copy(DATA / name, tmp_path / "scenes" / "meshes" / name)
@@ -411,9 +399,7 @@ MISTAKES = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    "old, new, key, expected", [m[1:] for m in MISTAKES], ids=[m[0] for m in MISTAKES]
-)
+@pytest.mark.parametrize("old, new, key, expected", [m[1:] for m in MISTAKES], ids=[m[0] for m in MISTAKES])
 def test_each_mistake_names_its_key_path(old, new, key, expected):
     assert old in BASE
     error = rejected(BASE.replace(old, new, 1))
@@ -436,8 +422,7 @@ MINIMAL = "[camera]\neye = [0, 0, 1]\nlook_at = [0, 0, 0]\n"
         ("render = 'fast'\n" + MINIMAL, "render", 'expected a table, got "fast"'),
         (MINIMAL + "[materials]\nred = 0.5\n", "materials.red", "expected a table, got 0.5"),
         (
-            MINIMAL + "[[lights]]\ntype = 'spot'\nposition = [0, 0, 0]\ndirection = [0, 0, 1]"
-            "\nflaps = [1, 2]\n",
+            MINIMAL + "[[lights]]\ntype = 'spot'\nposition = [0, 0, 0]\ndirection = [0, 0, 1]\nflaps = [1, 2]\n",
             "lights[0].flaps",
             "expected a table, got an array of 2",
         ),
@@ -495,9 +480,7 @@ def test_load_scene_file_errors(tmp_path):
     (tmp_path / "latin1.toml").write_bytes(BASE.replace("ball", "bal\xe9").encode("latin-1"))
     assert error(tmp_path / "latin1.toml").startswith("expected a UTF-8 TOML file (invalid byte")
     (tmp_path / "big.toml").write_bytes(b"#" * (MAX_SCENE_BYTES + 1))
-    assert (
-        error(tmp_path / "big.toml") == f"expected a scene file of at most {MAX_SCENE_BYTES} bytes"
-    )
+    assert error(tmp_path / "big.toml") == f"expected a scene file of at most {MAX_SCENE_BYTES} bytes"
     (tmp_path / "nul.toml").write_bytes(b"[camera]\0")
     assert error(tmp_path / "nul.toml").startswith("expected valid TOML")
 

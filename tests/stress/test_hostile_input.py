@@ -242,9 +242,7 @@ def _check_renders(scene: Scene) -> None:
     """A scene that loads renders (at most 32 x 32 here), with finite values in every pixel."""
     from scanline.render import RenderOptions, render
 
-    options = RenderOptions(
-        width_px=min(scene.camera.width_px, 32), height_px=min(scene.camera.height_px, 32)
-    )
+    options = RenderOptions(width_px=min(scene.camera.width_px, 32), height_px=min(scene.camera.height_px, 32))
     frame = render(scene, options)
     assert frame.rgb.shape == (options.height_px, options.width_px, 3)
     assert np.isfinite(frame.rgb).all(), "a loaded scene rendered NaN or infinity"
@@ -388,9 +386,7 @@ def _mutate(scene: dict, data, operations: list[str] = OPERATIONS) -> None:
     operation = data.draw(st.sampled_from(operations), label="operation")
     if operation in ("add", "duplicate") or not path:
         if isinstance(target, dict):
-            key = data.draw(
-                st.one_of(st.sampled_from(KNOWN_KEYS), st.text(max_size=8)), label="key"
-            )
+            key = data.draw(st.one_of(st.sampled_from(KNOWN_KEYS), st.text(max_size=8)), label="key")
             target[key] = copy.deepcopy(data.draw(HOSTILE_VALUES, label="value"))
         elif isinstance(target, list) and target:
             count = data.draw(st.integers(1, 40), label="copies")
@@ -516,9 +512,7 @@ def _bomb(workdir: Path, name: str) -> Path:
     folder.mkdir(exist_ok=True)
     scene = folder / f"{name}.toml"
     if name == "primitive of 16M faces":
-        scene.write_text(
-            CAMERA + '[[objects]]\nprimitive = "sphere"\nslices = 4096\nstacks = 4096\n'
-        )
+        scene.write_text(CAMERA + '[[objects]]\nprimitive = "sphere"\nslices = 4096\nstacks = 4096\n')
     elif name == "two 512 x 512 spheres":
         scene.write_text(CAMERA + BIG_SPHERE * 2)
     elif name == "image of 2^28 pixels":
