@@ -75,9 +75,7 @@ def scene_paths(given: list[Path]) -> list[Path]:
 
 def _check_output_folder(path: Path) -> Path:
     if path.exists() and not path.is_dir():
-        raise InputError(
-            "<command line>", "output", f"expected a folder, got the file {str(path)!r}"
-        )
+        raise InputError("<command line>", "output", f"expected a folder, got the file {str(path)!r}")
     parent = path.parent if str(path.parent) else Path(".")
     if not path.exists() and not parent.is_dir():
         raise InputError("<command line>", "output", f"folder {str(parent)!r} does not exist")
@@ -96,9 +94,7 @@ def cmd_report(args) -> int:
     from . import report
 
     paths = scene_paths(args.scenes)
-    out = _check_output_folder(
-        args.output or Path("reports/quick" if args.quick else "reports/latest")
-    )
+    out = _check_output_folder(args.output or Path("reports/quick" if args.quick else "reports/latest"))
     _load_scenes(paths)
     cache = None
     if args.no_cache:

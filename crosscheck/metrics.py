@@ -60,10 +60,7 @@ def _check(test: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndar
     test = np.asarray(test, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
     if test.shape != reference.shape or test.ndim != 3 or test.shape[2] != 3:
-        raise ValueError(
-            "expected two (H, W, 3) images of the same size, "
-            f"got {test.shape} and {reference.shape}"
-        )
+        raise ValueError(f"expected two (H, W, 3) images of the same size, got {test.shape} and {reference.shape}")
     if not (np.isfinite(test).all() and np.isfinite(reference).all()):
         raise ValueError("expected finite pixel values (found NaN or inf)")
     return test, reference
@@ -96,16 +93,10 @@ def ssim(test: np.ndarray, reference: np.ndarray, *, data_range: float) -> float
     window = min(7, side if side % 2 else side - 1)
     if window < 3:
         return 1.0 if np.array_equal(test, reference) else float("nan")
-    return float(
-        structural_similarity(
-            reference, test, data_range=data_range, channel_axis=-1, win_size=window
-        )
-    )
+    return float(structural_similarity(reference, test, data_range=data_range, channel_axis=-1, win_size=window))
 
 
-def flip(
-    test: np.ndarray, reference: np.ndarray, *, dynamic_range: str
-) -> tuple[float, np.ndarray]:
+def flip(test: np.ndarray, reference: np.ndarray, *, dynamic_range: str) -> tuple[float, np.ndarray]:
     """Mean FLIP error and its (H, W) error map.
 
     Parameters
@@ -167,9 +158,7 @@ def erode(mask: np.ndarray, *, pixels: int = 1) -> np.ndarray:
     return out
 
 
-def masked_psnr(
-    test_linear: np.ndarray, reference_linear: np.ndarray, mask: np.ndarray
-) -> tuple[float, float]:
+def masked_psnr(test_linear: np.ndarray, reference_linear: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
     """LDR PSNR (dB, ``data_range = 1``) and max abs error over the pixels of an (H, W) mask.
 
     Both images are linear RGB; the scores are on the sRGB-encoded, clipped values. Returns

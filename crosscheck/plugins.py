@@ -176,9 +176,7 @@ class ThesisLight(mi.Emitter):
         weight = self.intensity / (self.c0 + dist * (self.c1 + dist * self.c2))
         if self.is_spot:
             cos_gamma = -dr.dot(direction, self.axis)
-            factor = dr.select(
-                self.exponent > 0.0, _power(dr.maximum(cos_gamma, 0.0), self.exponent), 1.0
-            )
+            factor = dr.select(self.exponent > 0.0, _power(dr.maximum(cos_gamma, 0.0), self.exponent), 1.0)
             factor = dr.select(cos_gamma >= self.cos_cutoff, factor, 0.0)
             inside = (
                 (p.x >= self.flaps_min.x) & (p.x <= self.flaps_max.x)

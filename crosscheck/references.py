@@ -192,9 +192,7 @@ def render_reference(
 ) -> tuple[np.ndarray, dict]:
     """Render a reference twice (seeds ``seed`` and ``seed + 1``): the image and its metadata."""
     t0 = time.perf_counter()
-    description = tm.scene_dict(
-        scene, reference=reference, shading=technique, width_px=width_px, height_px=height_px
-    )
+    description = tm.scene_dict(scene, reference=reference, shading=technique, width_px=width_px, height_px=height_px)
     t1 = time.perf_counter()
     mi_scene = tm.mi().load_dict(description)
     convert_ms, load_ms = (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3

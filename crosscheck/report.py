@@ -69,8 +69,7 @@ PLANAR = {"cube", "plane"}
 
 CLAIMS = {
     1: "Flat shading is inadequate for curved surfaces made of polygons, fine for planar ones.",
-    2: "Gouraud and Phong suit curved surfaces; Phong renders highlights better "
-    "(less Mach banding).",
+    2: "Gouraud and Phong suit curved surfaces; Phong renders highlights better (less Mach banding).",
     3: "Render time varies little with the shading model and the light type.",
     4: "Transparency costs about 60-80% more time.",
     5: "Non-linear transparency looks more realistic than linear on curved surfaces.",
@@ -83,8 +82,7 @@ CLAIMS = {
 }
 NOT_YET = {
     4: "needs transparency in the scanline renderer (a later issue, not yet filed)",
-    5: "needs Kay-Greenberg transparency and the physical transparency reference "
-    "(a later issue, not yet filed)",
+    5: "needs Kay-Greenberg transparency and the physical transparency reference (a later issue, not yet filed)",
     7: "issue 5 (numerical stability: stressing the incremental arithmetic)",
     8: "needs subpixel antialiasing and the area-coverage reference (a later issue, not yet filed)",
     9: "needs shadow volumes and the exact-shadows reference (a later issue, not yet filed)",
@@ -222,9 +220,7 @@ def evaluate(
         bar.set_postfix_str(f"{sid} {technique}")
         scene = scenes[sid]
         width, height = image_size(scene, quick=quick)
-        frame, scanline_ms = render_scanline(
-            scene, technique=technique, width=width, height=height, repeats=repeats
-        )
+        frame, scanline_ms = render_scanline(scene, technique=technique, width=width, height=height, repeats=repeats)
         if sid not in true_refs:
             try:
                 true_refs[sid] = refs.get_reference(
@@ -271,9 +267,7 @@ def compare_one(
     against one reference kind. Raises :class:`~crosscheck.to_mitsuba.NoTrueSurface`."""
     scanline_ms = math.nan
     if frame is None:
-        frame, scanline_ms = render_scanline(
-            scene, technique=technique, width=width, height=height, repeats=repeats
-        )
+        frame, scanline_ms = render_scanline(scene, technique=technique, width=width, height=height, repeats=repeats)
     ref = refs.get_reference(
         scene, reference=reference, technique=technique, width_px=width, height_px=height,
         cache=cache,
@@ -296,9 +290,7 @@ def interior_mask(scene: Scene, frame, reference_rgb: np.ndarray) -> np.ndarray:
 def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: float) -> Row:
     rgb = frame.rgb
     m = metrics.compare(rgb, ref.rgb)
-    inside_psnr, inside_max = metrics.masked_psnr(
-        rgb, ref.rgb, interior_mask(scene, frame, ref.rgb)
-    )
+    inside_psnr, inside_max = metrics.masked_psnr(rgb, ref.rgb, interior_mask(scene, frame, ref.rgb))
     h, w = rgb.shape[:2]
     return Row(
         scene=sid, technique=technique, reference=kind, width=w, height=h,
@@ -315,16 +307,34 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
 
 
 def _scanline_timer(
-    scene: Scene, *, technique: str, width: int, height: int, threads: int | None = None
+    scene: Scene,
+    *,
+    technique: str,
+    width: int,
+    height: int,
+    threads: int | None = None,
+    cpu: bool = False,
 ):
-    """A callable that renders once and returns the scanline renderer's total time (ms)."""
+    """A callable that renders once and returns its time (ms).
+
+    ``cpu=False``: the renderer's own wall-clock total. ``cpu=True``: the process' CPU time
+    around the call (for one-thread renders: the work itself, which time spent descheduled
+    by other processes on a shared machine does not inflate).
+    """
     import scanline
 
-    options = scanline.RenderOptions(
-        width_px=width, height_px=height, shading=technique, threads=threads
-    )
+    options = scanline.RenderOptions(width_px=width, height_px=height, shading=technique, threads=threads)
     scanline.render(scene, options)  # compile
-    return lambda: scanline.render(scene, options).timings_ms["total"]
+
+    def wall() -> float:
+        return scanline.render(scene, options).timings_ms["total"]
+
+    def cpu_time() -> float:
+        t0 = time.process_time()
+        scanline.render(scene, options)
+        return (time.process_time() - t0) * 1e3
+
+    return cpu_time if cpu else wall
 
 
 def interleaved_best(timers: dict, *, rounds: int) -> dict:
@@ -345,8 +355,8 @@ def interleaved_best(timers: dict, *, rounds: int) -> dict:
 def _timing_study(scenes: dict[str, Scene]) -> dict:
     """Claim 3: scanline times per shading model and per light type, at 400 x 400.
 
-    One thread, as the thesis' renderer had: relative times are then about the algorithm and
-    robust to other processes holding a core of a small shared machine.
+    One thread, as the thesis' renderer had, timed in CPU time: relative times are then about
+    the algorithm and robust to other processes holding a core of a small shared machine.
     """
     study: dict = {"side_px": TIMING_SIDE, "repeats": TIMING_REPEATS}
     name = next((n for n in ("thesis/timing-sphere", "technique/sphere-highlight") if n in scenes),
@@ -354,7 +364,7 @@ def _timing_study(scenes: dict[str, Scene]) -> dict:
     if name is not None:
         timers = {
             t: _scanline_timer(
-                scenes[name], technique=t, width=TIMING_SIDE, height=TIMING_SIDE, threads=1
+                scenes[name], technique=t, width=TIMING_SIDE, height=TIMING_SIDE, threads=1, cpu=True
             )  # fmt: skip
             for t in TECHNIQUES
         }
@@ -362,7 +372,12 @@ def _timing_study(scenes: dict[str, Scene]) -> dict:
     if name is not None and (variants := light_variants(scenes[name])):
         timers = {
             kind: _scanline_timer(
-                variant, technique="phong", width=TIMING_SIDE, height=TIMING_SIDE, threads=1
+                variant,
+                technique="phong",
+                width=TIMING_SIDE,
+                height=TIMING_SIDE,
+                threads=1,
+                cpu=True,
             )
             for kind, variant in variants.items()
         }
@@ -478,10 +493,7 @@ def _claim(i: int, measured: str, verdict: str) -> dict:
 
 def _hard_light_edges(scene: Scene) -> bool:
     """True when a spot has a Warn cone or flaps: a light boundary that can cross a face."""
-    return any(
-        light.kind == "spot" and (light.cutoff_deg is not None or light.has_flaps)
-        for light in scene.lights
-    )
+    return any(light.kind == "spot" and (light.cutoff_deg is not None or light.has_flaps) for light in scene.lights)
 
 
 def _claim_1(ev: Evaluation) -> dict:
@@ -582,8 +594,8 @@ def _claim_3(ev: Evaluation) -> dict:
                       "point light" + (": " + "; ".join(parts) if parts else ""),
                       "not yet testable")  # fmt: skip
     text = (
-        "; ".join(parts)
-        + f". One thread, best of {TIMING_REPEATS} interleaved warm renders each. Criterion: "
+        "; ".join(parts) + f". CPU time of one-thread renders, best of {TIMING_REPEATS} interleaved warm renders "
+        "each. Criterion: "
         f"slowest/fastest at most {LITTLE_RATIO:g} (the thesis' own table: 1.36 across "
         "shading, 1.11 across lights). Across shading models: "
         + ("holds" if ratios[0] <= LITTLE_RATIO else "does not hold")
@@ -703,9 +715,7 @@ def _png(rgb01: np.ndarray) -> bytes:
     import matplotlib.image
 
     buf = io.BytesIO()
-    matplotlib.image.imsave(
-        buf, (np.clip(rgb01, 0, 1) * 255.0 + 0.5).astype(np.uint8), format="png"
-    )
+    matplotlib.image.imsave(buf, (np.clip(rgb01, 0, 1) * 255.0 + 0.5).astype(np.uint8), format="png")
     return buf.getvalue()
 
 
@@ -826,9 +836,7 @@ def index_html(ev: Evaluation, claims: list[dict], env: dict, image_links: dict)
     parts.append("<h2>Images</h2>")
     for i, r in enumerate(ev.rows):
         data = base64.b64encode(r.triptych_png).decode()
-        links = " ".join(
-            f"<a href='{e(href)}'>{e(name)}</a>" for name, href in image_links.get(i, {}).items()
-        )
+        links = " ".join(f"<a href='{e(href)}'>{e(name)}</a>" for name, href in image_links.get(i, {}).items())
         parts.append(
             f"<h3 id='row{i}'>{e(r.scene)}: {r.technique} vs {r.reference}</h3>"
             f"<p>Left to right: scanline, Mitsuba, |difference| (sRGB, max over channels) in "
@@ -856,9 +864,7 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
         slug = r.scene.replace("/", "-")
         names = {
             "scanline": f"{slug}-{r.technique}-scanline.png",
-            "Mitsuba": f"{slug}-{r.reference}"
-            + (f"-{r.technique}" if r.reference == "same-mesh" else "")
-            + ".png",
+            "Mitsuba": f"{slug}-{r.reference}" + (f"-{r.technique}" if r.reference == "same-mesh" else "") + ".png",
         }
         for label, key in (("scanline", "scanline"), ("Mitsuba", "mitsuba")):
             if names[label] not in written:

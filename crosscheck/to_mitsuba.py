@@ -95,8 +95,7 @@ REFERENCE_DESCRIPTIONS = {
     "true-surface": "Mitsuba on the shape the mesh approximates (analytic sphere, very fine "
     "tessellation of other curved primitives, exact polyhedra): tessellation plus technique, "
     "what a user sees.",
-    "area-coverage": "Box-filtered supersampled reference for the antialiasing issue "
-    "(not yet testable).",
+    "area-coverage": "Box-filtered supersampled reference for the antialiasing issue (not yet testable).",
 }
 
 
@@ -225,9 +224,7 @@ def ambient_dict(obj: SceneObject, ia: np.ndarray) -> dict:
     }
 
 
-def mesh_shapes(
-    scene: Scene, *, shading: str | None, specular: str, convex: bool = False
-) -> dict[str, object]:
+def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: bool = False) -> dict[str, object]:
     """The scanline renderer's own polygons, one ``mi.Mesh`` per object (``same-mesh``).
 
     Parameters
