@@ -60,6 +60,25 @@ def mesh_from_faces(points, faces) -> Mesh:
     return Mesh(points, face_start, face_vertices)
 
 
+def _uniform_mesh(points: np.ndarray, faces: np.ndarray) -> Mesh:
+    """A mesh whose faces all have the same corner count: ``faces`` is (F, k) int."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    count, k = faces.shape
+    return Mesh(
+        np.ascontiguousarray(points, dtype=np.float64),
+        np.arange(0, k * count + 1, k, dtype=np.int64),
+        faces.ravel(),
+    )
+
+
+def _concatenate(*parts: Mesh) -> Mesh:
+    """Faces of several meshes over one shared point array (all parts hold the same points)."""
+    starts = [parts[0].face_start]
+    for part in parts[1:]:
+        starts.append(part.face_start[1:] + starts[-1][-1])
+    return Mesh(parts[0].points, np.concatenate(starts), np.concatenate([p.face_vertices for p in parts]))
+
+
 def sphere(slices: int = 38, stacks: int = 20) -> Mesh:
     """UV sphere of radius 0.5, poles on the y axis, triangles at the poles.
 
@@ -77,28 +96,34 @@ def sphere(slices: int = 38, stacks: int = 20) -> Mesh:
     ).reshape(-1, 3)
     points = 0.5 * np.vstack([[0.0, 1.0, 0.0], ring, [0.0, -1.0, 0.0]])
     north, south = 0, len(points) - 1
+    s = np.arange(slices)
+    s1 = (s + 1) % slices
 
-    def at(r: int, s: int) -> int:
-        return 1 + r * slices + (s % slices)
+    def at(r, k):
+        return 1 + r * slices + k
 
-    faces = [[north, at(0, s), at(0, s + 1)] for s in range(slices)]
-    for r in range(stacks - 2):
-        faces += [[at(r, s), at(r + 1, s), at(r + 1, s + 1), at(r, s + 1)] for s in range(slices)]
-    faces += [[at(stacks - 2, s), south, at(stacks - 2, s + 1)] for s in range(slices)]
-    return mesh_from_faces(points, faces)
+    top = np.stack([np.full(slices, north), at(0, s), at(0, s1)], axis=1)
+    r = np.arange(stacks - 2)[:, None]
+    quads = np.stack([at(r, s), at(r + 1, s), at(r + 1, s1), at(r, s1)], axis=-1).reshape(-1, 4)
+    bottom = np.stack([at(stacks - 2, s), np.full(slices, south), at(stacks - 2, s1)], axis=1)
+    parts = [_uniform_mesh(points, top)]
+    if len(quads):
+        parts.append(_uniform_mesh(points, quads))
+    parts.append(_uniform_mesh(points, bottom))
+    return _concatenate(*parts)
 
 
 def cylinder(sides: int = 20) -> Mesh:
     """Cylinder of radius 0.5 and height 1 about the y axis: ``sides`` quads and 2 caps."""
     phi = np.arange(sides) * (2.0 * np.pi / sides)
     circle = np.stack([0.5 * np.cos(phi), np.zeros(sides), -0.5 * np.sin(phi)], axis=1)
-    top = circle + [0.0, 0.5, 0.0]
-    bottom = circle - [0.0, 0.5, 0.0]
-    points = np.vstack([top, bottom])
-    faces = [[s, sides + s, sides + (s + 1) % sides, (s + 1) % sides] for s in range(sides)]
-    faces.append(list(range(sides)))  # top cap, counter-clockwise from +y
-    faces.append([sides + s for s in reversed(range(sides))])  # bottom cap, from -y
-    return mesh_from_faces(points, faces)
+    points = np.vstack([circle + [0.0, 0.5, 0.0], circle - [0.0, 0.5, 0.0]])
+    s = np.arange(sides)
+    s1 = (s + 1) % sides
+    wall = _uniform_mesh(points, np.stack([s, sides + s, sides + s1, s1], axis=1))
+    top = _uniform_mesh(points, s[None, :])  # counter-clockwise from +y
+    bottom = _uniform_mesh(points, (sides + s[::-1])[None, :])  # counter-clockwise from -y
+    return _concatenate(wall, top, bottom)
 
 
 def cone(sides: int = 20) -> Mesh:
@@ -106,10 +131,9 @@ def cone(sides: int = 20) -> Mesh:
     phi = np.arange(sides) * (2.0 * np.pi / sides)
     base = np.stack([0.5 * np.cos(phi), np.full(sides, -0.5), -0.5 * np.sin(phi)], axis=1)
     points = np.vstack([base, [[0.0, 0.5, 0.0]]])
-    apex = sides
-    faces = [[s, (s + 1) % sides, apex] for s in range(sides)]
-    faces.append(list(reversed(range(sides))))
-    return mesh_from_faces(points, faces)
+    s = np.arange(sides)
+    wall = _uniform_mesh(points, np.stack([s, (s + 1) % sides, np.full(sides, sides)], axis=1))
+    return _concatenate(wall, _uniform_mesh(points, s[::-1][None, :]))
 
 
 def cube() -> Mesh:
@@ -133,12 +157,9 @@ def plane(divisions: int = 1) -> Mesh:
     xs, zs = np.meshgrid(t, t, indexing="ij")
     points = np.stack([xs.ravel(), np.zeros(xs.size), zs.ravel()], axis=1)
     n = divisions + 1
-    faces = [
-        [i * n + k, i * n + k + 1, (i + 1) * n + k + 1, (i + 1) * n + k]
-        for i in range(divisions)
-        for k in range(divisions)
-    ]
-    return mesh_from_faces(points, faces)
+    i, k = np.meshgrid(np.arange(divisions), np.arange(divisions), indexing="ij")
+    a = (i * n + k).ravel()
+    return _uniform_mesh(points, np.stack([a, a + 1, a + n + 1, a + n], axis=1))
 
 
 PRIMITIVES = {"sphere": sphere, "cylinder": cylinder, "cone": cone, "cube": cube, "plane": plane}

@@ -394,8 +394,8 @@ MISTAKES = [
     ("negative intensity", "intensity = 0.1", "intensity = -0.1", "lights[0].intensity", "expected a number in [0, 1e+09], got -0.1"),
     ("unknown specular", "[camera]", '[render]\nspecular = "cook-torrance"\n[camera]', "render.specular", 'expected one of "blinn" or "phong", got "cook-torrance"'),
     ("unknown render option", "[camera]", "[render]\nshadows = true\n[camera]", "render.shadows", "unknown key (expected one of: specular)"),
-    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected primitives of at most 262144 faces in all, got 8388608 with this one (use a mesh file for more)"),
-    ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 1024', "objects[0]", "got 1048576 with this one"),
+    ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected primitives of at most 4194304 faces in all, got 8388608 with this one (use a mesh file for more)"),
+    ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 2048', "objects[0]", "expected at most 4194304 vertices (left of the scene limit), got 4198401"),
 ]  # fmt: skip
 
 
@@ -451,7 +451,8 @@ def test_limits_on_objects_and_lights(monkeypatch):
     assert rejected(BASE).key == "objects"
 
 
-def test_primitives_share_one_face_cap():
+def test_primitives_share_one_face_cap(monkeypatch):
+    monkeypatch.setattr(scene_module, "MAX_PRIMITIVE_FACES", 2**18)
     big = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 511\n'  # 261 632 faces
     error = rejected(BASE + big)  # with BASE's sphere and cube, 262 398 faces
     assert error.key == "objects[3]"
