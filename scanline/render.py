@@ -152,7 +152,8 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
     if options.threads is None and width * height < PARALLEL_MIN_PIXELS:
         threads = 1
         reasons.append(f"fewer than {PARALLEL_MIN_PIXELS} pixels: one thread (waking another costs more)")
-    band = options.band_height or min(MAX_BAND_HEIGHT, max(4, math.ceil(height / (4 * threads))))
+    # from the image alone, so that the thread count never changes a pixel
+    band = options.band_height or min(MAX_BAND_HEIGHT, max(4, math.ceil(height / 16)))
     return RenderPlan(
         width_px=width,
         height_px=height,

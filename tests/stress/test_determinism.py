@@ -11,9 +11,9 @@
   a decision that hangs on one ulp can still move: a pixel centre lying *exactly* on a sloped
   edge is inside or outside depending on how the edge's x was rounded there (asserted below
   on an edge of slope 1/3 through pixel centres).
-- With the **default** band height, which ``render.make_plan`` derives from the thread count
-  (``ceil(H / (4 * threads))``, between 4 and 64), an explicit thread count changes the band
-  height for images under 512 lines, and so such a decision: a strict xfail below.
+- With the **default** band height, which ``render.make_plan`` derives from the image height
+  alone (``ceil(H / 16)``, between 4 and 64), the thread count never changes a pixel
+  (asserted below on the exact-edge scene).
 """
 
 from __future__ import annotations
@@ -100,12 +100,5 @@ def test_band_height_can_move_a_pixel_centre_exactly_on_an_edge():
         assert row % 3 == 0 and col == 3 + row // 3
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="render.make_plan derives the default band height from the thread count "
-    "(ceil(H / (4 * threads)), between 4 and 64), so below 512 lines threads=1 and threads=2 "
-    "scan with different bands, and a pixel centre exactly on an edge can change side. Needs "
-    "a default band height that depends on the image only (render.py, lead's file).",
-)
 def test_default_options_bit_identical_across_thread_counts():
     assert _identical(_edge_frame(threads=1), _edge_frame(threads=2))
