@@ -46,6 +46,7 @@ class Metrics:
     psnr_linear_db: float
     max_abs_linear: float
     linear_data_range: float
+    flip_hdr: float
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -127,6 +128,7 @@ def compare(test_linear: np.ndarray, reference_linear: np.ndarray) -> Metrics:
     diff_linear = np.abs(test - reference)
     linear_range = float(max(reference.max(), 1e-12))
     flip_mean, _ = flip(test_srgb, reference_srgb, dynamic_range="LDR")
+    flip_hdr_mean, _ = flip(np.maximum(test, 0.0), np.maximum(reference, 0.0), dynamic_range="HDR")
     return Metrics(
         psnr_db=psnr(test_srgb, reference_srgb, data_range=1.0),
         ssim=ssim(test_srgb, reference_srgb, data_range=1.0),
@@ -136,6 +138,7 @@ def compare(test_linear: np.ndarray, reference_linear: np.ndarray) -> Metrics:
         psnr_linear_db=psnr(test, reference, data_range=linear_range),
         max_abs_linear=float(diff_linear.max()),
         linear_data_range=linear_range,
+        flip_hdr=flip_hdr_mean,
     )
 
 

@@ -110,6 +110,7 @@ class Row:
     # beyond the metrics.json schema: shown in the HTML and Markdown
     psnr_linear_db: float = math.nan
     interior_psnr_db: float = math.nan
+    flip_hdr: float = math.nan
     interior_max_abs: float = math.nan
     noise_floor: dict = field(default_factory=dict)
     variant: str = ""
@@ -297,7 +298,7 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
         psnr_db=m.psnr_db, ssim=m.ssim, flip_ldr=m.flip_ldr, max_abs=m.max_abs,
         frac_over_1_255=m.frac_over_1_255, scanline_ms=scanline_ms,
         mitsuba_ms=float(ref.meta["mitsuba_ms"]), psnr_linear_db=m.psnr_linear_db,
-        interior_psnr_db=inside_psnr, interior_max_abs=inside_max,
+        interior_psnr_db=inside_psnr, interior_max_abs=inside_max, flip_hdr=m.flip_hdr,
         noise_floor=ref.meta.get("noise_floor", {}), variant=ref.meta.get("variant", ""),
         cached=bool(ref.meta.get("cached")),
         triptych_png=triptych(rgb, ref.rgb),
@@ -771,14 +772,14 @@ def summary_markdown(ev: Evaluation, claims: list[dict], env: dict) -> str:
     lines += [
         "", "## Results", "",
         "| scene | technique | reference | size | PSNR dB | SSIM | FLIP | max abs | >1/255 "
-        "| PSNR inside dB | noise floor | scanline ms | Mitsuba ms |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| PSNR inside dB | FLIP HDR | noise floor | scanline ms | Mitsuba ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for r in ev.rows:
         lines.append(
             f"| {r.scene} | {r.technique} | {r.reference} | {r.width}x{r.height} | "
             f"{_fmt(r.psnr_db)} | {_fmt(r.ssim, 4)} | {_fmt(r.flip_ldr, 4)} | {_fmt(r.max_abs, 4)} "
-            f"| {_fmt(r.frac_over_1_255, 4)} | {_fmt(r.interior_psnr_db)} "
+            f"| {_fmt(r.frac_over_1_255, 4)} | {_fmt(r.interior_psnr_db)} | {_fmt(r.flip_hdr, 4)} "
             f"| {_floor_text(r.noise_floor)} | "
             f"{_fmt(r.scanline_ms, 1)} | {_fmt(r.mitsuba_ms, 1)} |"
         )
@@ -817,7 +818,7 @@ def index_html(ev: Evaluation, claims: list[dict], env: dict, image_links: dict)
     parts.append(
         "</table><h2>Results</h2><table><tr><th>scene</th><th>technique</th><th>reference</th>"
         "<th>size</th><th>PSNR dB</th><th>SSIM</th><th>FLIP</th><th>max abs</th><th>&gt;1/255</th>"
-        "<th>PSNR inside dB</th><th>noise floor</th><th>scanline ms</th><th>Mitsuba ms</th>"
+        "<th>PSNR inside dB</th><th>FLIP HDR</th><th>noise floor</th><th>scanline ms</th><th>Mitsuba ms</th>"
         "<th>variant</th></tr>"
     )
     for i, r in enumerate(ev.rows):
@@ -826,6 +827,7 @@ def index_html(ev: Evaluation, claims: list[dict], env: dict, image_links: dict)
             f"<td>{r.reference}</td><td>{r.width}x{r.height}</td><td>{_fmt(r.psnr_db)}</td>"
             f"<td>{_fmt(r.ssim, 4)}</td><td>{_fmt(r.flip_ldr, 4)}</td><td>{_fmt(r.max_abs, 4)}</td>"
             f"<td>{_fmt(r.frac_over_1_255, 4)}</td><td>{_fmt(r.interior_psnr_db)}</td>"
+            f"<td>{_fmt(r.flip_hdr, 4)}</td>"
             f"<td>{_floor_text(r.noise_floor)}</td>"
             f"<td>{_fmt(r.scanline_ms, 1)}</td><td>{_fmt(r.mitsuba_ms, 1)}</td>"
             f"<td>{e(r.variant)}</td></tr>"
