@@ -152,6 +152,23 @@ def _sphere_meets_spot(light, cos_cutoff: float, centre: np.ndarray, radius: flo
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
+def power(base, exponent):
+    """``base ** exponent`` for ``base >= 0``; by repeated squaring when the exponent is a whole
+    number up to 1024 (the usual highlight exponents: a third of the cost of ``pow``, and within
+    a few ulps of it), else by ``pow``."""
+    whole = int(exponent)
+    if whole != exponent or whole > 1024:
+        return base**exponent
+    out = 1.0
+    while whole > 0:
+        if whole & 1:
+            out *= base
+        base *= base
+        whole >>= 1
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def illuminate(
     px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction, intensity,
     attenuation, exponent, cos_cutoff, flaps, ambient, object_light_start, object_light,
@@ -205,7 +222,7 @@ def illuminate(
                 if cos_gamma < cos_cutoff[i]:
                     weight = 0.0  # outside Warn's cone
                 elif exponent[i] > 0.0:
-                    weight *= max(cos_gamma, 0.0) ** exponent[i]
+                    weight *= power(max(cos_gamma, 0.0), exponent[i])
                 if not (
                     flaps[i, 0, 0] <= px <= flaps[i, 0, 1]
                     and flaps[i, 1, 0] <= py <= flaps[i, 1, 1]
@@ -224,7 +241,7 @@ def illuminate(
                 hx, hy, hz = lx + vx, ly + vy, lz + vz
                 h = math.sqrt(hx * hx + hy * hy + hz * hz)
                 s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
-            highlight = max(s, 0.0) ** shininess
+            highlight = power(max(s, 0.0), shininess)
             w0 = weight * intensity[i, 0]
             w1 = weight * intensity[i, 1]
             w2 = weight * intensity[i, 2]
