@@ -175,3 +175,26 @@ def masked_psnr(test_linear: np.ndarray, reference_linear: np.ndarray, mask: np.
     mse = float(np.mean(diff**2))
     peak = float(np.abs(diff).max())
     return (math.inf if mse == 0.0 else 10.0 * math.log10(1.0 / mse)), peak
+
+
+def laplacian_error(test_linear: np.ndarray, reference_linear: np.ndarray, mask: np.ndarray) -> float:
+    """Mean ``|lap(test) - lap(reference)|`` of the sRGB-encoded luminance over a mask.
+
+    ``lap`` is the 5-point discrete Laplacian (per pixel squared). It responds to kinks in
+    the shading, the slope discontinuities across polygon edges that the eye exaggerates into
+    Mach bands, and to missing or smeared highlights; smooth errors barely move it. Pixels
+    within one pixel of the mask's edge are left out. ``nan`` for an empty mask.
+    """
+    test, reference = _check(test_linear, reference_linear)
+    weights = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 luminance of the encoded values
+
+    def lap(img: np.ndarray) -> np.ndarray:
+        y = encode_srgb(img) @ weights
+        out = np.zeros_like(y)
+        out[1:-1, 1:-1] = 4.0 * y[1:-1, 1:-1] - y[:-2, 1:-1] - y[2:, 1:-1] - y[1:-1, :-2] - y[1:-1, 2:]
+        return out
+
+    inner = erode(mask, pixels=1)
+    if not inner.any():
+        return math.nan
+    return float(np.mean(np.abs(lap(test) - lap(reference))[inner]))

@@ -111,6 +111,7 @@ class Row:
     psnr_linear_db: float = math.nan
     interior_psnr_db: float = math.nan
     flip_hdr: float = math.nan
+    laplacian_error: float = math.nan
     interior_max_abs: float = math.nan
     noise_floor: dict = field(default_factory=dict)
     variant: str = ""
@@ -291,7 +292,8 @@ def interior_mask(scene: Scene, frame, reference_rgb: np.ndarray) -> np.ndarray:
 def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: float) -> Row:
     rgb = frame.rgb
     m = metrics.compare(rgb, ref.rgb)
-    inside_psnr, inside_max = metrics.masked_psnr(rgb, ref.rgb, interior_mask(scene, frame, ref.rgb))
+    inside = interior_mask(scene, frame, ref.rgb)
+    inside_psnr, inside_max = metrics.masked_psnr(rgb, ref.rgb, inside)
     h, w = rgb.shape[:2]
     return Row(
         scene=sid, technique=technique, reference=kind, width=w, height=h,
@@ -299,6 +301,7 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
         frac_over_1_255=m.frac_over_1_255, scanline_ms=scanline_ms,
         mitsuba_ms=float(ref.meta["mitsuba_ms"]), psnr_linear_db=m.psnr_linear_db,
         interior_psnr_db=inside_psnr, interior_max_abs=inside_max, flip_hdr=m.flip_hdr,
+        laplacian_error=metrics.laplacian_error(rgb, ref.rgb, inside),
         noise_floor=ref.meta.get("noise_floor", {}), variant=ref.meta.get("variant", ""),
         cached=bool(ref.meta.get("cached")),
         triptych_png=triptych(rgb, ref.rgb),
@@ -530,7 +533,7 @@ def _claim_1(ev: Evaluation) -> dict:
 
 
 def _claim_2(ev: Evaluation) -> dict:
-    suits, highlights, edged = [], [], []
+    suits, highlights, edged, kinks = [], [], [], []
     for sid, scene in ev.scenes.items():
         if not _kinds(scene) & CURVED:
             continue
@@ -540,6 +543,7 @@ def _claim_2(ev: Evaluation) -> dict:
             continue
         entry = (sid, f.interior_psnr_db, g.interior_psnr_db, p.interior_psnr_db)
         (edged if _hard_light_edges(scene) else suits).append(entry)
+        kinks.append((sid, g.laplacian_error * 1e3, p.laplacian_error * 1e3))
         if _has_specular(scene):
             highlights.append((sid, g.interior_psnr_db, p.interior_psnr_db, gs.psnr_db,
                                ps.psnr_db, gs.max_abs, ps.max_abs))  # fmt: skip
@@ -547,6 +551,7 @@ def _claim_2(ev: Evaluation) -> dict:
         return _claim(2, "needs curved scenes with specular materials", "not yet testable")
     ok_suits = all(min(g, p) >= fl + MARGIN_DB for _, fl, g, p in suits)
     ok_high = all(p > g and ps > gs for _, g, p, gs, ps, _, _ in highlights)
+    ok_mach = all(p < g for _, g, p in kinks)
     text = (
         "PSNR inside the silhouettes (LDR, dB) flat / Gouraud / Phong against the true surface: "
         + "; ".join(f"{s} {fl:.1f} / {g:.1f} / {p:.1f}" for s, fl, g, p in suits)
@@ -562,11 +567,14 @@ def _claim_2(ev: Evaluation) -> dict:
             f"max error {gm:.3f} vs {pm:.3f})"
             for s, g, p, gs, ps, gm, pm in highlights
         )
+        + ". Shading kinks (Mach bands): mean |Laplacian error| of the luminance inside the "
+        "silhouettes against the true surface, x 1e-3, Gouraud vs Phong: "
+        + "; ".join(f"{s} {g:.2f} vs {p:.2f}" for s, g, p in kinks)
         + f". Criteria: both smooth techniques at least {MARGIN_DB:g} dB better than flat on every"
-        " curved scene, and Phong better than Gouraud against both references on every specular"
-        " one."
+        " curved scene (Warn scenes aside), Phong better than Gouraud against both references on"
+        " every specular one, and Phong with the smaller Laplacian error on every curved one."
     )
-    return _claim(2, text, "confirmed" if ok_suits and ok_high else "refuted")
+    return _claim(2, text, "confirmed" if ok_suits and ok_high and ok_mach else "refuted")
 
 
 def _claim_3(ev: Evaluation) -> dict:

@@ -83,14 +83,11 @@ def main() -> None:
                 print(f'reference = "{kind}"')
                 print(f"psnr_db_min = {_psnr_bound(row.psnr_db)}  # measured {row.psnr_db:.2f}")
                 print(
-                    f"interior_psnr_db_min = {_psnr_bound(row.interior_psnr_db)}"
-                    f"  # measured {row.interior_psnr_db:.2f}"
+                    f"interior_psnr_db_min = {_psnr_bound(row.interior_psnr_db)}  # measured {row.interior_psnr_db:.2f}"
                 )
                 ssim_min = math.floor((1.0 - 1.1 * (1.0 - row.ssim) - 1e-6) * 1e6) / 1e6
                 print(f"ssim_min = {ssim_min}  # measured {row.ssim:.6f}")
-                max_abs = min(
-                    1.0, math.ceil((1.1 * row.max_abs + 0.5 * metrics.ONE_LSB) * 1e4) / 1e4
-                )
+                max_abs = min(1.0, math.ceil((1.1 * row.max_abs + 0.5 * metrics.ONE_LSB) * 1e4) / 1e4)
                 print(f"max_abs_max = {max_abs}  # measured {row.max_abs:.4f}")
                 print(f'reason = "{reason(scene, sid, technique, kind)}"')
 

@@ -69,9 +69,7 @@ def shade(scene: Scene, obj: int, p: np.ndarray, n: np.ndarray, v: np.ndarray) -
             half /= np.linalg.norm(half, axis=-1, keepdims=True)
             s = np.sum(n * half, axis=-1)
         lit = n_dot_l > 0.0
-        term = m.kd * np.maximum(n_dot_l, 0.0)[..., None] + m.ks * (
-            np.maximum(s, 0.0)[..., None] ** m.n
-        )
+        term = m.kd * np.maximum(n_dot_l, 0.0)[..., None] + m.ks * (np.maximum(s, 0.0)[..., None] ** m.n)
         out += np.where(lit[..., None], light.intensity * weight[..., None] * term, 0.0)
     return out
 

@@ -12,11 +12,15 @@ SPHERES = "thesis/spheres"
 CUBE = "technique/cube-point"
 
 
+LAPLACIAN = {"flat": 9e-3, "gouraud": 5e-3, "phong": 1e-3}
+
+
 def _row(scene, technique, reference, psnr, interior, max_abs=0.1, ms=10.0):
     return report.Row(
         scene=scene, technique=technique, reference=reference, width=64, height=64,
         psnr_db=psnr, ssim=0.99, flip_ldr=0.01, max_abs=max_abs, frac_over_1_255=0.1,
         scanline_ms=ms, mitsuba_ms=20.0, interior_psnr_db=interior,
+        laplacian_error=LAPLACIAN[technique],
     )  # fmt: skip
 
 
@@ -54,6 +58,11 @@ def test_claim_2_needs_smooth_better_than_flat_and_phong_better_than_gouraud():
     assert _verdict(_evaluation((31, 41, 53), 32.5), 2) == "confirmed"
     assert _verdict(_evaluation((31, 33, 53), 32.5), 2) == "refuted"  # Gouraud no better
     assert _verdict(_evaluation((31, 45, 42), 32.5), 2) == "refuted"  # Phong worse than Gouraud
+
+
+def test_claim_2_needs_phong_with_fewer_shading_kinks(monkeypatch):
+    monkeypatch.setitem(LAPLACIAN, "phong", 6e-3)  # more Mach-band energy than Gouraud
+    assert _verdict(_evaluation((31, 41, 53), 32.5), 2) == "refuted"
 
 
 @pytest.mark.parametrize(

@@ -32,9 +32,7 @@ def test_report_writes_html_markdown_and_the_metrics_schema(mitsuba, tmp_path):
     assert str(out / "index.html") in result.stdout
     data = json.loads((out / "metrics.json").read_text())
     assert set(data) == {"environment", "results", "claims"}
-    assert {"python", "numpy", "numba", "mitsuba", "drjit", "variant", "cpu", "date"} <= set(
-        data["environment"]
-    )
+    assert {"python", "numpy", "numba", "mitsuba", "drjit", "variant", "cpu", "date"} <= set(data["environment"])
     assert len(data["results"]) == 6  # 3 techniques x 2 reference kinds
     for row in data["results"]:
         assert set(row) == SCHEMA_ROW

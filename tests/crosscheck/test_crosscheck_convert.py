@@ -73,9 +73,7 @@ def test_parallel_view_of_an_open_sheet_from_behind_matches_scanline_phong_exact
     # the sheet is seen from its back side: its normal faces away from the viewer
     normal = scene.objects[0].world_from_model[:3, :3] @ np.array([0.0, 1.0, 0.0])
     assert normal @ (scene.camera.eye - scene.camera.look_at) < 0
-    frame = scanline.render(
-        scene, scanline.RenderOptions(width_px=96, height_px=72, shading="phong")
-    )
+    frame = scanline.render(scene, scanline.RenderOptions(width_px=96, height_px=72, shading="phong"))
     got = tm.render(tm.mitsuba_scene(scene, reference="same-mesh", shading="phong",
                                      width_px=96, height_px=72))  # fmt: skip
     m = metrics.compare(frame.rgb, got)
@@ -92,9 +90,7 @@ def test_perspective_phong_differs_only_by_interpolation(mitsuba):
     from crosscheck import to_mitsuba as tm
 
     scene = load_scene(ROOT / "scenes/thesis/spheres.toml")
-    frame = scanline.render(
-        scene, scanline.RenderOptions(width_px=120, height_px=120, shading="phong")
-    )
+    frame = scanline.render(scene, scanline.RenderOptions(width_px=120, height_px=120, shading="phong"))
     got = tm.render(tm.mitsuba_scene(scene, reference="same-mesh", shading="phong",
                                      width_px=120, height_px=120))  # fmt: skip
     m = metrics.compare(frame.rgb, got)

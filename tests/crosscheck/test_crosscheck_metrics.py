@@ -81,3 +81,15 @@ def test_masked_psnr_and_erosion():
     assert peak == pytest.approx(1.0)
     assert psnr == pytest.approx(10 * math.log10(36 * 3 / 3))  # one pixel of 36, all channels
     assert all(math.isnan(v) for v in metrics.masked_psnr(test, ref, np.zeros((6, 6), bool)))
+
+
+def test_laplacian_error_sees_kinks_not_smooth_offsets():
+    """A ramp with a slope break (a Gouraud-like kink) scores; a constant offset does not."""
+    x = np.linspace(0.2, 0.8, 40)
+    smooth = srgb_to_linear(np.repeat(np.repeat(x[None, :, None], 40, 0), 3, 2))
+    kinked_x = np.where(x < 0.5, x, 0.5 + 2.0 * (x - 0.5))
+    kinked = srgb_to_linear(np.repeat(np.repeat(np.clip(kinked_x, 0, 1)[None, :, None], 40, 0), 3, 2))
+    offset = srgb_to_linear(np.repeat(np.repeat((x + 0.05)[None, :, None], 40, 0), 3, 2))
+    mask = np.ones((40, 40), bool)
+    assert metrics.laplacian_error(offset, smooth, mask) < 1e-9
+    assert metrics.laplacian_error(kinked, smooth, mask) > 1e-4

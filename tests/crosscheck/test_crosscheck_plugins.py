@@ -47,8 +47,7 @@ def sphere_scene(*, projection: str, specular: str) -> str:
     camera = (
         "eye = [0.4, 0.3, 3.0]\nlook_at = [0.1, 0.0, 0.0]\nfov = 38.0\n"
         if projection == "perspective"
-        else 'eye = [0.4, 0.3, 3.0]\nlook_at = [0.1, 0.0, 0.0]\nprojection = "parallel"\n'
-        "view_height = 1.9\n"
+        else 'eye = [0.4, 0.3, 3.0]\nlook_at = [0.1, 0.0, 0.0]\nprojection = "parallel"\nview_height = 1.9\n'
     )
     return f"""
 [camera]

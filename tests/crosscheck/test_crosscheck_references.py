@@ -92,9 +92,7 @@ def test_key_follows_everything_that_determines_the_image(mitsuba, scene):
     assert key(technique="flat") != base
     assert key(reference="true-surface", technique=None) != base
     # the true surface does not depend on the technique being checked
-    assert key(reference="true-surface", technique="flat") == key(
-        reference="true-surface", technique="phong"
-    )
+    assert key(reference="true-surface", technique="flat") == key(reference="true-surface", technique="phong")
     # scene content counts; where the scene came from does not
     brighter = parse_scene(SCENE.replace("intensity = 4.0", "intensity = 4.5"))
     assert key(brighter) != base

@@ -106,9 +106,7 @@ def test_table_covers_every_scene_technique_and_reference_once(mitsuba):
                 expected.add((report.scene_id(path), technique, kind))
     keys = [(e["scene"], e["technique"], e["reference"]) for e in _thresholds]
     assert len(keys) == len(set(keys)), "duplicate entries"
-    assert set(keys) == expected, (
-        f"missing: {sorted(expected - set(keys))}; extra: {sorted(set(keys) - expected)}"
-    )
+    assert set(keys) == expected, f"missing: {sorted(expected - set(keys))}; extra: {sorted(set(keys) - expected)}"
 
 
 @pytest.mark.parametrize("entry", _thresholds, ids=_id)
@@ -177,13 +175,10 @@ def _broken_frame(entry: dict, fault: str):
 
     scene = load_scene(scene_path(entry["scene"]))
     width, height = report.image_size(scene, quick=True)
-    options = scanline.RenderOptions(
-        width_px=width, height_px=height, shading=entry["technique"], aovs=("object",)
-    )
+    options = scanline.RenderOptions(width_px=width, height_px=height, shading=entry["technique"], aovs=("object",))
     if fault == "no-specular":
         dark = tuple(
-            dataclasses.replace(o, material=dataclasses.replace(o.material, ks=np.zeros(3)))
-            for o in scene.objects
+            dataclasses.replace(o, material=dataclasses.replace(o.material, ks=np.zeros(3))) for o in scene.objects
         )
         return scanline.render(dataclasses.replace(scene, objects=dark), options)
     if fault == "flipped-normals":
@@ -196,9 +191,7 @@ def _broken_frame(entry: dict, fault: str):
 def test_every_scene_is_checked_against_both_faults():
     faults = {fault for _, fault in (case.values for case in FAULT_CASES)}
     assert faults == {"no-specular", "flipped-normals"}
-    assert {entries[0]["scene"] for entries, _ in (c.values for c in FAULT_CASES)} == {
-        e["scene"] for e in _thresholds
-    }
+    assert {entries[0]["scene"] for entries, _ in (c.values for c in FAULT_CASES)} == {e["scene"] for e in _thresholds}
 
 
 #: A fault must be caught where it is a larger error than the most precise comparison's own:
