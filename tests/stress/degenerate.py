@@ -74,9 +74,7 @@ class Case:
 
     def render(self, *, shading: str, threads: int = 2, band_height: int | None = 8, text=None):
         scene = scanline.parse_scene(text or self.text())
-        options = scanline.RenderOptions(
-            shading=shading, aovs=AOVS, threads=threads, band_height=band_height
-        )
+        options = scanline.RenderOptions(shading=shading, aovs=AOVS, threads=threads, band_height=band_height)
         frame = scanline.render(scene, options)
         assert_finite(frame)
         return frame
@@ -201,19 +199,20 @@ def check_interpenetrating(frames, case):
     return _summary(frames)
 
 
-def check_scaled(reference_scale):
-    """The same view as the unit scene, scaled: same coverage, depth scaled."""
+def check_scaled(reference_scale, *, max_flips=0):
+    """The same view as the unit scene, scaled or moved: same coverage, depth scaled."""
 
     def check(frames, case):
+        out = _summary(frames)
         for shading, f in frames.items():
             ref = case.render(shading=shading, text=UNIT_CUBE_TEXT)
             cov, ref_cov = f.aovs["coverage"], ref.aovs["coverage"]
-            assert (cov != ref_cov).mean() < 0.01  # only pixels on an edge may flip by rounding
+            flips = int((cov != ref_cov).sum())  # pixel centres within rounding of an edge
+            assert flips <= max_flips, flips
             same = (cov == ref_cov) & (cov > 0)
-            np.testing.assert_allclose(
-                f.aovs["depth"][same], reference_scale * ref.aovs["depth"][same], rtol=1e-5
-            )
-        return _summary(frames)
+            np.testing.assert_allclose(f.aovs["depth"][same], reference_scale * ref.aovs["depth"][same], rtol=1e-6)
+            out["coverage_flips"] = max(out.get("coverage_flips", 0), flips)
+        return out
 
     return check
 
@@ -286,8 +285,7 @@ cutoff = 0.0
 UNIT_CUBE = 'primitive = "cube"\nrotate = [25.0, 35.0, 0.0]\n'
 UNIT_CUBE_TEXT = scene_text(
     "[[objects]]\n" + UNIT_CUBE + LIGHTS,
-    camera="eye = [0.0, 0.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\n"
-    f"background = {BACKGROUND}",
+    camera=f"eye = [0.0, 0.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\nbackground = {BACKGROUND}",
 )
 
 
@@ -319,8 +317,7 @@ CASES = [
         "repeated vertices",
         obj(QUAD, [[0, 1, 1, 2, 3, 3, 0]]) + SUN,
         "identical to the clean quad (coverage, depth, flat colour)",
-        "zero-length edges are horizontal-or-empty in the edge table and are skipped; the "
-        "Newell normal ignores them",
+        "zero-length edges are horizontal-or-empty in the edge table and are skipped; the Newell normal ignores them",
         check_same_as(obj(QUAD, [[0, 1, 2, 3]]) + SUN),
     ),
     Case(
@@ -345,8 +342,7 @@ CASES = [
         "tall covers its 30 centres; one 1e-7 px thin between two scanlines covers none",
         "coverage is decided per pixel centre by the top-left rule, never by area",
         check_sliver,
-        camera='eye = [0.0, 0.0, 10.0]\nlook_at = [0.0, 0.0, 0.0]\nprojection = "parallel"\n'
-        "view_height = 40.0",
+        camera='eye = [0.0, 0.0, 10.0]\nlook_at = [0.0, 0.0, 0.0]\nprojection = "parallel"\nview_height = 40.0',
     ),
     Case(
         "non-planar polygon",
@@ -366,16 +362,11 @@ CASES = [
     ),
     Case(
         "face seen exactly edge-on",
-        obj(
-            [[0.0, -1.0, -1.0], [0.0, 1.0, -1.0], [0.0, 1.0, 1.0], [0.0, -1.0, 1.0]], [[0, 1, 2, 3]]
-        )
-        + obj(
-            [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]], [[0, 1, 2, 3]]
-        )
+        obj([[0.0, -1.0, -1.0], [0.0, 1.0, -1.0], [0.0, 1.0, 1.0], [0.0, -1.0, 1.0]], [[0, 1, 2, 3]])
+        + obj([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]], [[0, 1, 2, 3]])
         + LIGHTS,
         "nothing is drawn",
-        "the plane contains the eye: the face projects to a line of zero width, so no span "
-        "contains a pixel centre",
+        "the plane contains the eye: the face projects to a line of zero width, so no span contains a pixel centre",
         check_empty,
     ),
     Case(
@@ -393,10 +384,7 @@ CASES = [
             extra="material = { kd = [0.9, 0.1, 0.1] }",
         )
         + obj(
-            [
-                [x, y, 0.1 * x + 0.1 * y + 0.2]
-                for x, y in ((-0.37, -0.53), (0.71, -0.43), (0.61, 0.77), (-0.47, 0.67))
-            ],
+            [[x, y, 0.1 * x + 0.1 * y + 0.2] for x, y in ((-0.37, -0.53), (0.71, -0.43), (0.61, 0.77), (-0.47, 0.67))],
             [[0, 1, 2, 3]],
             extra="material = { kd = [0.1, 0.9, 0.1] }",
         )
@@ -420,10 +408,7 @@ CASES = [
     ),
     Case(
         "huge coordinates (1e7)",
-        "[[objects]]\n"
-        + UNIT_CUBE
-        + "scale = 1e7\n"
-        + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e7, 2e7, 3e7]"),
+        "[[objects]]\n" + UNIT_CUBE + "scale = 1e7\n" + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e7, 2e7, 3e7]"),
         "the same picture as the unit scene; depth scaled by 1e7",
         "projection divides by depth: only ratios matter, and float64 keeps 1e-16 of them",
         check_scaled(1e7),
@@ -431,14 +416,23 @@ CASES = [
     ),
     Case(
         "tiny coordinates (1e-7)",
-        "[[objects]]\n"
-        + UNIT_CUBE
-        + "scale = 1e-7\n"
-        + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e-7, 2e-7, 3e-7]"),
+        "[[objects]]\n" + UNIT_CUBE + "scale = 1e-7\n" + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e-7, 2e-7, 3e-7]"),
         "the same picture as the unit scene; depth scaled by 1e-7",
         "as above; the near plane (1e-9) is below the scene's scale",
         check_scaled(1e-7),
         camera="eye = [0.0, 0.0, 3e-7]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0\nnear = 1e-9",
+    ),
+    Case(
+        "far from the origin (1e7 offset)",
+        "[[objects]]\n"
+        + UNIT_CUBE
+        + "translate = [1e7, -1e7, 1e7]\n"
+        + LIGHTS.replace("[1.5, 2.0, 3.0]", "[10000001.5, -9999998.0, 10000003.0]"),
+        "the same picture as the unit cube at the origin (a few edge pixels may flip), same depths to 1e-6",
+        "camera and object are both 1e7 away from the origin: float64 still resolves 2e-9 of "
+        "a unit there, and the camera transform subtracts the eye before anything is projected",
+        check_scaled(1.0, max_flips=4),
+        camera="eye = [1e7, -1e7, 10000003.0]\nlook_at = [1e7, -1e7, 1e7]\nfov = 40.0",
     ),
     Case(
         "camera inside a closed object",
@@ -506,8 +500,7 @@ intensity = 1.0
         "illuminate() skips a light at distance 0; for d > 0, 1/d is finite; a light in a "
         "face's plane has N.L = 0 on that face",
         check_light_on_surface,
-        camera="eye = [0.3, 5.0, 0.2]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, -1.0]\n"
-        "fov = 40.0",
+        camera="eye = [0.3, 5.0, 0.2]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, -1.0]\nfov = 40.0",
     ),
     Case(
         "spot with a zero cone",
@@ -518,9 +511,7 @@ intensity = 1.0
     ),
     Case(
         "zero normal",
-        obj(
-            [[-1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]], [[0, 1, 2, 3]]
-        )
+        obj([[-1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]], [[0, 1, 2, 3]])
         + """
 [[lights]]
 type = "ambient"
