@@ -48,7 +48,7 @@ class View:
     forward_world: np.ndarray
 
     def as_array(self) -> np.ndarray:
-        """The view packed for the kernels: see :func:`unpack` in ``scan.py``."""
+        """The view packed for the kernels (the offsets are named at the top of ``scan.py``)."""
         return np.concatenate(
             [
                 self.world_from_camera[:3, :].ravel(),
@@ -56,6 +56,7 @@ class View:
                 [self.width_px, self.height_px, self.near],
                 self.eye_world,
                 self.forward_world,
+                [1.0 / self.x_scale, 1.0 / self.y_scale],
             ]
         ).astype(np.float64)
 

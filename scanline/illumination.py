@@ -212,7 +212,8 @@ def illuminate(
             dz = position[i, 2] - pz
             d = math.sqrt(dx * dx + dy * dy + dz * dz)
             if d > 0.0:
-                lx, ly, lz = dx / d, dy / d, dz / d
+                inv = 1.0 / d
+                lx, ly, lz = dx * inv, dy * inv, dz * inv
                 weight = 1.0 / (attenuation[i, 0] + attenuation[i, 1] * d + attenuation[i, 2] * d * d)
             else:
                 weight = 0.0  # a light exactly at the point: no direction, contributes nothing

@@ -37,6 +37,7 @@ DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 _W2C = 0
 _PERSPECTIVE, _X_SCALE, _Y_SCALE, _WIDTH, _HEIGHT, _NEAR = 12, 13, 14, 15, 16, 17
 _EYE, _FORWARD = 18, 21
+_INV_X_SCALE, _INV_Y_SCALE = 24, 25
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
@@ -122,6 +123,7 @@ def _scan_band(
     span_poly = np.empty(span_cap, np.int64)
     span_xl = np.empty(span_cap)
     span_xr = np.empty(span_cap)
+    span_inv_width = np.empty(span_cap)
     span_zl = np.empty(span_cap)
     span_zr = np.empty(span_cap)
     span_al = np.empty((span_cap, n_attr))
@@ -157,6 +159,8 @@ def _scan_band(
             open_slot[p] = -1
             span_poly[n_spans] = p
             span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
+            width_x = act_x[a] - act_x[o]
+            span_inv_width[n_spans] = 1.0 / width_x if width_x > 0.0 else 0.0
             span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
             for q in range(n_attr):
                 span_al[n_spans, q] = act_a[o, q]
@@ -208,7 +212,7 @@ def _scan_band(
                 depth = -1.0 / z_key if perspective else z_key
                 # where the pixel centre lies along its span: screen-space interpolation
                 xl = span_xl[s]
-                t = (i + 0.5 - xl) / (span_xr[s] - xl)
+                t = (i + 0.5 - xl) * span_inv_width[s]
                 nx = ny = nz = 0.0
                 if technique == 0:
                     r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
@@ -227,9 +231,10 @@ def _scan_band(
                     nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
                     ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
                     nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-                    length = math.sqrt(nx * nx + ny * ny + nz * nz)
-                    if length > 0.0:
-                        nx, ny, nz = nx / length, ny / length, nz / length
+                    length2 = nx * nx + ny * ny + nz * nz
+                    if length2 > 0.0:
+                        inv = 1.0 / math.sqrt(length2)
+                        nx, ny, nz = nx * inv, ny * inv, nz * inv
                     px, py, pz = _surface_point(i, j, depth, view)
                     vx, vy, vz = _to_viewer(px, py, pz, view)
                     r, g, b = illuminate(
@@ -321,7 +326,7 @@ def _surface_point(i, j, depth, view):
     x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
     y_ndc = 1.0 - 2.0 * (j + 0.5) / view[_HEIGHT]
     w = depth if view[_PERSPECTIVE] != 0.0 else 1.0
-    cx, cy, cz = x_ndc * w / view[_X_SCALE], y_ndc * w / view[_Y_SCALE], -depth
+    cx, cy, cz = x_ndc * w * view[_INV_X_SCALE], y_ndc * w * view[_INV_Y_SCALE], -depth
     px = view[0] * cx + view[1] * cy + view[2] * cz + view[3]
     py = view[4] * cx + view[5] * cy + view[6] * cz + view[7]
     pz = view[8] * cx + view[9] * cy + view[10] * cz + view[11]
@@ -334,10 +339,11 @@ def _to_viewer(px, py, pz, view):
     if view[_PERSPECTIVE] == 0.0:
         return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
     vx, vy, vz = view[_EYE] - px, view[_EYE + 1] - py, view[_EYE + 2] - pz
-    v = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if v == 0.0:
+    v2 = vx * vx + vy * vy + vz * vz
+    if v2 == 0.0:
         return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
-    return vx / v, vy / v, vz / v
+    inv = 1.0 / math.sqrt(v2)
+    return vx * inv, vy * inv, vz * inv
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
