@@ -45,6 +45,7 @@ import datetime
 import json
 import os
 import platform
+import shutil
 import signal
 import sys
 import tempfile
@@ -245,6 +246,7 @@ def measure_output_safety():
                 }
             )
             print(f"output safety {rows[-1]}", flush=True)
+            shutil.rmtree(folder, ignore_errors=True)
     return rows
 
 

@@ -50,13 +50,23 @@ def _temp_files(output: Path) -> list[Path]:
     return sorted(output.parent.glob(f".{output.name}.*"))
 
 
+def _default_sigint() -> None:
+    """In the child, before exec: SIGINT as a terminal delivers it. A shell starting the tests
+    in the background ignores SIGINT, children inherit that, and Python then never raises
+    KeyboardInterrupt: the SIGINT cases would test nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _run_and_kill(output: Path, sig: int, trigger: str):
     """Start a render, send ``sig`` when ``trigger`` fires; return (status, fired)."""
     command = [
         sys.executable, "-m", "scanline", "render", str(SCENE), "-o", str(output),
         "--width", str(WIDTH), "--height", str(HEIGHT), "--aov", AOV, "-q",
     ]  # fmt: skip
-    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    child = subprocess.Popen(
+        command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        preexec_fn=_default_sigint,
+    )  # fmt: skip
     fired = False
     deadline = time.monotonic() + GIVE_UP_S
     while child.poll() is None and time.monotonic() < deadline:
