@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 import time
@@ -206,7 +207,8 @@ def render_reference(
         tm.render(mi_scene, seed=seed)
         warm.append((time.perf_counter() - t) * 1e3)
     deterministic = bool(np.array_equal(rgb, other))
-    floor = metrics.compare(other, rgb).as_dict()
+    # bit-identical images need no scoring: the floor is exact (PSNR inf, every error zero)
+    floor = {"psnr_db": math.inf, "max_abs": 0.0} if deterministic else (metrics.compare(other, rgb).as_dict())
     return rgb, {
         "variant": tm.plugins.VARIANT,
         "convert_ms": convert_ms,

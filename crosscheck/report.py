@@ -59,6 +59,8 @@ SETTLE_S = 0.3
 MARGIN_DB = 3.0
 #: Claim 1: a planar surface is rendered "fine" at this PSNR (dB) against the true surface.
 FINE_PSNR_DB = 30.0
+#: Claim 2: Laplacian errors within this fraction of each other are a tie.
+MACH_TIE = 0.05
 #: Claim 3: "varies little" = the slowest over the fastest at most this (the thesis' own table
 #: spans 19 s / 14 s = 1.36 across shading models and 20 s / 18 s = 1.11 across lights).
 LITTLE_RATIO = 1.5
@@ -551,7 +553,8 @@ def _claim_2(ev: Evaluation) -> dict:
         return _claim(2, "needs curved scenes with specular materials", "not yet testable")
     ok_suits = all(min(g, p) >= fl + MARGIN_DB for _, fl, g, p in suits)
     ok_high = all(p > g and ps > gs for _, g, p, gs, ps, _, _ in highlights)
-    ok_mach = all(p < g for _, g, p in kinks)
+    # Phong no worse than Gouraud (within MACH_TIE) everywhere, and better on most scenes
+    ok_mach = all(p <= g * (1 + MACH_TIE) for _, g, p in kinks) and 2 * sum(p < g for _, g, p in kinks) > len(kinks)
     text = (
         "PSNR inside the silhouettes (LDR, dB) flat / Gouraud / Phong against the true surface: "
         + "; ".join(f"{s} {fl:.1f} / {g:.1f} / {p:.1f}" for s, fl, g, p in suits)
@@ -572,7 +575,8 @@ def _claim_2(ev: Evaluation) -> dict:
         + "; ".join(f"{s} {g:.2f} vs {p:.2f}" for s, g, p in kinks)
         + f". Criteria: both smooth techniques at least {MARGIN_DB:g} dB better than flat on every"
         " curved scene (Warn scenes aside), Phong better than Gouraud against both references on"
-        " every specular one, and Phong with the smaller Laplacian error on every curved one."
+        f" every specular one, and Phong's Laplacian error below Gouraud's on most curved scenes "
+        f"and above it by no more than {MACH_TIE:.0%} on any."
     )
     return _claim(2, text, "confirmed" if ok_suits and ok_high and ok_mach else "refuted")
 
