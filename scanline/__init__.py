@@ -4,15 +4,38 @@
     >>> frame = scanline.render(scanline.load_scene("scenes/thesis/spheres.toml"))
     >>> frame.rgb.shape
     (900, 900, 3)
+
+The names below are imported on first use, so that ``import scanline.cli`` (the command line)
+starts without loading Numba and pydantic until a command needs them.
 """
 
-from .errors import InputError
-from .scene import Scene, load_scene, parse_scene
+from __future__ import annotations
 
-__all__ = ["InputError", "Scene", "load_scene", "parse_scene"]
+import importlib
 
-from .frame import Frame  # noqa: E402
-from .image_io import read_image, write_image  # noqa: E402
-from .render import RenderOptions, RenderPlan, render  # noqa: E402
+_EXPORTS = {
+    "InputError": ".errors",
+    "Scene": ".scene",
+    "load_scene": ".scene",
+    "parse_scene": ".scene",
+    "Frame": ".frame",
+    "read_image": ".image_io",
+    "write_image": ".image_io",
+    "RenderOptions": ".pipeline",
+    "RenderPlan": ".pipeline",
+    "render": ".pipeline",
+}
 
-__all__ += ["Frame", "RenderOptions", "RenderPlan", "read_image", "render", "write_image"]
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'scanline' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _options(args):
-    from .render import RenderOptions
+    from .pipeline import RenderOptions
 
     aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
     try:
@@ -64,7 +64,7 @@ def _options(args):
 
 def _render(args) -> None:
     from .image_io import check_output_path, write_image
-    from .render import render
+    from .pipeline import render
     from .scene import load_scene
 
     options = _options(args)
@@ -81,7 +81,7 @@ def _render(args) -> None:
 
 
 def _info(args) -> None:
-    from .render import describe
+    from .pipeline import describe
     from .scene import load_scene
 
     scene = load_scene(args.scene)

@@ -144,6 +144,65 @@ def _flat_in_raster(src, n):
     return width <= FLAT_PX * math.sqrt(far_d2)
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _clip_face(
+    f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
+    x_scale, y_scale, perspective, near, width, height,
+):  # fmt: skip
+    """Clip face ``f``; returns its vertex count (0 when dropped) and whether the result is in
+    ``buf_b`` (True) or ``buf_a`` (False)."""
+    s, e = face_start[f], face_start[f + 1]
+    n = e - s
+    # to camera space: (x, y, depth)
+    behind = 0
+    for c in range(n):
+        v = corner_vertex[s + c]
+        px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+        buf_a[c, 0] = m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3]
+        buf_a[c, 1] = m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3]
+        buf_a[c, 2] = -(m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3])
+        for k in range(n_attr):
+            buf_a[c, 3 + k] = corner_attr[s + c, k]
+        if buf_a[c, 2] < near:
+            behind += 1
+    if behind == n:
+        return 0, False  # wholly on the near plane's wrong side
+    src, dst = buf_a, buf_b
+    flipped = False
+    if behind > 0:
+        n = _clip_polygon(0, src, dst, n, near, width, height)
+        src, dst = dst, src
+        flipped = not flipped
+        if n < 3:
+            return 0, flipped
+    # to raster space: (x, y, depth key)
+    outside_all = 15
+    needs_clip = 0
+    for c in range(n):
+        depth = src[c, 2]
+        w = depth if perspective else 1.0
+        src[c, 0] = (x_scale * src[c, 0] / w + 1.0) * 0.5 * width
+        src[c, 1] = (1.0 - y_scale * src[c, 1] / w) * 0.5 * height
+        src[c, 2] = -1.0 / depth if perspective else depth
+        # outside bits of planes 1-4 (x >= 0, x <= W, y >= 0, y <= H), as in _plane
+        x, y = src[c, 0], src[c, 1]
+        outside = (x < 0.0) | ((width - x < 0.0) << 1) | ((y < 0.0) << 2) | ((height - y < 0.0) << 3)
+        outside_all &= outside
+        needs_clip |= outside
+    if outside_all != 0:
+        return 0, flipped  # wholly off one side of the image
+    for k in range(1, N_PLANES):
+        if (needs_clip >> (k - 1)) & 1:
+            n = _clip_polygon(k, src, dst, n, near, width, height)
+            src, dst = dst, src
+            flipped = not flipped
+            if n < 3:
+                return 0, flipped
+    if _flat_in_raster(src, n):
+        return 0, flipped
+    return n, flipped
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _clip_and_project(
     face_side, face_start, corner_vertex, p_world, corner_attr, camera_from_world,
@@ -165,61 +224,24 @@ def _clip_and_project(
     n_polys = 0
     n_out = 0
     poly_start[0] = 0
+    # (no `continue` in this loop: an early exit keeps Numba's reference counting of the
+    # arrays inside it)
     for f in range(n_faces):
-        if face_side[f] == 0:
-            continue
-        s, e = face_start[f], face_start[f + 1]
-        n = e - s
-        # to camera space: (x, y, depth)
-        behind = 0
-        for c in range(n):
-            p = p_world[corner_vertex[s + c]]
-            buf_a[c, 0] = m[0, 0] * p[0] + m[0, 1] * p[1] + m[0, 2] * p[2] + m[0, 3]
-            buf_a[c, 1] = m[1, 0] * p[0] + m[1, 1] * p[1] + m[1, 2] * p[2] + m[1, 3]
-            buf_a[c, 2] = -(m[2, 0] * p[0] + m[2, 1] * p[1] + m[2, 2] * p[2] + m[2, 3])
-            for k in range(n_attr):
-                buf_a[c, 3 + k] = corner_attr[s + c, k]
-            if buf_a[c, 2] < near:
-                behind += 1
-        if behind == n:
-            continue  # wholly in front of the near plane's wrong side
-        src, dst = buf_a, buf_b
-        if behind > 0:
-            n = _clip_polygon(0, src, dst, n, near, width, height)
-            src, dst = dst, src
-            if n < 3:
-                continue
-        # to raster space: (x, y, depth key)
-        outside_all = 15
-        needs_clip = 0
-        for c in range(n):
-            depth = src[c, 2]
-            w = depth if perspective else 1.0
-            src[c, 0] = (x_scale * src[c, 0] / w + 1.0) * 0.5 * width
-            src[c, 1] = (1.0 - y_scale * src[c, 1] / w) * 0.5 * height
-            src[c, 2] = -1.0 / depth if perspective else depth
-            outside = 0
-            for k in range(1, N_PLANES):
-                if _plane(k, src[c], near, width, height) < 0.0:
-                    outside |= 1 << (k - 1)
-            outside_all &= outside
-            needs_clip |= outside
-        if outside_all != 0:
-            continue  # wholly off one side of the image
-        for k in range(1, N_PLANES):
-            if (needs_clip >> (k - 1)) & 1:
-                n = _clip_polygon(k, src, dst, n, near, width, height)
-                src, dst = dst, src
-                if n < 3:
-                    break
-        if n < 3 or _flat_in_raster(src, n):
-            continue
-        for c in range(n):
-            out[n_out + c] = src[c]
-        n_out += n
-        poly_face[n_polys] = f
-        n_polys += 1
-        poly_start[n_polys] = n_out
+        n = 0
+        if face_side[f] != 0:
+            n, flipped = _clip_face(
+                f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
+                x_scale, y_scale, perspective, near, width, height,
+            )  # fmt: skip
+        if n >= 3:
+            src = buf_b if flipped else buf_a
+            for c in range(n):
+                for q in range(3 + n_attr):
+                    out[n_out + c, q] = src[c, q]
+            n_out += n
+            poly_face[n_polys] = f
+            n_polys += 1
+            poly_start[n_polys] = n_out
     x_raster = out[:n_out, 0].copy()
     y_raster = out[:n_out, 1].copy()
     z_key = out[:n_out, 2].copy()

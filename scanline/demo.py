@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from .image_io import write_image
-from .render import RenderOptions, render
+from .pipeline import RenderOptions, render
 from .scene import load_scene
 
 

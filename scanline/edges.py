@@ -101,21 +101,20 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
                 t, b = w, v
             j0 = max(math.ceil(ys[t] - 0.5), 0)
             j1 = min(math.ceil(ys[b] - 0.5) - 1, height - 1)
-            if j1 < j0:
-                continue  # horizontal, or between two scanline centres
-            inv_dy = 1.0 / (ys[b] - ys[t])
-            step = (j0 + 0.5) - ys[t]
-            poly[n] = p
-            first[n] = j0
-            last[n] = j1
-            dx[n] = (xs[b] - xs[t]) * inv_dy
-            dz[n] = (zs[b] - zs[t]) * inv_dy
-            x0[n] = xs[t] + step * dx[n]
-            z0[n] = zs[t] + step * dz[n]
-            for k in range(n_attr):
-                da[n, k] = (attr[b, k] - attr[t, k]) * inv_dy
-                a0[n, k] = attr[t, k] + step * da[n, k]
-            n += 1
+            if j1 >= j0:  # else horizontal, or between two scanline centres
+                inv_dy = 1.0 / (ys[b] - ys[t])
+                step = (j0 + 0.5) - ys[t]
+                poly[n] = p
+                first[n] = j0
+                last[n] = j1
+                dx[n] = (xs[b] - xs[t]) * inv_dy
+                dz[n] = (zs[b] - zs[t]) * inv_dy
+                x0[n] = xs[t] + step * dx[n]
+                z0[n] = zs[t] + step * dz[n]
+                for k in range(n_attr):
+                    da[n, k] = (attr[b, k] - attr[t, k]) * inv_dy
+                    a0[n, k] = attr[t, k] + step * da[n, k]
+                n += 1
     # Y-bucket: an entry where each edge starts, plus one at each later band it reaches
     count = np.zeros(height + 1, np.int64)
     for k in range(n):

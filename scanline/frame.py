@@ -29,12 +29,15 @@ class Frame:
         What ran and why.
     timings_ms : dict
         Wall time of every stage in milliseconds, and ``"total"``.
+    buffers : dict or None
+        The scan's own output arrays, for ``render(..., out=frame)`` to reuse.
     """
 
     rgb: np.ndarray
     aovs: dict = field(default_factory=dict)
     plan: object = None
     timings_ms: dict = field(default_factory=dict)
+    buffers: dict | None = field(default=None, repr=False)
 
     @property
     def height_px(self) -> int:

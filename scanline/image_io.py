@@ -69,6 +69,25 @@ def check_output_path(path: str | Path) -> Path:
     return path
 
 
+def _remove_orphans(path: Path) -> None:
+    """Remove temporary files that a killed writer of ``path`` left behind.
+
+    A temporary file is named ``.NAME.PID.RANDOM.SUFFIX``; one whose process no longer runs
+    can only be debris of an interrupted write (SIGKILL gives no chance to clean up).
+    """
+    for candidate in path.parent.glob(f".{path.name}.*{path.suffix}"):
+        parts = candidate.name[len(path.name) + 2 :].split(".")
+        if len(parts) < 3 or not parts[0].isdigit():
+            continue
+        pid = int(parts[0])
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            candidate.unlink(missing_ok=True)
+        except PermissionError:
+            pass  # another user's live process
+
+
 def write_image(path: str | Path, frame) -> Path:
     """Write a :class:`~scanline.frame.Frame` (or an (H, W, 3) linear array) to EXR or PNG.
 
@@ -95,7 +114,8 @@ def write_image(path: str | Path, frame) -> Path:
         encoded = linear_to_srgb(pixels[..., :3].astype(np.float64))
         data = np.ascontiguousarray(np.round(encoded * 255.0).astype(np.uint8))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
+    _remove_orphans(path)
+    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=path.suffix, dir=path.parent or ".")
     os.close(fd)
     try:
         out = oiio.ImageOutput.create(temp)

@@ -1,4 +1,4 @@
-"""The renderer's driver: the pipeline as a short sequence of named stages.
+"""The renderer's driver (``scanline.render``): the pipeline as a short sequence of named stages.
 
     prepare -> light table -> cull -> shade (flat faces, Gouraud corners) -> clip & project
             -> edge table -> scan (visibility + per-pixel shading) -> frame
@@ -186,23 +186,62 @@ def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, n_attr: in
     """What every face corner carries into the scan: (C, n_attr) float64.
 
     Columns 0-2 hold the Gouraud colour of Gouraud faces and the (side-flipped) world normal
-    of Phong faces; columns 3-5, when present, the normal of Gouraud faces.
+    of Phong faces; columns 3-5, when present, the normal of Gouraud faces. Corners of dropped
+    and flat faces stay zero.
     """
-    counts = np.diff(prepared.face_start)
-    corner_face = np.repeat(np.arange(len(counts)), counts)
-    side = face_side[corner_face].astype(np.float64)[:, None]
-    attr = np.zeros((len(prepared.corner_vertex), n_attr))
+    return _corner_attributes(
+        prepared.face_start, face_side, prepared.face_object, prepared.object_shading, corner_rgb,
+        prepared.n_corner_world, n_attr,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _corner_attributes(face_start, face_side, face_object, object_shading, corner_rgb, n_corner, n_attr):
+    attr = np.zeros((len(n_corner), n_attr))
     if n_attr == 0:
         return attr
-    technique = prepared.object_shading[prepared.face_object[corner_face]]
-    normal = prepared.n_corner_world * side
-    attr[:, 0:3] = np.where((technique == 1)[:, None], corner_rgb, normal)
-    if n_attr == 6:
-        attr[:, 3:6] = normal
+    for f in range(len(face_side)):
+        side = face_side[f]
+        technique = object_shading[face_object[f]] if side != 0 else 0
+        for c in range(face_start[f], face_start[f + 1]):
+            if technique == 1:
+                attr[c, 0], attr[c, 1], attr[c, 2] = corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2]
+            elif technique == 2:
+                attr[c, 0], attr[c, 1], attr[c, 2] = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
+            if n_attr == 6 and technique == 1:
+                attr[c, 3], attr[c, 4], attr[c, 5] = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
     return attr
 
 
-def render(scene: Scene, options: RenderOptions | None = None, *, prepared: PreparedScene | None = None) -> Frame:
+def _output_buffers(out: Frame | None, plan: RenderPlan):
+    """rgb, depth, normal, object, face arrays for the scan: ``out``'s, or new uninitialised ones."""
+    height, width = plan.height_px, plan.width_px
+    want = set(plan.aovs)
+    ids = bool({"object", "face"} & want)
+    shapes = {
+        "rgb": (height, width, 3),
+        "depth": (height, width) if "depth" in want else (0, 0),
+        "normal": (height, width, 3) if "normal" in want else (0, 0, 3),
+        "object": (height, width) if ids else (0, 0),
+        "face": (height, width) if ids else (0, 0),
+    }
+    if out is not None:
+        reuse = out.buffers if out.buffers is not None else {}
+        if {k: v.shape for k, v in reuse.items()} != shapes:
+            raise InputError("<options>", "out", "expected a frame of the same size and AOVs to reuse")
+        return reuse["rgb"], reuse["depth"], reuse["normal"], reuse["object"], reuse["face"]
+    dtypes = {"rgb": np.float32, "depth": np.float32, "normal": np.float32, "object": np.int32, "face": np.int32}
+    made = {k: np.empty(shape, dtypes[k]) for k, shape in shapes.items()}
+    return made["rgb"], made["depth"], made["normal"], made["object"], made["face"]
+
+
+def render(
+    scene: Scene,
+    options: RenderOptions | None = None,
+    *,
+    prepared: PreparedScene | None = None,
+    out: Frame | None = None,
+) -> Frame:
     """Render a scene with the scanline Z-buffer.
 
     Parameters
@@ -213,6 +252,10 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
     prepared : PreparedScene, optional
         The output of :func:`~scanline.prepare.prepare_scene` for this scene and shading
         override, to skip that stage when rendering the same scene again.
+    out : Frame, optional
+        A frame of an earlier render with the same size and AOVs: its arrays are overwritten
+        (every pixel) instead of allocating new ones, as a real-time loop reuses its
+        framebuffer. The returned frame shares them.
 
     Returns
     -------
@@ -244,7 +287,7 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
         face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
         prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
         prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
-        view.perspective, lights,
+        view.perspective, lights, flat="flat" in plan.techniques, gouraud="gouraud" in plan.techniques,
     )  # fmt: skip
     n_attr = 3 * len(plan.attributes)
     attr = corner_attributes(prepared, face_side, corner_rgb, n_attr)
@@ -260,14 +303,8 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
 
     # scan: visibility and per-pixel shading, band by band
     height, width = plan.height_px, plan.width_px
-    rgb = np.empty((height, width, 3), np.float32)
-    rgb[:] = scene.camera.background_linear.astype(np.float32)
     want = set(plan.aovs)
-    depth = np.zeros((height, width) if "depth" in want else (0, 0), np.float32)
-    normal = np.zeros((height, width, 3) if "normal" in want else (0, 0, 3), np.float32)
-    ids = {"object", "face"} & want
-    obj = np.full((height, width) if ids else (0, 0), -1, np.int32)
-    face = np.full((height, width) if ids else (0, 0), -1, np.int32)
+    rgb, depth, normal, obj, face = _output_buffers(out, plan)  # the scan writes every pixel
     coverage = np.zeros((height, width) if "coverage" in want else (0, 0), np.int32)
     scan = scan_bands if plan.threads > 1 else scan_bands_serial
     scan(
@@ -276,7 +313,7 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
         max(polygons.count, 1), polygons.poly_face, prepared.face_object, face_side,
         prepared.object_shading, face_rgb, prepared.n_face_world, lights, view.as_array(),
         np.ascontiguousarray(view.camera_from_world[:3, :3]), 3 if n_attr == 6 else -1,
-        rgb, depth, normal, obj, face, coverage,
+        scene.camera.background_linear, rgb, depth, normal, obj, face, coverage,
     )  # fmt: skip
     clock.lap("scan")
 
@@ -291,7 +328,8 @@ def render(scene: Scene, options: RenderOptions | None = None, *, prepared: Prep
         aovs["coverage"] = coverage
     if "face" in want:
         aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
-    return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total())
+    buffers = {"rgb": rgb, "depth": depth, "normal": normal, "object": obj, "face": face}
+    return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total(), buffers=buffers)
 
 
 def describe(scene: Scene, options: RenderOptions | None = None) -> str:

@@ -44,12 +44,14 @@ _INV_X_SCALE, _INV_Y_SCALE = 24, 25
 def scan_bands(
     e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
     band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
-    n_face, lights, view, camera_from_world, normal_slot,
+    n_face, lights, view, camera_from_world, normal_slot, background,
     out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
 ):  # fmt: skip
     """Resolve visibility and shade every pixel of the image, band by band.
 
-    ``out_rgb`` (H, W, 3) must hold the background on entry. The AOV outputs
+    Every pixel of ``out_rgb`` (H, W, 3) and of the AOVs asked for is written (the background
+    (3,), depth 0, normal 0, ids -1 where nothing is seen), so they may come uninitialised or
+    hold a previous frame; ``out_coverage`` accumulates and must come zeroed. The AOV outputs
     ``out_depth`` (H, W), ``out_normal`` (H, W, 3), ``out_object`` and ``out_face`` (H, W) are
     written only when their first dimension is not zero (pass ``(0, 0)`` arrays to skip them),
     and so is the diagnostic ``out_coverage`` (H, W): how many spans cover each pixel centre,
@@ -69,7 +71,7 @@ def scan_bands(
                 open_slot, band * band_height, min(height, (band + 1) * band_height),
                 e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
                 line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
-                lights, view, camera_from_world, normal_slot,
+                lights, view, camera_from_world, normal_slot, background,
                 out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
             )  # fmt: skip
 
@@ -78,7 +80,7 @@ def scan_bands(
 def scan_bands_serial(
     e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
     band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
-    n_face, lights, view, camera_from_world, normal_slot,
+    n_face, lights, view, camera_from_world, normal_slot, background,
     out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
 ):  # fmt: skip
     """:func:`scan_bands` on the calling thread alone (small images: no thread wake-up)."""
@@ -94,7 +96,7 @@ def scan_bands_serial(
                 open_slot, band * band_height, min(height, (band + 1) * band_height),
                 e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
                 line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
-                lights, view, camera_from_world, normal_slot,
+                lights, view, camera_from_world, normal_slot, background,
                 out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
             )  # fmt: skip
 
@@ -103,7 +105,7 @@ def scan_bands_serial(
 def _scan_band(
     open_slot, line_begin, line_end, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0,
     e_da, line_start, line_edge, poly_face, face_object, face_side, object_shading,
-    face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+    face_rgb, n_face, lights, view, camera_from_world, normal_slot, background,
     out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
 ):  # fmt: skip
     n_attr = e_a0.shape[1]
@@ -143,6 +145,11 @@ def _scan_band(
             act_edge, act_x, act_z, act_a, n_active,
         )  # fmt: skip
         if n_active == 0:
+            for i in range(width):
+                _write_background(
+                    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face,
+                    want_depth, want_normal, want_ids,
+                )  # fmt: skip
             continue
 
         # 2. keep the list sorted by x (insertion sort: one pass when nothing crossed)
@@ -153,19 +160,13 @@ def _scan_band(
         for a in range(n_active):
             p = e_poly[act_edge[a]]
             o = open_slot[p]
-            if o < 0:
-                open_slot[p] = a
-                continue
-            open_slot[p] = -1
-            span_poly[n_spans] = p
-            span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
-            width_x = act_x[a] - act_x[o]
-            span_inv_width[n_spans] = 1.0 / width_x if width_x > 0.0 else 0.0
-            span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
-            for q in range(n_attr):
-                span_al[n_spans, q] = act_a[o, q]
-                span_ar[n_spans, q] = act_a[a, q]
-            n_spans += 1
+            open_slot[p] = a if o < 0 else -1
+            if o >= 0:
+                _record_span(
+                    n_spans, p, o, a, act_x, act_z, act_a, span_poly, span_xl, span_xr,
+                    span_inv_width, span_zl, span_zr, span_al, span_ar,
+                )  # fmt: skip
+                n_spans += 1
         for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
             open_slot[e_poly[act_edge[a]]] = -1
 
@@ -176,9 +177,8 @@ def _scan_band(
             xl, xr = span_xl[s], span_xr[s]
             i0 = max(math.ceil(xl - 0.5), 0)
             i1 = min(math.ceil(xr - 0.5), width)
-            if i1 <= i0:
-                continue
-            dzdx = (span_zr[s] - span_zl[s]) / (xr - xl)
+            # (an empty span runs the loops below zero times: no early exit needed)
+            dzdx = (span_zr[s] - span_zl[s]) * span_inv_width[s]
             face = poly_face[span_poly[s]]
             if want_coverage:
                 for i in range(i0, i1):
@@ -250,9 +250,46 @@ def _scan_band(
                     out_face[j, i] = face
                 if want_normal:
                     _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
+            else:
+                _write_background(
+                    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face,
+                    want_depth, want_normal, want_ids,
+                )  # fmt: skip
 
         # 6. step the active edges to the next line; drop those that end here
         n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _write_background(
+    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face, want_depth,
+    want_normal, want_ids,
+):  # fmt: skip
+    """Pixel (i, j) sees nothing: background colour, depth 0, normal 0, ids -1."""
+    out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = background[0], background[1], background[2]
+    if want_depth:
+        out_depth[j, i] = 0.0
+    if want_ids:
+        out_object[j, i] = -1
+        out_face[j, i] = -1
+    if want_normal:
+        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _record_span(
+    k, p, left, right, act_x, act_z, act_a, span_poly, span_xl, span_xr, span_inv_width,
+    span_zl, span_zr, span_al, span_ar,
+):  # fmt: skip
+    """Span ``k`` of polygon ``p``, between active slots ``left`` and ``right``."""
+    span_poly[k] = p
+    span_xl[k], span_xr[k] = act_x[left], act_x[right]
+    width_x = act_x[right] - act_x[left]
+    span_inv_width[k] = 1.0 / width_x if width_x > 0.0 else 0.0
+    span_zl[k], span_zr[k] = act_z[left], act_z[right]
+    for q in range(act_a.shape[1]):
+        span_al[k, q] = act_a[left, q]
+        span_ar[k, q] = act_a[right, q]
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")

@@ -25,9 +25,12 @@ from .illumination import illuminate
 
 def shade_faces_and_corners(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
-    centroid, n_corner, eye, forward, perspective, lights,
+    centroid, n_corner, eye, forward, perspective, lights, *, flat=True, gouraud=True,
 ):  # fmt: skip
     """Colours of flat faces and of Gouraud corners, linear RGB.
+
+    ``flat`` / ``gouraud`` False (no such object in the scene) skip that part: its array is
+    returned empty, (0, 3), and nothing is evaluated or allocated for it.
 
     Returns
     -------
@@ -37,8 +40,10 @@ def shade_faces_and_corners(
         For the corners of kept Gouraud faces (zeros elsewhere).
     """
     n_faces = len(face_side)
-    face_rgb = np.zeros((n_faces, 3))
-    corner_rgb = np.zeros((len(corner_vertex), 3))
+    face_rgb = np.zeros((n_faces if flat else 0, 3))
+    corner_rgb = np.zeros((len(corner_vertex) if gouraud else 0, 3))
+    if not (flat or gouraud):
+        return face_rgb, corner_rgb
     args = (
         face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
         centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,

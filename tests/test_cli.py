@@ -86,3 +86,15 @@ def test_png_with_aovs_is_refused_before_rendering(tmp_path):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "--aov" in result.stderr
     assert not out.exists()
+
+
+def test_render_into_a_reused_frame_equals_a_fresh_render():
+    scene = scanline.load_scene(SPOTS)
+    options = scanline.RenderOptions(width_px=64, height_px=48, aovs=("depth", "normal", "object", "face"))
+    first = scanline.render(scene, options)
+    other = scanline.render(scanline.load_scene(SPHERES), options)  # different content, same buffers
+    again = scanline.render(scene, options, out=other)
+    assert again.rgb is other.rgb
+    np.testing.assert_array_equal(again.rgb, first.rgb)
+    for name in options.aovs:
+        np.testing.assert_array_equal(again.aovs[name], first.aovs[name])

@@ -33,7 +33,7 @@ from scanline.cull import cull_faces
 from scanline.edges import build_edge_table
 from scanline.illumination import build_light_table
 from scanline.prepare import prepare_scene
-from scanline.render import corner_attributes
+from scanline.pipeline import corner_attributes
 from scanline.shade import shade_faces_and_corners
 
 LD = np.longdouble

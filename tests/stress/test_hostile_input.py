@@ -240,7 +240,7 @@ def _check_time(start: float, file: Path) -> None:
 
 def _check_renders(scene: Scene) -> None:
     """A scene that loads renders (at most 32 x 32 here), with finite values in every pixel."""
-    from scanline.render import RenderOptions, render
+    from scanline.pipeline import RenderOptions, render
 
     options = RenderOptions(width_px=min(scene.camera.width_px, 32), height_px=min(scene.camera.height_px, 32))
     frame = render(scene, options)
@@ -500,7 +500,7 @@ def test_byte_mutations_of_mesh_files_load_or_are_rejected(workdir, mesh):
 # --- bombs: inputs built to exhaust memory or time are refused at once -------------------------
 
 CAMERA = "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n"
-BIG_SPHERE = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 512\n'
+BIG_SPHERE = '[[objects]]\nprimitive = "sphere"\nslices = 2048\nstacks = 1100\n'  # 2 252 800 faces: two pass the cap
 PLY_HEADER = (
     "ply\nformat {fmt} 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
     "property float z\nelement face {faces}\nproperty list {count} int vertex_indices\nend_header\n"
@@ -513,7 +513,7 @@ def _bomb(workdir: Path, name: str) -> Path:
     scene = folder / f"{name}.toml"
     if name == "primitive of 16M faces":
         scene.write_text(CAMERA + '[[objects]]\nprimitive = "sphere"\nslices = 4096\nstacks = 4096\n')
-    elif name == "two 512 x 512 spheres":
+    elif name == "two 2048 x 1100 spheres":
         scene.write_text(CAMERA + BIG_SPHERE * 2)
     elif name == "image of 2^28 pixels":
         scene.write_text(CAMERA.replace("[camera]\n", "[camera]\nwidth = 16384\nheight = 16384\n"))
@@ -538,7 +538,7 @@ def _bomb(workdir: Path, name: str) -> Path:
 
 
 BOMBS = [
-    "primitive of 16M faces", "two 512 x 512 spheres", "image of 2^28 pixels",
+    "primitive of 16M faces", "two 2048 x 1100 spheres", "image of 2^28 pixels",
     "sparse 4 GiB scene file", "arrays nested 10^5 deep", "sparse 4 GiB mesh file",
     "PLY header claiming 2^40 faces", "PLY list of 2^32-1 indices",
 ]  # fmt: skip
