@@ -323,9 +323,10 @@ def _scanline_timer(
 ):
     """A callable that renders once and returns its time (ms).
 
-    ``cpu=False``: the renderer's own wall-clock total. ``cpu=True``: the process' CPU time
-    around the call (for one-thread renders: the work itself, which time spent descheduled
-    by other processes on a shared machine does not inflate).
+    ``cpu=False``: the renderer's own wall-clock total. ``cpu=True``: the calling thread's CPU
+    time around the call (for one-thread renders, which run on the calling thread: the work
+    itself, not inflated by time spent descheduled on a shared machine, nor by idle worker
+    threads of earlier parallel work spinning in the same process).
     """
     import scanline
 
@@ -336,9 +337,9 @@ def _scanline_timer(
         return scanline.render(scene, options).timings_ms["total"]
 
     def cpu_time() -> float:
-        t0 = time.process_time()
+        t0 = time.thread_time()
         scanline.render(scene, options)
-        return (time.process_time() - t0) * 1e3
+        return (time.thread_time() - t0) * 1e3
 
     return cpu_time if cpu else wall
 
