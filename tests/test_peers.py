@@ -6,8 +6,10 @@ work. The peers are optional (``make bench`` installs them, ``make test`` does n
 test here skips when moderngl or a headless EGL context (llvmpipe), or Mitsuba's
 ``llvm_ad_rgb`` variant (the Mitsuba peer), is missing.
 
-Tolerance model: llvmpipe computes in float32, ours in float64; analytic values are checked to
-1e-3 absolute (the issue's bound), equalities between techniques to 1e-5.
+Tolerance model (max abs, linear RGB): llvmpipe computes in float32, ours in float64;
+analytic values are checked to 1e-3 (the issue's bound), equalities between techniques to
+1e-5; llvmpipe against the scanline renderer on triangle meshes to 1e-4 on all but 0.2% of
+the pixels (samples within float32 of an edge or of a hard light boundary may flip).
 """
 
 from __future__ import annotations
@@ -128,10 +130,7 @@ def test_a_quad_in_the_top_left_quadrant_appears_top_left(gl_available, projecti
 
 
 def test_gouraud_equals_flat_on_a_planar_face_under_a_directional_light(gl_available):
-    images = [
-        _render(_scene(_QUAD.format(divisions=4, shading=shading) + _SUN_60))
-        for shading in ("flat", "gouraud")
-    ]
+    images = [_render(_scene(_QUAD.format(divisions=4, shading=shading) + _SUN_60)) for shading in ("flat", "gouraud")]
     assert np.count_nonzero(images[0][..., 0]) > 500
     np.testing.assert_allclose(images[1], images[0], atol=1e-5)
 
@@ -327,5 +326,11 @@ def test_llvmpipe_matches_the_scanline_renderer_on_triangles_under_every_light(
     ours = scanline.render(scene).rgb
     peer = _render(scene)
     error = np.abs(peer - ours).max(axis=-1)
-    assert np.mean(error > 1e-4) <= 0.002, f"max {error.max():.3g}"
-    assert np.median(error) < 1e-6
+    if np.mean(error > 1e-4) > 0.002 or np.median(error) >= 1e-6:
+        # the evidence: both images and the difference, linear float32
+        for name, image in (("scanline", ours), ("llvmpipe", peer), ("difference", error)):
+            np.save(tmp_path / f"{name}.npy", image)
+        pytest.fail(
+            f"{np.mean(error > 1e-4):.2%} of pixels differ by more than 1e-4 (max "
+            f"{error.max():.3g}, median {np.median(error):.3g}); images in {tmp_path}"
+        )
