@@ -45,7 +45,8 @@ class EdgeTable:
         Attributes at the centre of ``first_line`` and their increments per scanline.
     line_start : (H + 1,) int64, line_edge : (K,) int64
         The Y-bucket: edges entering scanline ``j`` (started there, or re-seeded at a band
-        start) are ``line_edge[line_start[j]:line_start[j + 1]]``.
+        start) are ``line_edge[line_start[j]:line_start[j + 1]]``, sorted by the x at which
+        they enter.
     band_height : int
     """
 
@@ -132,6 +133,16 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
             j = band * band_height
             line_edge[fill[j]] = k
             fill[j] += 1
+    # each bucket sorted by the x its edges enter at, so the scan merges them in one pass
+    for j in range(height):
+        b0, b1 = count[j], count[j + 1]
+        if b1 - b0 > 1:
+            bucket = line_edge[b0:b1]
+            x_enter = np.empty(b1 - b0)
+            for k in range(b1 - b0):
+                e = bucket[k]
+                x_enter[k] = x0[e] + (j - first[e]) * dx[e]
+            line_edge[b0:b1] = bucket[np.argsort(x_enter, kind="mergesort")]
     return (
         poly[:n].copy(), first[:n].copy(), last[:n].copy(), x0[:n].copy(), z0[:n].copy(),
         dx[:n].copy(), dz[:n].copy(), a0[:n].copy(), da[:n].copy(), count, line_edge,

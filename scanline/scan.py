@@ -119,6 +119,10 @@ def _scan_band(
     act_x = np.empty(capacity)
     act_z = np.empty(capacity)
     act_a = np.empty((capacity, n_attr))
+    tmp_edge = np.empty(capacity, np.int64)  # scratch for merging entering edges in
+    tmp_x = np.empty(capacity)
+    tmp_z = np.empty(capacity)
+    tmp_a = np.empty((capacity, n_attr))
     n_active = 0
     # spans of the current line
     span_cap = capacity // 2 + 1
@@ -137,23 +141,42 @@ def _scan_band(
     want_normal = out_normal.shape[0] > 0
     want_ids = out_object.shape[0] > 0
     want_coverage = out_coverage.shape[0] > 0
+    bg_r, bg_g, bg_b = background[0], background[1], background[2]
+    # the view as scalars, once: an array handed to an inlined helper inside the pixel loop
+    # costs reference counting per pixel (10x on a Gouraud frame)
+    perspective = view[_PERSPECTIVE] != 0.0
+    two_over_width, two_over_height = 2.0 / view[_WIDTH], 2.0 / view[_HEIGHT]
+    inv_x_scale, inv_y_scale = view[_INV_X_SCALE], view[_INV_Y_SCALE]
+    w00, w01, w02, w03 = view[0], view[1], view[2], view[3]
+    w10, w11, w12, w13 = view[4], view[5], view[6], view[7]
+    w20, w21, w22, w23 = view[8], view[9], view[10], view[11]
+    ex, ey, ez = view[_EYE], view[_EYE + 1], view[_EYE + 2]
+    fx, fy, fz = view[_FORWARD], view[_FORWARD + 1], view[_FORWARD + 2]
+    c00, c01, c02 = camera_from_world[0, 0], camera_from_world[0, 1], camera_from_world[0, 2]
+    c10, c11, c12 = camera_from_world[1, 0], camera_from_world[1, 1], camera_from_world[1, 2]
+    c20, c21, c22 = camera_from_world[2, 0], camera_from_world[2, 1], camera_from_world[2, 2]
 
     for j in range(line_begin, line_end):
         # 1. add the edges entering this line, seeded from their exact start values
+        n_old = n_active
         n_active = enter_edges(
             j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
             act_edge, act_x, act_z, act_a, n_active,
         )  # fmt: skip
         if n_active == 0:
-            for i in range(width):
-                _write_background(
-                    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face,
-                    want_depth, want_normal, want_ids,
-                )  # fmt: skip
+            # nothing on this line: background colour, depth 0, normal 0, ids -1
+            out_rgb[j, :, 0], out_rgb[j, :, 1], out_rgb[j, :, 2] = bg_r, bg_g, bg_b
+            if want_depth:
+                out_depth[j, :] = 0.0
+            if want_ids:
+                out_object[j, :] = -1
+                out_face[j, :] = -1
+            if want_normal:
+                out_normal[j, :, :] = 0.0
             continue
 
         # 2. keep the list sorted by x (insertion sort: one pass when nothing crossed)
-        sort_active(act_edge, act_x, act_z, act_a, n_active)
+        sort_active(act_edge, act_x, act_z, act_a, n_old, n_active, tmp_edge, tmp_x, tmp_z, tmp_a)
 
         # 3. pair each polygon's crossings into spans (even-odd rule)
         n_spans = 0
@@ -161,11 +184,15 @@ def _scan_band(
             p = e_poly[act_edge[a]]
             o = open_slot[p]
             open_slot[p] = a if o < 0 else -1
-            if o >= 0:
-                _record_span(
-                    n_spans, p, o, a, act_x, act_z, act_a, span_poly, span_xl, span_xr,
-                    span_inv_width, span_zl, span_zr, span_al, span_ar,
-                )  # fmt: skip
+            if o >= 0:  # the span of polygon p between active slots o and a
+                span_poly[n_spans] = p
+                span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
+                width_x = act_x[a] - act_x[o]
+                span_inv_width[n_spans] = 1.0 / width_x if width_x > 0.0 else 0.0
+                span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
+                for q in range(n_attr):
+                    span_al[n_spans, q] = act_a[o, q]
+                    span_ar[n_spans, q] = act_a[a, q]
                 n_spans += 1
         for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
             open_slot[e_poly[act_edge[a]]] = -1
@@ -199,7 +226,6 @@ def _scan_band(
                     line_span[i] = s
 
         # 5. shade every visible pixel once
-        perspective = view[_PERSPECTIVE] != 0.0
         # (no `continue` in the per-pixel loops: an early exit makes Numba keep reference
         # counting of the kernel's arrays inside the loop)
         for i in range(width):
@@ -235,8 +261,22 @@ def _scan_band(
                     if length2 > 0.0:
                         inv = 1.0 / math.sqrt(length2)
                         nx, ny, nz = nx * inv, ny * inv, nz * inv
-                    px, py, pz = _surface_point(i, j, depth, view)
-                    vx, vy, vz = _to_viewer(px, py, pz, view)
+                    # the pixel's surface point, from its raster position and depth
+                    w = depth if perspective else 1.0
+                    cx = ((i + 0.5) * two_over_width - 1.0) * w * inv_x_scale
+                    cy = (1.0 - (j + 0.5) * two_over_height) * w * inv_y_scale
+                    cz = -depth
+                    px = w00 * cx + w01 * cy + w02 * cz + w03
+                    py = w10 * cx + w11 * cy + w12 * cz + w13
+                    pz = w20 * cx + w21 * cy + w22 * cz + w23
+                    # the unit direction to the viewer
+                    vx, vy, vz = -fx, -fy, -fz
+                    if perspective:
+                        dx, dy, dz = ex - px, ey - py, ez - pz
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 > 0.0:
+                            inv = 1.0 / math.sqrt(d2)
+                            vx, vy, vz = dx * inv, dy * inv, dz * inv
                     r, g, b = illuminate(
                         px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction,
                         intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
@@ -249,47 +289,26 @@ def _scan_band(
                     out_object[j, i] = obj
                     out_face[j, i] = face
                 if want_normal:
-                    _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world)
+                    # the shading normal in camera space
+                    vnx = c00 * nx + c01 * ny + c02 * nz
+                    vny = c10 * nx + c11 * ny + c12 * nz
+                    vnz = c20 * nx + c21 * ny + c22 * nz
+                    length2 = vnx * vnx + vny * vny + vnz * vnz
+                    inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
+                    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx * inv, vny * inv, vnz * inv
             else:
-                _write_background(
-                    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face,
-                    want_depth, want_normal, want_ids,
-                )  # fmt: skip
+                # nothing seen: background colour, depth 0, normal 0, ids -1
+                out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = bg_r, bg_g, bg_b
+                if want_depth:
+                    out_depth[j, i] = 0.0
+                if want_ids:
+                    out_object[j, i] = -1
+                    out_face[j, i] = -1
+                if want_normal:
+                    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
 
         # 6. step the active edges to the next line; drop those that end here
         n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _write_background(
-    j, i, background, out_rgb, out_depth, out_normal, out_object, out_face, want_depth,
-    want_normal, want_ids,
-):  # fmt: skip
-    """Pixel (i, j) sees nothing: background colour, depth 0, normal 0, ids -1."""
-    out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = background[0], background[1], background[2]
-    if want_depth:
-        out_depth[j, i] = 0.0
-    if want_ids:
-        out_object[j, i] = -1
-        out_face[j, i] = -1
-    if want_normal:
-        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _record_span(
-    k, p, left, right, act_x, act_z, act_a, span_poly, span_xl, span_xr, span_inv_width,
-    span_zl, span_zr, span_al, span_ar,
-):  # fmt: skip
-    """Span ``k`` of polygon ``p``, between active slots ``left`` and ``right``."""
-    span_poly[k] = p
-    span_xl[k], span_xr[k] = act_x[left], act_x[right]
-    width_x = act_x[right] - act_x[left]
-    span_inv_width[k] = 1.0 / width_x if width_x > 0.0 else 0.0
-    span_zl[k], span_zr[k] = act_z[left], act_z[right]
-    for q in range(act_a.shape[1]):
-        span_al[k, q] = act_a[left, q]
-        span_ar[k, q] = act_a[right, q]
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -315,25 +334,54 @@ def enter_edges(
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def sort_active(act_edge, act_x, act_z, act_a, n_active):
-    """Insertion sort of the active list by x: one pass when coherence holds."""
+def _insertion_sort(act_edge, act_x, act_z, act_a, begin, end):
+    """Insertion sort of slots [begin, end) by x: one pass when they are already in order."""
     n_attr = act_a.shape[1]
-    for a in range(1, n_active):
-        if act_x[a] >= act_x[a - 1]:
-            continue
-        e, x, z = act_edge[a], act_x[a], act_z[a]
-        b = a
-        while b > 0 and act_x[b - 1] > x:
-            b -= 1
-        # rotate slots b..a right by one, attributes included
-        for q in range(n_attr):
-            value = act_a[a, q]
+    for a in range(begin + 1, end):
+        if act_x[a] < act_x[a - 1]:
+            e, x, z = act_edge[a], act_x[a], act_z[a]
+            b = a
+            while b > begin and act_x[b - 1] > x:
+                b -= 1
+            # rotate slots b..a right by one, attributes included
+            for q in range(n_attr):
+                value = act_a[a, q]
+                for c in range(a, b, -1):
+                    act_a[c, q] = act_a[c - 1, q]
+                act_a[b, q] = value
             for c in range(a, b, -1):
-                act_a[c, q] = act_a[c - 1, q]
-            act_a[b, q] = value
-        for c in range(a, b, -1):
-            act_edge[c], act_x[c], act_z[c] = act_edge[c - 1], act_x[c - 1], act_z[c - 1]
-        act_edge[b], act_x[b], act_z[b] = e, x, z
+                act_edge[c], act_x[c], act_z[c] = act_edge[c - 1], act_x[c - 1], act_z[c - 1]
+            act_edge[b], act_x[b], act_z[b] = e, x, z
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def sort_active(act_edge, act_x, act_z, act_a, n_old, n_active, tmp_edge, tmp_x, tmp_z, tmp_a):
+    """Sort the active list by x after edges ``n_old:n_active`` entered.
+
+    The edges carried over from the last line are nearly sorted (coherence: only crossing
+    edges move), so they get an insertion sort; the entering ones arrive sorted from their
+    bucket; the two runs are then merged through the ``tmp_*`` scratch arrays. Cost: one pass
+    plus the crossings, instead of moving every entering edge past the whole list.
+    """
+    _insertion_sort(act_edge, act_x, act_z, act_a, 0, n_old)
+    _insertion_sort(act_edge, act_x, act_z, act_a, n_old, n_active)
+    if 0 < n_old < n_active and act_x[n_old] < act_x[n_old - 1]:
+        n_attr = act_a.shape[1]
+        a, b = 0, n_old
+        for k in range(n_active):
+            take_old = b >= n_active or (a < n_old and act_x[a] <= act_x[b])
+            src = a if take_old else b
+            tmp_edge[k], tmp_x[k], tmp_z[k] = act_edge[src], act_x[src], act_z[src]
+            for q in range(n_attr):
+                tmp_a[k, q] = act_a[src, q]
+            if take_old:
+                a += 1
+            else:
+                b += 1
+        for k in range(n_active):
+            act_edge[k], act_x[k], act_z[k] = tmp_edge[k], tmp_x[k], tmp_z[k]
+            for q in range(n_attr):
+                act_a[k, q] = tmp_a[k, q]
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -355,41 +403,3 @@ def advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n
             act_a[kept, q] = act_a[a, q] + e_da[e, q]
         kept += 1
     return kept
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _surface_point(i, j, depth, view):
-    """World-space point seen through the centre of pixel (i, j) at camera depth ``depth``."""
-    x_ndc = 2.0 * (i + 0.5) / view[_WIDTH] - 1.0
-    y_ndc = 1.0 - 2.0 * (j + 0.5) / view[_HEIGHT]
-    w = depth if view[_PERSPECTIVE] != 0.0 else 1.0
-    cx, cy, cz = x_ndc * w * view[_INV_X_SCALE], y_ndc * w * view[_INV_Y_SCALE], -depth
-    px = view[0] * cx + view[1] * cy + view[2] * cz + view[3]
-    py = view[4] * cx + view[5] * cy + view[6] * cz + view[7]
-    pz = view[8] * cx + view[9] * cy + view[10] * cz + view[11]
-    return px, py, pz
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _to_viewer(px, py, pz, view):
-    """Unit direction from a world point to the viewer."""
-    if view[_PERSPECTIVE] == 0.0:
-        return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
-    vx, vy, vz = view[_EYE] - px, view[_EYE + 1] - py, view[_EYE + 2] - pz
-    v2 = vx * vx + vy * vy + vz * vz
-    if v2 == 0.0:
-        return -view[_FORWARD], -view[_FORWARD + 1], -view[_FORWARD + 2]
-    inv = 1.0 / math.sqrt(v2)
-    return vx * inv, vy * inv, vz * inv
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _write_view_normal(out_normal, j, i, nx, ny, nz, camera_from_world):
-    m = camera_from_world
-    vnx = m[0, 0] * nx + m[0, 1] * ny + m[0, 2] * nz
-    vny = m[1, 0] * nx + m[1, 1] * ny + m[1, 2] * nz
-    vnz = m[2, 0] * nx + m[2, 1] * ny + m[2, 2] * nz
-    length = math.sqrt(vnx * vnx + vny * vny + vnz * vnz)
-    if length > 0.0:
-        vnx, vny, vnz = vnx / length, vny / length, vnz / length
-    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx, vny, vnz

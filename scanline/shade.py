@@ -79,13 +79,14 @@ def _shade_range(
         kind_of, position, direction, intensity, attenuation, exponent, cos_cutoff, flaps,
         ambient, object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
     ) = lights  # once, outside the loops (see illuminate)
+    ex, ey, ez, fx, fy, fz = eye[0], eye[1], eye[2], forward[0], forward[1], forward[2]
     for f in range(f0, f1):
         side = face_side[f]
         obj = face_object[f]
         technique = object_shading[obj] if side != 0 else -1  # -1: dropped face, nothing to do
         if technique == 0:
             px, py, pz = centroid[f, 0], centroid[f, 1], centroid[f, 2]
-            vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
+            vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
             r, g, b = illuminate(
                 px, py, pz, side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
                 vx, vy, vz, obj, kind_of, position, direction, intensity, attenuation, exponent,
@@ -97,7 +98,7 @@ def _shade_range(
             for c in range(face_start[f], face_start[f + 1]):
                 v = corner_vertex[c]
                 px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
-                vx, vy, vz = _to_viewer(px, py, pz, eye, forward, perspective)
+                vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
                 r, g, b = illuminate(
                     px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1],
                     side * n_corner[c, 2], vx, vy, vz, obj, kind_of, position, direction,
@@ -108,12 +109,16 @@ def _shade_range(
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _to_viewer(px, py, pz, eye, forward, perspective):
-    """Unit direction from a world point to the viewer."""
-    if not perspective:
-        return -forward[0], -forward[1], -forward[2]
-    vx, vy, vz = eye[0] - px, eye[1] - py, eye[2] - pz
-    length = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if length == 0.0:
-        return -forward[0], -forward[1], -forward[2]
-    return vx / length, vy / length, vz / length
+def _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective):
+    """Unit direction from a world point to the viewer at (ex, ey, ez) looking along f.
+
+    (Scalars only: an array handed to an inlined helper in a loop costs reference counting.)
+    """
+    vx, vy, vz = -fx, -fy, -fz
+    if perspective:
+        dx, dy, dz = ex - px, ey - py, ez - pz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 > 0.0:
+            inv = 1.0 / math.sqrt(d2)
+            vx, vy, vz = dx * inv, dy * inv, dz * inv
+    return vx, vy, vz

@@ -98,13 +98,15 @@ def test_active_edge_list_is_sorted_and_exact_after_every_update(band_height):
     cap = len(edges.line_edge)
     act_edge, act_x, act_z = np.empty(cap, np.int64), np.empty(cap), np.empty(cap)
     act_a = np.empty((cap, edges.a0.shape[1]))
+    tmp = (np.empty(cap, np.int64), np.empty(cap), np.empty(cap), np.empty_like(act_a))
     crossings_seen = 0
     for band_start in range(0, view.height_px, band_height):
         n = 0
         for j in range(band_start, min(view.height_px, band_start + band_height)):
+            n_old = n
             n = enter_edges(j, edges.line_start, edges.line_edge, edges.first_line, edges.x0, edges.z0,
                             edges.dx, edges.dz, edges.a0, edges.da, act_edge, act_x, act_z, act_a, n)  # fmt: skip
-            sort_active(act_edge, act_x, act_z, act_a, n)
+            sort_active(act_edge, act_x, act_z, act_a, n_old, n, *tmp)
             # sorted by x, and holding exactly the edges active on this line
             assert np.all(np.diff(act_x[:n]) >= 0.0)
             expected = np.flatnonzero((edges.first_line <= j) & (edges.last_line >= j))
