@@ -121,7 +121,7 @@ def _clip_polygon(k, src, dst, n, near, width, height):
     return m
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def _flat_in_raster(src, n):
     """True when every raster vertex lies within ``FLAT_PX`` of one line: a zero-area face.
 
@@ -144,13 +144,15 @@ def _flat_in_raster(src, n):
     return width <= FLAT_PX * math.sqrt(far_d2)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def _clip_face(
     f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
     x_scale, y_scale, perspective, near, width, height,
 ):  # fmt: skip
-    """Clip face ``f``; returns its vertex count (0 when dropped) and whether the result is in
-    ``buf_b`` (True) or ``buf_a`` (False)."""
+    """Clip face ``f`` (the slow path: it crosses the near plane or an image border).
+
+    Returns its vertex count, 0 when nothing is left; the vertices are left in ``buf_a``.
+    """
     s, e = face_start[f], face_start[f + 1]
     n = e - s
     # to camera space: (x, y, depth)
@@ -166,7 +168,7 @@ def _clip_face(
         if buf_a[c, 2] < near:
             behind += 1
     if behind == n:
-        return 0, False  # wholly on the near plane's wrong side
+        return 0  # wholly on the near plane's wrong side
     src, dst = buf_a, buf_b
     flipped = False
     if behind > 0:
@@ -174,7 +176,7 @@ def _clip_face(
         src, dst = dst, src
         flipped = not flipped
         if n < 3:
-            return 0, flipped
+            return 0
     # to raster space: (x, y, depth key)
     outside_all = 15
     needs_clip = 0
@@ -190,17 +192,19 @@ def _clip_face(
         outside_all &= outside
         needs_clip |= outside
     if outside_all != 0:
-        return 0, flipped  # wholly off one side of the image
+        return 0  # wholly off one side of the image
     for k in range(1, N_PLANES):
         if (needs_clip >> (k - 1)) & 1:
             n = _clip_polygon(k, src, dst, n, near, width, height)
             src, dst = dst, src
             flipped = not flipped
             if n < 3:
-                return 0, flipped
-    if _flat_in_raster(src, n):
-        return 0, flipped
-    return n, flipped
+                return 0
+    if flipped:
+        for c in range(n):
+            for q in range(src.shape[1]):
+                buf_a[c, q] = src[c, q]
+    return n
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -224,20 +228,41 @@ def _clip_and_project(
     n_polys = 0
     n_out = 0
     poly_start[0] = 0
-    # (no `continue` in this loop: an early exit keeps Numba's reference counting of the
-    # arrays inside it)
+    # (no `continue` and no array-taking inlined helper in this loop: either keeps Numba's
+    # reference counting of the arrays inside it, per face)
     for f in range(n_faces):
         n = 0
         if face_side[f] != 0:
-            n, flipped = _clip_face(
-                f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
-                x_scale, y_scale, perspective, near, width, height,
-            )  # fmt: skip
+            s, e = face_start[f], face_start[f + 1]
+            n = e - s
+            # fast path: a face wholly in front of the near plane and inside the image needs no
+            # clipper, only the projection (nearly every face of a scene)
+            inside = True
+            for c in range(n):
+                v = corner_vertex[s + c]
+                px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+                x = m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3]
+                y = m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3]
+                depth = -(m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3])
+                w = depth if perspective else 1.0
+                xr = (x_scale * x / w + 1.0) * 0.5 * width
+                yr = (1.0 - y_scale * y / w) * 0.5 * height
+                inside = inside and depth >= near and 0.0 <= xr <= width and 0.0 <= yr <= height
+                buf_a[c, 0], buf_a[c, 1] = xr, yr
+                buf_a[c, 2] = -1.0 / depth if perspective else depth
+                for k in range(n_attr):
+                    buf_a[c, 3 + k] = corner_attr[s + c, k]
+            if not inside:
+                n = _clip_face(
+                    f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
+                    x_scale, y_scale, perspective, near, width, height,
+                )  # fmt: skip
+            if n >= 3 and _flat_in_raster(buf_a, n):
+                n = 0
         if n >= 3:
-            src = buf_b if flipped else buf_a
             for c in range(n):
                 for q in range(3 + n_attr):
-                    out[n_out + c, q] = src[c, q]
+                    out[n_out + c, q] = buf_a[c, q]
             n_out += n
             poly_face[n_polys] = f
             n_polys += 1
