@@ -12,6 +12,13 @@ starts without loading Numba and pydantic until a command needs them.
 from __future__ import annotations
 
 import importlib
+import os
+
+# Idle OpenMP workers sleep instead of spinning: on a small machine a spinning worker takes
+# the core the next serial stage (or another process) needs, and a worker parked by the OS
+# made a 400 x 400 frame wait 8 ms for it. Set before Numba loads libgomp; a user's own
+# setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 _EXPORTS = {
     "InputError": ".errors",
