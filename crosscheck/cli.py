@@ -103,7 +103,9 @@ def cmd_report(args) -> int:
         cache = Path(tempfile.mkdtemp(prefix="crosscheck-refs-"))
     ev = report.evaluate(paths, quick=args.quick, cache=cache, progress=not args.quiet)
     written = report.write_report(ev, out)
-    claims = report.settle_claims(ev)
+    from .measured import load_measured
+
+    claims = report.settle_claims(ev, measured=load_measured(Path(".")))
     for c in claims:
         if c["verdict"] != "not yet testable":
             print(f"claim {c['id']}: {c['verdict']}")

@@ -471,8 +471,15 @@ def _pick(rows, sid, technique, reference) -> Row | None:
     return None
 
 
-def settle_claims(ev: Evaluation) -> list[dict]:
-    """The ten claims with what was measured and a verdict (see the module constants)."""
+def settle_claims(ev: Evaluation, *, measured: dict | None = None) -> list[dict]:
+    """The ten claims with what was measured and a verdict (see the module constants).
+
+    ``measured`` holds the results on disk (:func:`crosscheck.measured.load_measured`): claim
+    7 is settled from the drift study of issue 5 when it is there.
+    """
+    from .measured import claim_7
+
+    drift = claim_7(measured) if measured else None
     out = []
     out.append(_claim_1(ev))
     out.append(_claim_2(ev))
@@ -480,7 +487,8 @@ def settle_claims(ev: Evaluation) -> list[dict]:
     for i in (4, 5):
         out.append(_not_yet(i))
     out.append(_claim_6(ev))
-    for i in (7, 8, 9, 10):
+    out.append(drift or _not_yet(7))
+    for i in (8, 9, 10):
         out.append(_not_yet(i))
     return sorted(out, key=lambda c: c["id"])
 
@@ -871,8 +879,11 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     out_dir = Path(out_dir)
     images = out_dir / "images"
     images.mkdir(parents=True, exist_ok=True)
+    from .measured import benchmarks_markdown, load_measured, measured_html, stability_markdown
+
     env = environment()
-    claims = settle_claims(ev)
+    measured = load_measured(Path("."))
+    claims = settle_claims(ev, measured=measured)
     links: dict[int, dict[str, str]] = {}
     written: set[str] = set()
     for i, r in enumerate(ev.rows):
@@ -892,8 +903,12 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
         "json": out_dir / "metrics.json",
     }
     _atomic_write(paths["json"], json.dumps(metrics_json(ev, claims, env), indent=1).encode())
-    _atomic_write(paths["markdown"], summary_markdown(ev, claims, env).encode())
-    _atomic_write(paths["html"], index_html(ev, claims, env, links).encode())
+    markdown = summary_markdown(ev, claims, env)
+    extra_md = "\n" + stability_markdown(measured) + "\n" + benchmarks_markdown(measured)
+    _atomic_write(paths["markdown"], (markdown + extra_md).encode())
+    page = index_html(ev, claims, env, links)
+    page = page.replace("<h2>Environment</h2>", measured_html(measured) + "<h2>Environment</h2>", 1)
+    _atomic_write(paths["html"], page.encode())
     return paths
 
 
