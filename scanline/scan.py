@@ -59,21 +59,15 @@ def scan_bands(
     ``normal_slot`` is the attribute column of the interpolated normal of Gouraud polygons
     (-1 when not carried).
     """
-    height, width = out_rgb.shape[0], out_rgb.shape[1]
-    n_bands = (height + band_height - 1) // band_height
+    n_bands = (out_rgb.shape[0] + band_height - 1) // band_height
     n_workers = min(n_threads, n_bands)
     for worker in nb.prange(n_workers):
-        # each worker takes every n_workers-th band; its open-crossing table is reused from
-        # band to band since every line closes all the crossings it opens
-        open_slot = np.full(n_polys, -1, np.int64)
-        for band in range(worker, n_bands, n_workers):
-            _scan_band(
-                open_slot, band * band_height, min(height, (band + 1) * band_height),
-                e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
-                line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
-                lights, view, camera_from_world, normal_slot, background,
-                out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
-            )  # fmt: skip
+        _scan_worker(
+            worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
+            line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
+            object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+            background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -84,21 +78,37 @@ def scan_bands_serial(
     out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
 ):  # fmt: skip
     """:func:`scan_bands` on the calling thread alone (small images: no thread wake-up)."""
-    height, width = out_rgb.shape[0], out_rgb.shape[1]
-    n_bands = (height + band_height - 1) // band_height
+    n_bands = (out_rgb.shape[0] + band_height - 1) // band_height
     n_workers = min(n_threads, n_bands)
     for worker in range(n_workers):
-        # each worker takes every n_workers-th band; its open-crossing table is reused from
-        # band to band since every line closes all the crossings it opens
-        open_slot = np.full(n_polys, -1, np.int64)
-        for band in range(worker, n_bands, n_workers):
-            _scan_band(
-                open_slot, band * band_height, min(height, (band + 1) * band_height),
-                e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
-                line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
-                lights, view, camera_from_world, normal_slot, background,
-                out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
-            )  # fmt: skip
+        _scan_worker(
+            worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
+            line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
+            object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+            background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
+        )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _scan_worker(
+    worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
+    line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
+    object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
+    background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
+):  # fmt: skip
+    """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
+    height, width = out_rgb.shape[0], out_rgb.shape[1]
+    n_bands = (height + band_height - 1) // band_height
+    # the open-crossing table is reused from band to band: every line closes all it opens
+    open_slot = np.full(n_polys, -1, np.int64)
+    for band in range(worker, n_bands, n_workers):
+        _scan_band(
+            open_slot, band * band_height, min(height, (band + 1) * band_height),
+            e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
+            line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
+            lights, view, camera_from_world, normal_slot, background,
+            out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
