@@ -84,11 +84,13 @@ def stability_markdown(measured: dict) -> str:
     else:
         out += [
             f"From `benchmarks/stability.py`, {stability.get('created', '?')}. Targets: x within "
-            f"{stability['targets']['x_px']:g} px, depth and colour within {stability['targets']['relative']:g} relative.",
+            f"{stability['targets']['x_px']:g} px, depth and colour within "
+            f"{stability['targets']['relative']:g} relative.",
             "",
             "### Incremental drift: maximum error against height",
             "",
-            "| height | bands | shading | kernel depth (rel) | kernel colour (rel) | kernel normal (abs) | coverage mismatches | float64 replica x (px) | float32 replica x (px) | float32 replica depth (rel) |",
+            "| height | bands | shading | kernel depth (rel) | kernel colour (rel) | kernel normal (abs) "
+            "| coverage mismatches | float64 replica x (px) | float32 replica x (px) | float32 replica depth (rel) |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in stability["drift"]:
@@ -141,5 +143,6 @@ def measured_html(measured: dict) -> str:
         parts.append(f"<h2>{html.escape(title.lstrip('# '))}</h2><pre>{html.escape(text)}</pre>")
     for name, path in measured.get("plots", {}).items():
         data = base64.b64encode(Path(path).read_bytes()).decode()
-        parts.append(f'<figure><img alt="{name}" src="data:image/png;base64,{data}"><figcaption>{name}</figcaption></figure>')
+        image = f'<img alt="{name}" src="data:image/png;base64,{data}">'
+        parts.append(f"<figure>{image}<figcaption>{name}</figcaption></figure>")
     return "\n".join(parts)

@@ -32,8 +32,8 @@ from scanline.clip import clip_and_project
 from scanline.cull import cull_faces
 from scanline.edges import build_edge_table
 from scanline.illumination import build_light_table
-from scanline.prepare import prepare_scene
 from scanline.pipeline import corner_attributes
+from scanline.prepare import prepare_scene
 from scanline.shade import shade_faces_and_corners
 
 LD = np.longdouble
