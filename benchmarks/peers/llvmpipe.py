@@ -249,9 +249,7 @@ _POSITIONED = """    {{  // light {i}: {kind}
     }}
 """
 
-_SPOT_GAMMA = (
-    "        float cos_gamma = -dot(l, u_light_direction[{i}]);  // axis vs light->point\n"
-)
+_SPOT_GAMMA = "        float cos_gamma = -dot(l, u_light_direction[{i}]);  // axis vs light->point\n"
 _SPOT_CUTOFF = "        w = cos_gamma < u_light_cos_cutoff[{i}] ? 0.0 : w;  // Warn's cone\n"
 _SPOT_EXPONENT = "        w *= pow(max(cos_gamma, 0.0), u_light_exponent[{i}]);  // Phong spot\n"
 _SPOT_FLAPS = (
@@ -556,9 +554,7 @@ class LlvmpipeRenderer:
         if msaa not in MSAA_SAMPLES:
             raise ValueError(f"expected msaa in {MSAA_SAMPLES}, got {msaa}")
         if interpolation not in INTERPOLATIONS:
-            raise ValueError(
-                f"expected interpolation in {tuple(INTERPOLATIONS)}, got {interpolation!r}"
-            )
+            raise ValueError(f"expected interpolation in {tuple(INTERPOLATIONS)}, got {interpolation!r}")
         if shading is not None and shading not in SHADING_CODES:
             raise ValueError(f"expected shading in {tuple(SHADING_CODES)} or None, got {shading!r}")
         self.scene = scene
@@ -586,12 +582,8 @@ class LlvmpipeRenderer:
         # Compile one program per draw group: technique, and closed (culled) or two-sided
         self.programs = {}
         for technique, closed, _, _ in geometry.groups:
-            vertex, fragment = _shader_sources(
-                scene, self.view, technique, interpolation, two_sided=not closed
-            )
-            self.programs[technique, closed] = self.ctx.program(
-                vertex_shader=vertex, fragment_shader=fragment
-            )
+            vertex, fragment = _shader_sources(scene, self.view, technique, interpolation, two_sided=not closed)
+            self.programs[technique, closed] = self.ctx.program(vertex_shader=vertex, fragment_shader=fragment)
         setup["compile_s"], clock = _lap(clock)
 
         # Upload the vertex streams some program reads, the triangles, materials, uniforms
@@ -603,9 +595,7 @@ class LlvmpipeRenderer:
         for technique, closed, first, count in geometry.groups:
             program = self.programs[technique, closed]
             content = [
-                (self._buffers[name], "1i" if name == "in_object" else "3f", name)
-                for name in used
-                if name in program
+                (self._buffers[name], "1i" if name == "in_object" else "3f", name) for name in used if name in program
             ]
             vao = self.ctx.vertex_array(program, content, self._index, index_element_size=4)
             self._draws.append((vao, closed, 3 * first, 3 * count))
@@ -733,9 +723,7 @@ class LlvmpipeRenderer:
         put("u_clip_from_world", self.clip_from_world.T)
         put("u_eye_world", view.eye_world)
         put("u_forward_world", view.forward_world)
-        ambient = sum(
-            (lt.intensity for lt in self.scene.lights if lt.kind == "ambient"), np.zeros(3)
-        )
+        ambient = sum((lt.intensity for lt in self.scene.lights if lt.kind == "ambient"), np.zeros(3))
         put("u_ambient", ambient)
         if "u_materials" in program:
             program["u_materials"].value = 0
@@ -750,10 +738,7 @@ class LlvmpipeRenderer:
         put("u_light_exponent", [lt.exponent for lt in direct])
         put(
             "u_light_cos_cutoff",
-            [
-                math.cos(math.radians(lt.cutoff_deg)) if lt.cutoff_deg is not None else -2.0
-                for lt in direct
-            ],
+            [math.cos(math.radians(lt.cutoff_deg)) if lt.cutoff_deg is not None else -2.0 for lt in direct],
         )
         put("u_light_flaps_min", [np.clip(lt.flaps[:, 0], -_BIG, _BIG) for lt in direct])
         put("u_light_flaps_max", [np.clip(lt.flaps[:, 1], -_BIG, _BIG) for lt in direct])

@@ -147,9 +147,7 @@ class PyrenderRenderer:
         cam, view = scene.camera, self.view
         aspect = view.width_px / view.height_px
         if view.perspective:
-            return pyrender.PerspectiveCamera(
-                yfov=math.radians(cam.fov_deg), aspectRatio=aspect, znear=cam.near
-            )
+            return pyrender.PerspectiveCamera(yfov=math.radians(cam.fov_deg), aspectRatio=aspect, znear=cam.near)
         half = 0.5 * cam.view_height
         return pyrender.OrthographicCamera(xmag=half * aspect, ymag=half, znear=cam.near)
 
@@ -171,9 +169,7 @@ class PyrenderRenderer:
             node = pyrender.DirectionalLight(color=colour, intensity=strength)
         else:
             outer = math.radians(light.cutoff_deg) if light.cutoff_deg is not None else math.pi / 2
-            node = pyrender.SpotLight(
-                color=colour, intensity=strength, innerConeAngle=0.0, outerConeAngle=outer
-            )
+            node = pyrender.SpotLight(color=colour, intensity=strength, innerConeAngle=0.0, outerConeAngle=outer)
         self.pr_scene.add(node, pose=pose)
 
 
