@@ -72,7 +72,9 @@ def _convex_faces(prepared: PreparedScene) -> np.ndarray:
         q = _projected(prepared, int(f))
         d = np.roll(q, -1, axis=0) - q
         cross = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
-        convex[f] = bool(np.all(cross >= -1e-12 * np.abs(cross).max(initial=1.0)))
+        # convex when every turn goes the same way (the projection may reverse the winding)
+        tolerance = 1e-12 * np.abs(cross).max(initial=1.0)
+        convex[f] = bool(np.all(cross >= -tolerance) or np.all(cross <= tolerance))
     return convex
 
 

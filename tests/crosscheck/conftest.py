@@ -14,10 +14,7 @@ import pytest
 from crosscheck_testing import HERE, require_mitsuba
 
 #: Warnings of third-party code that the crosscheck tests tolerate (``filterwarnings = error``).
-TOLERATED_WARNINGS = (
-    # numba cannot cache the scan kernel (it closes over a global); a notice, not a fault
-    "ignore:Cannot cache compiled function:numba.core.errors.NumbaWarning",
-)
+TOLERATED_WARNINGS: tuple[str, ...] = ()  # none at present: the scan kernel caches now
 
 
 def pytest_collection_modifyitems(config, items):
