@@ -64,17 +64,27 @@ def _projected(prepared: PreparedScene, f: int) -> np.ndarray:
 
 
 def _convex_faces(prepared: PreparedScene) -> np.ndarray:
-    """True for faces whose consecutive edges all turn the same way (triangles always)."""
+    """True for faces whose consecutive edges all turn the same way (triangles always).
+
+    Vectorised over the faces of each corner count; the turn direction is read in the plane
+    of the coordinate axes the face's normal is closest to, so a projection that reverses
+    the winding still counts as convex.
+    """
     starts = prepared.face_start
     counts = np.diff(starts)
     convex = counts <= 3
-    for f in np.flatnonzero(~convex):
-        q = _projected(prepared, int(f))
-        d = np.roll(q, -1, axis=0) - q
-        cross = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
-        # convex when every turn goes the same way (the projection may reverse the winding)
-        tolerance = 1e-12 * np.abs(cross).max(initial=1.0)
-        convex[f] = bool(np.all(cross >= -tolerance) or np.all(cross <= tolerance))
+    for k in np.unique(counts[counts > 3]):
+        faces = np.flatnonzero(counts == k)
+        corners = starts[faces][:, None] + np.arange(k)
+        p = prepared.p_world[prepared.corner_vertex[corners]]  # (m, k, 3)
+        drop = np.argmax(np.abs(prepared.n_face_world[faces]), axis=1)
+        keep = np.array([[1, 2], [0, 2], [0, 1]])[drop]  # (m, 2): the two other axes
+        q = np.take_along_axis(p, keep[:, None, :], axis=2)  # (m, k, 2)
+        d = np.roll(q, -1, axis=1) - q
+        d_next = np.roll(d, -1, axis=1)
+        cross = d[..., 0] * d_next[..., 1] - d[..., 1] * d_next[..., 0]  # (m, k)
+        tolerance = 1e-12 * np.abs(cross).max(axis=1, initial=1.0)[:, None]
+        convex[faces] = np.all(cross >= -tolerance, axis=1) | np.all(cross <= tolerance, axis=1)
     return convex
 
 
