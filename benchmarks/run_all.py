@@ -53,14 +53,14 @@ def markdown(result: dict) -> str:
     if "peers" in result:
         p = result["peers"]
         out += ["## Peers: scanline vs Mesa llvmpipe (same scene, camera and model)", "",
-                "| scene | faces | size | shading | scanline (ms) | llvmpipe (ms) | ratio | PSNR vs llvmpipe (dB) |",
-                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+                "| scene | faces | size | shading | scanline (ms) | scanline, fresh buffers (ms) | llvmpipe (ms) | ratio | PSNR vs llvmpipe (dB) |",
+                "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for r in p["rows"]:
             llvm = f"{r['llvmpipe_ms']:.2f}" if "llvmpipe_ms" in r else "n/a"
             ratio = f"{r['ratio_scanline_over_llvmpipe']:.2f}" if "ratio_scanline_over_llvmpipe" in r else "n/a"
             ps = f"{r['psnr_db_vs_llvmpipe']:.1f}" if "psnr_db_vs_llvmpipe" in r else "n/a"
             out.append(
-                f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {llvm} | {ratio} | {ps} |"
+                f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {r.get('scanline_fresh_buffers_ms', float('nan')):.2f} | {llvm} | {ratio} | {ps} |"
             )
         out += ["", f"llvmpipe 4x MSAA: {p['msaa']}", f"Mitsuba (ms by spp): {p['mitsuba_ms_by_spp']}",
                 f"pyrender: {p['pyrender']}", ""]  # fmt: skip

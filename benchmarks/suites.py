@@ -2,9 +2,10 @@
 
 Every figure is a median of repeated runs after warm-up; every comparison is a ratio measured
 in the same run; peers run in processes of their own (``benchmarks.peers.run_peer``).
-The scanline renderer is timed in this process with its prepared geometry reused between
-frames (``render(..., prepared=...)``: the counterpart of a GPU peer's one-time upload);
-``total_with_prepare_ms`` is also reported.
+The scanline renderer is timed in this process in a frame loop, prepared geometry and output
+buffers reused (``render(..., prepared=..., out=...)``: the counterpart of a GPU peer's
+uploaded meshes and framebuffer); the time with fresh output buffers and with the prepare
+stage is reported beside it.
 """
 
 from __future__ import annotations
@@ -35,15 +36,28 @@ SPHERE_100K = ROOT / "benchmarks" / "scenes" / "sphere-100k.toml"
 
 
 def time_scanline(scene, options, *, repeats: int, warmup: int = 3) -> dict:
-    """Median per-frame time of the scanline renderer, prepared geometry reused."""
+    """Median per-frame time of the scanline renderer in a frame loop.
+
+    Prepared geometry and the output buffers are reused between frames
+    (``render(..., prepared=..., out=...)``), as a GPU peer keeps its uploaded meshes, its
+    framebuffer and its readback buffer; ``fresh_buffers_ms`` (new output arrays every frame:
+    the first touch of their pages is paid in the frame) and ``total_with_prepare_ms`` (the
+    prepare stage too) are reported beside it.
+    """
     prepared = prepare_scene(scene, shading=options.shading)
+    frame = scanline.render(scene, options, prepared=prepared)
     for _ in range(warmup):
-        frame = scanline.render(scene, options, prepared=prepared)
+        frame = scanline.render(scene, options, prepared=prepared, out=frame)
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        frame = scanline.render(scene, options, prepared=prepared)
+        frame = scanline.render(scene, options, prepared=prepared, out=frame)
         times.append(time.perf_counter() - start)
+    fresh = []
+    for _ in range(max(3, repeats // 4)):
+        start = time.perf_counter()
+        scanline.render(scene, options, prepared=prepared)
+        fresh.append(time.perf_counter() - start)
     start = time.perf_counter()
     scanline.render(scene, options)
     with_prepare = time.perf_counter() - start
@@ -51,6 +65,7 @@ def time_scanline(scene, options, *, repeats: int, warmup: int = 3) -> dict:
         "median_ms": 1e3 * statistics.median(times),
         "min_ms": 1e3 * min(times),
         "p90_ms": 1e3 * float(np.percentile(times, 90)),
+        "fresh_buffers_ms": 1e3 * statistics.median(fresh),
         "total_with_prepare_ms": 1e3 * with_prepare,
         "repeats": repeats,
         "frame": frame,
@@ -83,6 +98,7 @@ def peers(*, quick: bool) -> dict:
                 row = {
                     "scene": path.stem, "faces": scene.face_count, "width": width, "height": height,
                     "shading": shading, "scanline_ms": ours["median_ms"],
+                    "scanline_fresh_buffers_ms": ours["fresh_buffers_ms"],
                     "scanline_with_prepare_ms": ours["total_with_prepare_ms"],
                 }  # fmt: skip
                 image = Path(tmp) / f"{path.stem}-{shading}-{width}.npy"

@@ -51,7 +51,8 @@ class RenderOptions:
     threads : int or None
         Threads for the parallel kernels (all cores when None).
     band_height : int or None
-        Scanlines per band (chosen from the image height and thread count when None).
+        Scanlines per band (from the image height alone when None, so that the thread count
+        never changes a pixel).
     """
 
     width_px: int | None = None
