@@ -99,7 +99,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
 from scanline.camera import View, make_view
 from scanline.errors import InputError
 from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
@@ -567,7 +567,7 @@ class LlvmpipeRenderer:
 
         # Create the context
         self.ctx = create_context()
-        setup["context_s"], clock = _lap(clock)
+        setup["context_s"], clock = lap(clock)
 
         # Prepare the geometry on the CPU (the stage the scanline renderer shares)
         self.view = make_view(scene.camera, width_px=width, height_px=height)
@@ -577,14 +577,14 @@ class LlvmpipeRenderer:
             self.view, geometry.streams["in_p_world"].astype(np.float64)
         )
         self.triangle_count = len(geometry.triangles)
-        setup["prepare_s"], clock = _lap(clock)
+        setup["prepare_s"], clock = lap(clock)
 
         # Compile one program per draw group: technique, and closed (culled) or two-sided
         self.programs = {}
         for technique, closed, _, _ in geometry.groups:
             vertex, fragment = _shader_sources(scene, self.view, technique, interpolation, two_sided=not closed)
             self.programs[technique, closed] = self.ctx.program(vertex_shader=vertex, fragment_shader=fragment)
-        setup["compile_s"], clock = _lap(clock)
+        setup["compile_s"], clock = lap(clock)
 
         # Upload the vertex streams some program reads, the triangles, materials, uniforms
         used = [n for n in geometry.streams if any(n in p for p in self.programs.values())]
@@ -602,7 +602,7 @@ class LlvmpipeRenderer:
         for program in self.programs.values():
             self._set_uniforms(program)
         self.vertex_bytes = sum(b.size for b in self._buffers.values()) + self._index.size
-        setup["upload_s"], clock = _lap(clock)
+        setup["upload_s"], clock = lap(clock)
 
         # Framebuffers: RGBA32F (multisampled, then resolved, when msaa)
         size = (self.view.width_px, self.view.height_px)
@@ -616,11 +616,11 @@ class LlvmpipeRenderer:
             else self._target
         )
         self._readback = np.empty((size[1], size[0], 4), dtype=np.float32)
-        setup["framebuffer_s"], clock = _lap(clock)
+        setup["framebuffer_s"], clock = lap(clock)
 
         # llvmpipe compiles its shader variants at the first draw: count it as setup
         self.draw()
-        setup["first_frame_s"], clock = _lap(clock)
+        setup["first_frame_s"], clock = lap(clock)
         self.setup_seconds = setup
 
     # -- per frame ------------------------------------------------------------------------------
@@ -742,11 +742,6 @@ class LlvmpipeRenderer:
         )
         put("u_light_flaps_min", [np.clip(lt.flaps[:, 0], -_BIG, _BIG) for lt in direct])
         put("u_light_flaps_max", [np.clip(lt.flaps[:, 1], -_BIG, _BIG) for lt in direct])
-
-
-def _lap(start: float) -> tuple[float, float]:
-    now = time.perf_counter()
-    return now - start, now
 
 
 # --- command line: one measurement in its own process ------------------------------------------

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
 from scanline.errors import InputError
 
 SPP_LEVELS = (1, 4, 16, 64)
@@ -108,7 +108,7 @@ class MitsubaPeer:
                 scene_dict = to_mitsuba.scene_dict(
                     scene, reference=reference, shading=shading, width_px=width, height_px=height
                 )
-            setup["convert_s"], clock = _lap(clock)
+            setup["convert_s"], clock = lap(clock)
             sampler = scene_dict["sensor"].get("sampler")
             if isinstance(sampler, dict) and sampler.get("type") == "stratified":
                 scene_dict["sensor"] = {
@@ -116,7 +116,7 @@ class MitsubaPeer:
                     "sampler": {**sampler, "jitter": jitter},
                 }
             self.scene = self._mi.load_dict(scene_dict)
-            setup["load_s"], clock = _lap(clock)
+            setup["load_s"], clock = lap(clock)
         self.setup_seconds = setup
         self.first_render_seconds: dict[int, float] = {}
 
@@ -162,11 +162,6 @@ class MitsubaPeer:
             "setup": dict(self.setup_seconds),
             "first_render_s": {str(k): v for k, v in sorted(self.first_render_seconds.items())},
         }
-
-
-def _lap(start: float) -> tuple[float, float]:
-    now = time.perf_counter()
-    return now - start, now
 
 
 # --- command line: one measurement in its own process ------------------------------------------

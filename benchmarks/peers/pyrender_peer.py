@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.peers.timing import FrameTimes, machine_info, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
 from scanline.camera import make_view
 from scanline.errors import InputError
 from scanline.prepare import prepare_scene
@@ -105,13 +105,13 @@ class PyrenderRenderer:
         for light in scene.lights:
             self._add_light(pyrender, light)
         self.pr_scene.add(self._camera(pyrender, scene), pose=self.view.world_from_camera)
-        setup["build_s"], clock = _lap(clock)
+        setup["build_s"], clock = lap(clock)
 
         # The context, then the first render (shader compilation, upload)
         self.renderer = pyrender.OffscreenRenderer(self.view.width_px, self.view.height_px)
-        setup["context_s"], clock = _lap(clock)
+        setup["context_s"], clock = lap(clock)
         self.renderer.render(self.pr_scene)
-        setup["first_frame_s"], clock = _lap(clock)
+        setup["first_frame_s"], clock = lap(clock)
         self.setup_seconds = setup
 
     def render(self) -> np.ndarray:
@@ -181,11 +181,6 @@ def _frame_looking_along(direction: np.ndarray) -> np.ndarray:
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
     return np.stack([x, np.cross(z, x), z], axis=1)
-
-
-def _lap(start: float) -> tuple[float, float]:
-    now = time.perf_counter()
-    return now - start, now
 
 
 def measure(

@@ -53,6 +53,12 @@ class FrameTimes:
         }
 
 
+def lap(start: float) -> tuple[float, float]:
+    """Seconds since ``start`` (a ``time.perf_counter()`` reading) and the new reading."""
+    now = time.perf_counter()
+    return now - start, now
+
+
 def time_repeated(run: Callable[[], object], *, repeats: int, warmup: int) -> FrameTimes:
     """Call ``run`` ``warmup`` times untimed, then ``repeats`` times, each timed on its own.
 
