@@ -271,22 +271,22 @@ def _scan_band(
                     if length2 > 0.0:
                         inv = 1.0 / math.sqrt(length2)
                         nx, ny, nz = nx * inv, ny * inv, nz * inv
-                    # the pixel's surface point, from its raster position and depth
-                    w = depth if perspective else 1.0
-                    cx = ((i + 0.5) * two_over_width - 1.0) * w * inv_x_scale
-                    cy = (1.0 - (j + 0.5) * two_over_height) * w * inv_y_scale
-                    cz = -depth
-                    px = w00 * cx + w01 * cy + w02 * cz + w03
-                    py = w10 * cx + w11 * cy + w12 * cz + w13
-                    pz = w20 * cx + w21 * cy + w22 * cz + w23
-                    # the unit direction to the viewer
-                    vx, vy, vz = -fx, -fy, -fz
+                    # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
+                    rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
+                    ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
                     if perspective:
-                        dx, dy, dz = ex - px, ey - py, ez - pz
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if d2 > 0.0:
-                            inv = 1.0 / math.sqrt(d2)
-                            vx, vy, vz = dx * inv, dy * inv, dz * inv
+                        # world ray direction; the viewer lies straight back along it
+                        dx = w00 * rx + w01 * ry - w02
+                        dy = w10 * rx + w11 * ry - w12
+                        dz = w20 * rx + w21 * ry - w22
+                        px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
+                        inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
+                        vx, vy, vz = dx * inv, dy * inv, dz * inv
+                    else:
+                        px = w00 * rx + w01 * ry - w02 * depth + w03
+                        py = w10 * rx + w11 * ry - w12 * depth + w13
+                        pz = w20 * rx + w21 * ry - w22 * depth + w23
+                        vx, vy, vz = -fx, -fy, -fz
                     r, g, b = illuminate(
                         px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction,
                         intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
