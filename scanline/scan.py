@@ -2,9 +2,10 @@
 
 For every scanline of a band (thesis figs. 3.6, 5.9, 5.12):
 
-1. edges entering the line are added to the active edge list (LAA), seeded exactly;
-2. the list is kept sorted by x by insertion sort, which costs one pass when coherence holds
-   and only moves the edges that crossed;
+1. edges entering the line are added to the active edge list (LAA), seeded exactly, in the
+   x order their bucket was sorted in;
+2. the list is kept sorted by x: the carried-over edges by insertion sort (one pass when
+   coherence holds; only edges that crossed move), then the entering ones merged in;
 3. walking the list, each polygon's crossings pair up into spans (even-odd: concave
    polygons give several spans on one line);
 4. the line buffer keeps, per pixel, the nearest span (the Z-buffer test on one line);
@@ -14,7 +15,7 @@ For every scanline of a band (thesis figs. 3.6, 5.9, 5.12):
    count and band height;
 5. each visible pixel is shaded once: flat colour, Gouraud colour interpolated along the
    span, or the Phong normal interpolated and the model evaluated at the pixel's exact
-   surface point (reconstructed from its depth);
+   surface point (on the pixel's camera ray, at its depth);
 6. active edges step to the next line by their increments (coherence), and ended edges drop.
 
 The per-pixel visibility record is a span index, so the layer lists of transparency, the
@@ -33,8 +34,7 @@ from .illumination import illuminate
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 
-# view packing (see View.as_array): world_from_camera[:3, :] then the rest
-_W2C = 0
+# view packing (see View.as_array): world_from_camera[:3, :] in 0-11, then the rest
 _PERSPECTIVE, _X_SCALE, _Y_SCALE, _WIDTH, _HEIGHT, _NEAR = 12, 13, 14, 15, 16, 17
 _EYE, _FORWARD = 18, 21
 _INV_X_SCALE, _INV_Y_SCALE = 24, 25
