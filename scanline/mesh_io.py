@@ -380,6 +380,19 @@ def _parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray,
     return points, face_start, face_vertices
 
 
+def _lists_by_rows(reader, element: _Element, which: int, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray]:
+    """Face lists read row by row (either PLY reader): ``(face_start, corners)``."""
+    corners = array("q")
+    lengths = array("q")
+    for i in range(element.count):
+        face = reader._row(element, i)[which]
+        corners.extend(face)
+        lengths.append(len(face))
+        if len(corners) > budget.corners:
+            budget.check(reader.path, f"{element.name}[{i}]", corners=len(corners))
+    return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
+
+
 class _PlyAscii:
     """ASCII PLY data: whitespace-separated tokens, one element per line by convention."""
 
@@ -427,15 +440,7 @@ class _PlyAscii:
         return row
 
     def lists(self, element: _Element, which: int, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray]:
-        corners = array("q")
-        lengths = array("q")
-        for i in range(element.count):
-            face = self._row(element, i)[which]
-            corners.extend(face)
-            lengths.append(len(face))
-            if len(corners) > budget.corners:
-                budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
-        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
+        return _lists_by_rows(self, element, which, budget)
 
     def skip(self, element: _Element) -> None:
         for i in range(element.count):
@@ -529,15 +534,7 @@ class _PlyBinary:
         if fast is not None:
             budget.check(self.path, element.name, corners=len(fast[1]))
             return fast
-        corners = array("q")
-        lengths = array("q")
-        for i in range(element.count):
-            face = self._row(element, i)[which]
-            corners.extend(face)
-            lengths.append(len(face))
-            if len(corners) > budget.corners:
-                budget.check(self.path, f"{element.name}[{i}]", corners=len(corners))
-        return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
+        return _lists_by_rows(self, element, which, budget)
 
     def skip(self, element: _Element) -> None:
         if not any(p.is_list for p in element.props):

@@ -88,7 +88,6 @@ Warn, D. R. (1983). Lighting controls for synthetic images. SIGGRAPH.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -99,9 +98,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
 from scanline.camera import View, make_view
-from scanline.errors import InputError
 from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
 from scanline.scene import Scene, load_scene
 from scanline.triangulate import triangulate
@@ -813,23 +811,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image", help="save the linear RGB image here (.npy)")
     parser.add_argument("--json", help="also write the record to this file")
     args = parser.parse_args(argv)
-    try:
-        record = measure(
+    def run() -> dict:
+        return measure(
             args.scene, width=args.width, height=args.height, shading=args.shading,
             msaa=args.msaa, interpolation=args.interpolation, threads=args.threads,
             repeats=args.repeats, warmup=args.warmup, image_path=args.image,
         )  # fmt: skip
-    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
-        print(str(error), file=sys.stderr)
-        return 2
-    except PeerUnavailable as error:
-        print(f"llvmpipe peer unavailable: {error}", file=sys.stderr)
-        return 3
-    text = json.dumps(record, indent=2)
-    if args.json:
-        Path(args.json).write_text(text + "\n", encoding="utf-8")
-    print(text)
-    return 0
+
+    return print_record("llvmpipe", run, args.json)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ compiles the kernel, or takes it from its disk cache). Threads: Dr.Jit's pool
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -31,8 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
-from scanline.errors import InputError
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
 
 SPP_LEVELS = (1, 4, 16, 64)
 
@@ -224,24 +222,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image-dir", help="save each spp's image here (.npy)")
     parser.add_argument("--json", help="also write the record to this file")
     args = parser.parse_args(argv)
-    try:
-        record = measure(
+    def run() -> dict:
+        return measure(
             args.scene, spp_levels=tuple(args.spp), width=args.width, height=args.height,
             shading=args.shading, reference=args.reference, jitter=args.jitter,
             threads=args.threads, repeats=args.repeats, warmup=args.warmup,
             image_dir=args.image_dir,
         )  # fmt: skip
-    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
-        print(str(error), file=sys.stderr)
-        return 2
-    except PeerUnavailable as error:
-        print(f"mitsuba peer unavailable: {error}", file=sys.stderr)
-        return 3
-    text = json.dumps(record, indent=2)
-    if args.json:
-        Path(args.json).write_text(text + "\n", encoding="utf-8")
-    print(text)
-    return 0
+
+    return print_record("mitsuba", run, args.json)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,6 @@ set before PyOpenGL is first imported: run this peer in its own process.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -33,9 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
 from scanline.camera import make_view
-from scanline.errors import InputError
 from scanline.prepare import prepare_scene
 from scanline.scene import Scene, load_scene
 from scanline.triangulate import triangulate
@@ -219,23 +217,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--json", help="also write the record to this file")
     args = parser.parse_args(argv)
-    try:
-        record = measure(
+    def run() -> dict:
+        return measure(
             args.scene, width=args.width, height=args.height, shading=args.shading,
             repeats=args.repeats, warmup=args.warmup,
         )  # fmt: skip
-    except InputError as error:  # a bad scene file: one line, status 2, as scanline's CLI
-        print(str(error), file=sys.stderr)
-        return 2
-    except ImportError as error:  # pyrender (an optional extra) is not installed
-        print(f"pyrender peer unavailable: {error}", file=sys.stderr)
-        return 3
-    text = json.dumps(record, indent=2)
-    if args.json:
-        Path(args.json).write_text(text + "\n", encoding="utf-8")
-    print(text)
-    return 0
 
+    # pyrender is an optional extra: its absence is "unavailable here", not a failure
+    return print_record("pyrender", run, args.json, unavailable=(ImportError,))
 
 if __name__ == "__main__":
     sys.exit(main())

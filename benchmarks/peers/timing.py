@@ -6,11 +6,14 @@ per-frame figures as the median of repeated runs after warm-up runs, as issue 4 
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -51,6 +54,32 @@ class FrameTimes:
             "repeats": int(len(self.seconds)),
             "warmup": self.warmup,
         }
+
+
+def print_record(peer: str, run: Callable[[], dict], json_path: str | None, *, unavailable=()) -> int:
+    """A peer's command line: ``run()``, print its record as JSON; returns the exit status.
+
+    A bad scene file ends with its one-line message and status 2 (as scanline's CLI); a peer
+    that cannot run on this machine (:class:`PeerUnavailable`, or the ``unavailable``
+    exception types) with status 3.
+    """
+    from scanline.errors import InputError
+
+    from . import PeerUnavailable
+
+    try:
+        record = run()
+    except InputError as error:
+        print(str(error), file=sys.stderr)
+        return 2
+    except (PeerUnavailable, *unavailable) as error:
+        print(f"{peer} peer unavailable: {error}", file=sys.stderr)
+        return 3
+    text = json.dumps(record, indent=2)
+    if json_path:
+        Path(json_path).write_text(text + "\n", encoding="utf-8")
+    print(text)
+    return 0
 
 
 def lap(start: float) -> tuple[float, float]:
