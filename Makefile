@@ -1,5 +1,7 @@
 # One command sets up and runs each job. The virtual environment lives in .venv and is
-# rebuilt only when pyproject.toml changes (the stamp file records the last install).
+# rebuilt only when pyproject.toml changes (the stamp file records the last install); the
+# system packages (libLLVM for Mitsuba, Mesa's EGL for the peer tests) come from
+# scripts/setup-system.sh. The benchmarks run as modules from the repository root.
 PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -24,13 +26,12 @@ demo: setup
 	@$(BIN)/crosscheck report --quick -o reports/quick
 
 bench: setup
-	@bash scripts/setup-system.sh --bench
 	@$(BIN)/python -m pip install -qq --disable-pip-version-check -e ".[$(EXTRAS),bench]"
-	@$(BIN)/python benchmarks/run_all.py
+	@$(BIN)/python -m benchmarks.run_all
 
 stress: setup
 	@STRESS_FULL=1 $(BIN)/python -m pytest -q tests/stress
-	@$(BIN)/python benchmarks/stability.py
+	@$(BIN)/python -m benchmarks.stability
 
 lint: setup
 	@$(BIN)/ruff check scanline crosscheck tests benchmarks

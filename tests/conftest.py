@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 import pytest
@@ -27,6 +28,21 @@ def scene_text(body: str, *, width: int = 48, height: int = 40, camera: str = ""
     """A scene file with a default camera at z = 4 looking at the origin."""
     camera = camera or 'eye = [0.0, 0.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0'
     return f"[camera]\n{camera}\nwidth = {width}\nheight = {height}\n\n{body}"
+
+
+def in_ci() -> bool:
+    """Whether this run is CI's (``CI=true``), where a missing dependency is a failure."""
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+def unavailable(reason: str) -> NoReturn:
+    """Give up on a test whose dependency is missing here: skip it, or under ``CI=true`` fail it.
+
+    A CI machine that lacks what ``make setup`` installs must never pass by skipping.
+    """
+    if in_ci():
+        pytest.fail(reason, pytrace=False)
+    pytest.skip(reason)
 
 
 def assert_finite(frame) -> None:

@@ -2,9 +2,10 @@
 
 Analytic scenes whose answer is known in closed form, as for the scanline renderer: what the
 peer draws must be what CONVENTIONS.md says, or the timing comparison compares different
-work. The peers are optional (``make bench`` installs them, ``make test`` does not), so every
-test here skips when moderngl or a headless EGL context (llvmpipe), or Mitsuba's
-``llvm_ad_rgb`` variant (the Mitsuba peer), is missing.
+work. ``make setup`` installs what the llvmpipe and Mitsuba peers need (moderngl, Mesa's EGL,
+Mitsuba's ``llvm_ad_rgb`` variant); where one is missing its tests skip with the reason, and
+under ``CI=true`` they fail instead, so that CI never passes without them. pyrender is a
+timing-only peer (``make bench`` installs it): its test skips without it, in CI too.
 
 Tolerance model (max abs, linear RGB): llvmpipe computes in float32, ours in float64;
 analytic values are checked to 1e-3 (the issue's bound), equalities between techniques to
@@ -15,29 +16,42 @@ the pixels (samples within float32 of an edge or of a hard light boundary may fl
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # benchmarks/ is not an installed package
-    sys.path.insert(0, str(ROOT))
+from benchmarks.peers import PeerUnavailable, llvmpipe, mitsuba_peer, run_peer
+from scanline.scene import parse_scene
+from tests.conftest import unavailable
 
-from benchmarks.peers import PeerUnavailable, llvmpipe, mitsuba_peer, run_peer  # noqa: E402
-from scanline.scene import parse_scene  # noqa: E402
+
+def _require_llvmpipe() -> None:
+    """Make and drop one llvmpipe context, or give up (skip; under ``CI=true`` fail)."""
+    try:
+        llvmpipe.use_threads()
+        ctx = llvmpipe.create_context()  # PeerUnavailable without moderngl too
+    except PeerUnavailable as error:
+        unavailable(f"Mesa llvmpipe through EGL cannot run here: {error}. `make setup` installs it")
+    ctx.release()
 
 
 @pytest.fixture(scope="module")
 def gl_available():
-    pytest.importorskip("moderngl", exc_type=ImportError)
-    try:
-        llvmpipe.use_threads()
-        ctx = llvmpipe.create_context()
-    except PeerUnavailable as error:
-        pytest.skip(str(error))
-    ctx.release()
+    _require_llvmpipe()
+
+
+def test_without_egl_ci_fails_instead_of_skipping(monkeypatch):
+    def no_egl():
+        raise PeerUnavailable("cannot create a headless EGL context (no libEGL here)")
+
+    monkeypatch.setattr(llvmpipe, "create_context", no_egl)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="cannot run here"):
+        _require_llvmpipe()
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception, match="cannot run here"):
+        _require_llvmpipe()
 
 
 def _camera(*, projection: str = "perspective", width: int = 64, height: int = 48) -> str:
@@ -183,11 +197,10 @@ def test_the_renderer_reports_what_ran(gl_available):
 
 @pytest.fixture(scope="module")
 def mitsuba_available():
-    pytest.importorskip("mitsuba", exc_type=ImportError)
     try:
         mitsuba_peer.load_mitsuba()
-    except PeerUnavailable as error:
-        pytest.skip(str(error))
+    except (ImportError, PeerUnavailable) as error:
+        unavailable(f"Mitsuba 3 (llvm_ad_rgb) cannot run here: {error}. `make setup` installs it")
 
 
 def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available):
