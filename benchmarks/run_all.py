@@ -1,6 +1,8 @@
 """``make bench``: every benchmark suite, written to benchmarks/results/latest.{json,md} and plots.
 
-    python benchmarks/run_all.py [--quick] [--only thesis,peers,error,scaling,cold,features,memory]
+    python -m benchmarks.run_all [--quick] [--only thesis,peers,error,scaling,cold,features,memory]
+
+(from the repository root, where ``benchmarks`` is importable).
 
 The machine must be otherwise idle: the figures are medians of repeated runs, and on two
 cores any other load distorts the parallel kernels most. The machine, versions and thread
@@ -10,15 +12,13 @@ counts are recorded with the results.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from benchmarks import suites, thesis_timing
+from benchmarks.peers.timing import machine_info
 
-from benchmarks import suites, thesis_timing  # noqa: E402
-from benchmarks.peers.timing import machine_info  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 RESULTS = ROOT / "benchmarks" / "results"
 SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory")
@@ -150,7 +150,7 @@ def plots(result: dict) -> list[Path]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.run_all", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats, smaller cases")
     parser.add_argument("--only", default=",".join(SUITES))
     args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
 """Numerical stability figures (issue 5): drift, degenerate geometry, determinism, output safety.
 
-    python benchmarks/stability.py [--quick] [-o benchmarks/results/stability.json]
+    python -m benchmarks.stability [--quick] [-o benchmarks/results/stability.json]
 
 Runs the long forms of the measurements in ``tests/stress/`` and writes them as JSON, plus
 the same tables in Markdown beside it (``stability.md``). ``make stress`` runs it after the
@@ -47,18 +47,16 @@ import os
 import platform
 import shutil
 import signal
-import sys
 import tempfile
 from pathlib import Path
 
+import numba
+import numpy as np
+
+import scanline
+from tests.stress import degenerate, drift  # run from the repository root: tests/ is importable
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-
-import scanline  # noqa: E402
-from tests.stress import degenerate, drift  # noqa: E402
 
 TARGET_X, TARGET_REL = 1e-3, 1e-5
 SCENES = ("thesis/spheres.toml", "thesis/cylinder-spots.toml", "technique/open-plane-warn.toml")
@@ -262,7 +260,7 @@ def markdown(data) -> str:
     lines = [
         "# Stability figures",
         "",
-        f"Generated {data['created']} by `benchmarks/stability.py`.",
+        f"Generated {data['created']} by `python -m benchmarks.stability`.",
         "",
     ]
     lines += [
@@ -311,7 +309,7 @@ def markdown(data) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.stability", description=__doc__.splitlines()[0])
     parser.add_argument(
         "-o", "--output", type=Path, default=ROOT / "benchmarks" / "results" / "stability.json"
     )

@@ -24,13 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+import scanline
+from scanline.prepare import prepare_scene
+from scanline.scene import Light, parse_scene
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-import scanline  # noqa: E402
-from scanline.prepare import prepare_scene  # noqa: E402
-from scanline.scene import Light, parse_scene  # noqa: E402
-
 TIMING_SPHERE = ROOT / "scenes" / "thesis" / "timing-sphere.toml"
 SPHERE_100K = ROOT / "benchmarks" / "scenes" / "sphere-100k.toml"
 
