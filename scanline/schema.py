@@ -3,7 +3,7 @@
     python -m scanline.schema            # regenerate docs/scene-schema.json
     python -m scanline.schema --check    # exit 1 if the committed file is out of date
 
-The schema is generated from the pydantic models in :mod:`scanline.scene`; editors that read
+The schema is generated from the pydantic models in :mod:`scanline.scene.spec`; editors that read
 JSON Schema for TOML (Taplo, Even Better TOML) can use it to check scene files as they are
 typed. It is the shape of a scene file; the limits that depend on several values at once
 (pixel count, the scene's face budget, mesh files) are checked by the loader only.
@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from .scene import scene_json_schema
+from .scene.build import scene_json_schema
 
 DEFAULT_PATH = Path(__file__).resolve().parent.parent / "docs" / "scene-schema.json"
 

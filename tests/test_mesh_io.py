@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from scanline.errors import InputError
-from scanline.mesh import cube
 from scanline.mesh_io import MeshBudget, read_mesh
+from scanline.primitives import cube
 
 DATA = Path(__file__).parent / "data"
 CUBE_FACES = [list(f) for f in cube().faces()]

@@ -11,16 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scanline import scene as scene_module
 from scanline.errors import InputError
-from scanline.mesh import cone, cube, cylinder, plane, sphere
+from scanline.primitives import PRIMITIVES, cone, cube, cylinder, plane, sphere
 from scanline.scene import (
     MAX_SCENE_BYTES,
     load_scene,
     parse_scene,
-    primitive_counts,
     world_from_model,
 )
+from scanline.scene import spec as spec_module  # the scene limits are read where the validators check them
 
 DATA = Path(__file__).parent / "data"
 
@@ -211,8 +210,8 @@ def test_thesis_primitive_counts():
     ],
 )
 def test_primitive_counts_match_the_meshes(kind, params):
-    mesh = {"sphere": sphere, "cylinder": cylinder, "cone": cone, "cube": cube, "plane": plane}[kind](**params)
-    assert primitive_counts(kind, params) == (
+    mesh = PRIMITIVES[kind].build(**params)
+    assert PRIMITIVES[kind].counts(params) == (
         len(mesh.points),
         mesh.face_count,
         len(mesh.face_vertices),
@@ -299,11 +298,11 @@ def test_bad_mesh_references(mesh, expected):
 
 
 def test_mesh_faces_count_against_the_scene_budget(tmp_path, monkeypatch):
-    monkeypatch.setattr(scene_module, "MAX_FACES", 760 + 6 + 1 + 5)
+    monkeypatch.setattr(spec_module, "MAX_FACES", 760 + 6 + 1 + 5)
     shutil.copy(DATA / "cube.obj", tmp_path / "cube.obj")
     (tmp_path / "s.toml").write_text(_mesh_scene("cube.obj"))
     assert load_scene(tmp_path / "s.toml").face_count == 767
-    monkeypatch.setattr(scene_module, "MAX_FACES", 760 + 1 + 5)
+    monkeypatch.setattr(spec_module, "MAX_FACES", 760 + 1 + 5)
     with pytest.raises(InputError, match="expected at most 5 faces"):
         load_scene(tmp_path / "s.toml")
 
@@ -445,14 +444,14 @@ def test_deeply_nested_toml_is_rejected_not_a_crash():
 
 
 def test_limits_on_objects_and_lights(monkeypatch):
-    monkeypatch.setattr(scene_module, "MAX_LIGHTS", 3)
+    monkeypatch.setattr(spec_module, "MAX_LIGHTS", 3)
     assert rejected(BASE).key == "lights" and "expected at most 3 lights" in str(rejected(BASE))
-    monkeypatch.setattr(scene_module, "MAX_OBJECTS", 2)
+    monkeypatch.setattr(spec_module, "MAX_OBJECTS", 2)
     assert rejected(BASE).key == "objects"
 
 
 def test_primitives_share_one_face_cap(monkeypatch):
-    monkeypatch.setattr(scene_module, "MAX_PRIMITIVE_FACES", 2**18)
+    monkeypatch.setattr(spec_module, "MAX_PRIMITIVE_FACES", 2**18)
     big = '[[objects]]\nprimitive = "sphere"\nslices = 512\nstacks = 511\n'  # 261 632 faces
     error = rejected(BASE + big)  # with BASE's sphere and cube, 262 398 faces
     assert error.key == "objects[3]"
@@ -460,7 +459,7 @@ def test_primitives_share_one_face_cap(monkeypatch):
 
 
 def test_inline_meshes_count_against_the_face_budget(monkeypatch):
-    monkeypatch.setattr(scene_module, "MAX_FACES", 1000)
+    monkeypatch.setattr(spec_module, "MAX_FACES", 1000)
     assert parse_scene(BASE).face_count == 767
     error = rejected(BASE + '[[objects]]\nprimitive = "sphere"\nslices = 20\nstacks = 12\n')
     assert error.key == "objects[3]" and "expected at most 233 faces" in error.expected
