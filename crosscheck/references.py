@@ -23,16 +23,17 @@ report is ``load_ms + render_warm_ms``: what a warm Mitsuba needs for the image.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import os
-import tempfile
 import time
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
+from scanline.files import write_atomic
 from scanline.scene import Scene
 
 from . import metrics
@@ -257,23 +258,7 @@ def write_entry(folder: Path, key: str, rgb: np.ndarray, meta: dict) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     rgb = np.ascontiguousarray(rgb, dtype=np.float32)
     meta = {**meta, "sha256": _sha256(rgb)}
-    _atomic(folder / f"{key}.npy", lambda f: np.save(f, rgb, allow_pickle=False))
-    _atomic(folder / f"{key}.json", lambda f: f.write(json.dumps(meta, indent=1).encode()))
-
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    buffer = io.BytesIO()
+    np.save(buffer, rgb, allow_pickle=False)
+    write_atomic(folder / f"{key}.npy", buffer.getvalue())
+    write_atomic(folder / f"{key}.json", json.dumps(meta, indent=1).encode())

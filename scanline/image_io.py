@@ -9,12 +9,12 @@ renamed into place, so an interrupted write never leaves a truncated image at th
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError
+from .files import atomic_path
 
 IMAGE_SUFFIXES = (".exr", ".png")
 
@@ -69,25 +69,6 @@ def check_output_path(path: str | Path) -> Path:
     return path
 
 
-def _remove_orphans(path: Path) -> None:
-    """Remove temporary files that a killed writer of ``path`` left behind.
-
-    A temporary file is named ``.NAME.PID.RANDOM.SUFFIX``; one whose process no longer runs
-    can only be debris of an interrupted write (SIGKILL gives no chance to clean up).
-    """
-    for candidate in path.parent.glob(f".{path.name}.*{path.suffix}"):
-        parts = candidate.name[len(path.name) + 2 :].split(".")
-        if len(parts) < 3 or not parts[0].isdigit():
-            continue
-        pid = int(parts[0])
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            candidate.unlink(missing_ok=True)
-        except PermissionError:
-            pass  # another user's live process
-
-
 def write_image(path: str | Path, frame) -> Path:
     """Write a :class:`~scanline.frame.Frame` (or an (H, W, 3) linear array) to EXR or PNG.
 
@@ -114,24 +95,14 @@ def write_image(path: str | Path, frame) -> Path:
         encoded = linear_to_srgb(pixels[..., :3].astype(np.float64))
         data = np.ascontiguousarray(np.round(encoded * 255.0).astype(np.uint8))
     path.parent.mkdir(parents=True, exist_ok=True)
-    _remove_orphans(path)
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=path.suffix, dir=path.parent or ".")
-    os.close(fd)
-    try:
-        out = oiio.ImageOutput.create(temp)
-        if out is None or not out.open(temp, spec):
+    with atomic_path(path) as temp:
+        out = oiio.ImageOutput.create(str(temp))
+        if out is None or not out.open(str(temp), spec):
             raise OSError(f"cannot write {path}: {oiio.geterror()}")
         ok = out.write_image(data)
         out.close()
         if not ok:
             raise OSError(f"cannot write {path}: {oiio.geterror()}")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600 files; an image is for everyone
-        os.replace(temp, path)
-    finally:
-        if os.path.exists(temp):
-            os.unlink(temp)
     return path
 
 
