@@ -1,6 +1,6 @@
 """The thesis' timing table (section 5.4) on the timing sphere, 400 x 400, 760 faces.
 
-    python benchmarks/thesis_timing.py [--repeats N] [--json PATH]
+    python -m benchmarks.thesis_timing [--repeats N] [--json PATH]     (from the repository root)
 
 For each row the renderer can run (shading x light kind; transparency rows wait for the
 transparency issue) it prints the warm per-frame time (median of N renders after warm-up, in
@@ -12,10 +12,8 @@ benchmarks/results/thesis_timing.json.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -25,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import scanline
+from crosscheck.environment import machine_info
+from crosscheck.timing_variants import light_variants
+from scanline.files import write_atomic
 
-import scanline  # noqa: E402
-from scanline.scene import Light  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 SCENE = ROOT / "scenes" / "thesis" / "timing-sphere.toml"
 # (shading, transparency, light kind, thesis seconds)
@@ -46,17 +45,9 @@ THESIS_ROWS = [
 
 
 def with_light(scene, kind: str):
-    """The timing scene with its point light replaced by a light of another kind."""
-    point = next(light for light in scene.lights if light.kind == "point")
-    if kind == "point":
-        return scene
-    axis = -point.position / np.linalg.norm(point.position)
-    if kind == "directional":
-        light = Light("directional", point.intensity / 3.0, direction=axis)
-    else:
-        light = dataclasses.replace(point, kind="spot", direction=axis, exponent=4.0, cutoff_deg=35.0)
-    lights = tuple(light if x is point else x for x in scene.lights)
-    return dataclasses.replace(scene, lights=lights)
+    """The timing scene with its point light as a light of another kind (the thesis' 1P, 1D, 1S;
+    the variants and their parameters: :mod:`crosscheck.timing_variants`)."""
+    return light_variants(scene)[kind]
 
 
 def warm_ms(scene, shading: str, repeats: int) -> dict:
@@ -135,20 +126,16 @@ def main(argv=None) -> int:
         "rows": rows,
         "cold_start": {"empty_cache": empty, "warm_cache": warm},
         "environment": {
-            "python": platform.python_version(),
+            **machine_info(),
             "numpy": np.__version__,
             "numba": numba.__version__,
             "threads": numba.config.NUMBA_NUM_THREADS,
             "threading_layer": numba.threading_layer(),
-            "cpu": platform.processor() or platform.machine(),
-            "cores": os.cpu_count(),
             "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         },
     }
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.json.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(args.json)
+    write_atomic(args.json, json.dumps(result, indent=2).encode())
     print(f"wrote {args.json}")
     return 0
 
