@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from benchmarks import suites, thesis_timing
-from benchmarks.peers.timing import machine_info
+from crosscheck.environment import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -87,8 +87,6 @@ Warn, D. R. (1983). Lighting controls for synthetic images. SIGGRAPH.
 
 from __future__ import annotations
 
-import argparse
-import math
 import os
 import sys
 import time
@@ -98,7 +96,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, peer_parser, run_command_line, time_repeated
+from crosscheck.environment import machine_info
 from scanline.camera import View, make_view
 from scanline.prepare import SHADING_CODES, PreparedScene, prepare_scene
 from scanline.scene import Scene, load_scene
@@ -721,8 +720,7 @@ class LlvmpipeRenderer:
         put("u_clip_from_world", self.clip_from_world.T)
         put("u_eye_world", view.eye_world)
         put("u_forward_world", view.forward_world)
-        ambient = sum((lt.intensity for lt in self.scene.lights if lt.kind == "ambient"), np.zeros(3))
-        put("u_ambient", ambient)
+        put("u_ambient", self.scene.ambient)
         if "u_materials" in program:
             program["u_materials"].value = 0
             self._materials.use(location=0)
@@ -734,10 +732,7 @@ class LlvmpipeRenderer:
         put("u_light_direction", [lt.direction for lt in direct])
         put("u_light_attenuation", [lt.attenuation for lt in direct])
         put("u_light_exponent", [lt.exponent for lt in direct])
-        put(
-            "u_light_cos_cutoff",
-            [math.cos(math.radians(lt.cutoff_deg)) if lt.cutoff_deg is not None else -2.0 for lt in direct],
-        )
+        put("u_light_cos_cutoff", [lt.cos_cutoff for lt in direct])  # NO_CUTOFF (-2) without a cone
         put("u_light_flaps_min", [np.clip(lt.flaps[:, 0], -_BIG, _BIG) for lt in direct])
         put("u_light_flaps_max", [np.clip(lt.flaps[:, 1], -_BIG, _BIG) for lt in direct])
 
@@ -748,28 +743,21 @@ class LlvmpipeRenderer:
 def measure(
     scene_path: str | Path,
     *,
-    width: int | None = None,
-    height: int | None = None,
-    shading: str | None = None,
-    msaa: int = 0,
-    interpolation: str = "screen",
-    threads: int | None = None,
     repeats: int = 50,
     warmup: int = 5,
     image_path: str | Path | None = None,
+    **options,
 ) -> dict:
     """Set up, time ``repeats`` frames after ``warmup`` and return one JSON-ready record.
 
-    The record holds :meth:`LlvmpipeRenderer.info` (setup times included), ``frame`` (the
+    ``options`` are the keyword arguments of :class:`LlvmpipeRenderer` (``width``,
+    ``height``, ``shading``, ``msaa``, ``interpolation``, ``threads``). The record holds
+    :meth:`LlvmpipeRenderer.info` (setup times included), ``frame`` (the
     :meth:`FrameTimes.as_dict` of the per-frame time), ``copy_s`` (one flip-and-copy into an
     ``(H, W, 3)`` array, not included in ``frame``) and ``machine``. With ``image_path``
     (``.npy``), the rendered linear image is saved there for image comparisons.
     """
-    scene = load_scene(scene_path)
-    renderer = LlvmpipeRenderer(
-        scene, width, height, shading=shading, msaa=msaa, interpolation=interpolation,
-        threads=threads,
-    )  # fmt: skip
+    renderer = LlvmpipeRenderer(load_scene(scene_path), **options)
     try:
         frames = renderer.time_frames(repeats=repeats, warmup=warmup)
         start = time.perf_counter()
@@ -795,30 +783,13 @@ def measure(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.peers.llvmpipe",
-        description="Time one scene on Mesa's llvmpipe (OpenGL, headless EGL); print JSON.",
-    )
-    parser.add_argument("scene")
-    parser.add_argument("--width", type=int)
-    parser.add_argument("--height", type=int)
-    parser.add_argument("--shading", choices=tuple(SHADING_CODES))
+    description = "Time one scene on Mesa's llvmpipe (OpenGL, headless EGL); print JSON."
+    parser = peer_parser("llvmpipe", description, repeats=50, warmup=5)
     parser.add_argument("--msaa", type=int, default=0, choices=MSAA_SAMPLES)
     parser.add_argument("--interpolation", choices=tuple(INTERPOLATIONS), default="screen")
     parser.add_argument("--threads", type=int, help="LP_NUM_THREADS (default: usable cores)")
-    parser.add_argument("--repeats", type=int, default=50)
-    parser.add_argument("--warmup", type=int, default=5)
-    parser.add_argument("--image", help="save the linear RGB image here (.npy)")
-    parser.add_argument("--json", help="also write the record to this file")
-    args = parser.parse_args(argv)
-    def run() -> dict:
-        return measure(
-            args.scene, width=args.width, height=args.height, shading=args.shading,
-            msaa=args.msaa, interpolation=args.interpolation, threads=args.threads,
-            repeats=args.repeats, warmup=args.warmup, image_path=args.image,
-        )  # fmt: skip
-
-    return print_record("llvmpipe", run, args.json)
+    parser.add_argument("--image", dest="image_path", help="save the linear RGB image here (.npy)")
+    return run_command_line("llvmpipe", parser, measure, argv)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ compiles the kernel, or takes it from its disk cache). Threads: Dr.Jit's pool
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -30,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.peers import PeerUnavailable
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, peer_parser, run_command_line, time_repeated
+from crosscheck.environment import machine_info
 
 SPP_LEVELS = (1, 4, 16, 64)
 
@@ -169,28 +169,22 @@ def measure(
     scene_path: str | Path,
     *,
     spp_levels: tuple[int, ...] = SPP_LEVELS,
-    width: int | None = None,
-    height: int | None = None,
-    shading: str | None = None,
-    reference: str = "same-mesh",
-    jitter: bool = False,
-    threads: int | None = None,
     repeats: int = 5,
     warmup: int = 1,
     image_dir: str | Path | None = None,
+    **options,
 ) -> dict:
     """Load once, time every sample count and return one JSON-ready record.
 
-    The record holds :meth:`MitsubaPeer.info`, ``frames`` (``{spp: FrameTimes.as_dict()}``)
-    and ``machine``. With ``image_dir``, the image of each sample count (seed 0) is saved
-    there as ``mitsuba_spp{N}.npy`` for the image comparisons.
+    ``options`` are the keyword arguments of :class:`MitsubaPeer` (``width``, ``height``,
+    ``shading``, ``reference``, ``jitter``, ``threads``). The record holds
+    :meth:`MitsubaPeer.info`, ``frames`` (``{spp: FrameTimes.as_dict()}``) and ``machine``.
+    With ``image_dir``, the image of each sample count (seed 0) is saved there as
+    ``mitsuba_spp{N}.npy`` for the image comparisons.
     """
     from scanline.scene import load_scene
 
-    peer = MitsubaPeer(
-        load_scene(scene_path), width, height, shading=shading, reference=reference,
-        jitter=jitter, threads=threads,
-    )  # fmt: skip
+    peer = MitsubaPeer(load_scene(scene_path), **options)
     frames, images = {}, {}
     for spp in spp_levels:
         frames[str(spp)] = peer.time_spp(spp, repeats=repeats, warmup=warmup).as_dict()
@@ -205,32 +199,14 @@ def measure(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.peers.mitsuba_peer",
-        description="Time one scene in Mitsuba 3 (llvm_ad_rgb) at several spp; print JSON.",
-    )
-    parser.add_argument("scene")
-    parser.add_argument("--spp", type=int, nargs="+", default=list(SPP_LEVELS))
-    parser.add_argument("--width", type=int)
-    parser.add_argument("--height", type=int)
-    parser.add_argument("--shading", choices=("flat", "gouraud", "phong"))
+    description = "Time one scene in Mitsuba 3 (llvm_ad_rgb) at several spp; print JSON."
+    parser = peer_parser("mitsuba_peer", description, repeats=5, warmup=1)
+    parser.add_argument("--spp", dest="spp_levels", type=int, nargs="+", default=list(SPP_LEVELS))
     parser.add_argument("--reference", choices=("same-mesh", "true-surface"), default="same-mesh")
     parser.add_argument("--jitter", action="store_true", help="jitter the stratified samples")
     parser.add_argument("--threads", type=int, help="Dr.Jit threads (default: every core)")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--warmup", type=int, default=1)
     parser.add_argument("--image-dir", help="save each spp's image here (.npy)")
-    parser.add_argument("--json", help="also write the record to this file")
-    args = parser.parse_args(argv)
-    def run() -> dict:
-        return measure(
-            args.scene, spp_levels=tuple(args.spp), width=args.width, height=args.height,
-            shading=args.shading, reference=args.reference, jitter=args.jitter,
-            threads=args.threads, repeats=args.repeats, warmup=args.warmup,
-            image_dir=args.image_dir,
-        )  # fmt: skip
-
-    return print_record("mitsuba", run, args.json)
+    return run_command_line("mitsuba", parser, measure, argv)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ set before PyOpenGL is first imported: run this peer in its own process.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -32,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.peers.timing import FrameTimes, lap, machine_info, print_record, time_repeated
+from benchmarks.peers.timing import FrameTimes, lap, peer_parser, run_command_line, time_repeated
+from crosscheck.environment import machine_info
 from scanline.camera import make_view
 from scanline.prepare import prepare_scene
 from scanline.scene import Scene, load_scene
@@ -77,9 +77,8 @@ class PyrenderRenderer:
         prepared = prepare_scene(scene, shading=shading)
         corners, triangle_face = triangulate(prepared)
         triangle_object = prepared.face_object[triangle_face]
-        ambient = sum((lt.intensity for lt in scene.lights if lt.kind == "ambient"), np.zeros(3))
         self.pr_scene = pyrender.Scene(
-            ambient_light=np.append(ambient, 1.0),
+            ambient_light=np.append(scene.ambient, 1.0),
             bg_color=np.append(scene.camera.background_linear, 1.0),
         )
         for index, obj in enumerate(scene.objects):
@@ -181,17 +180,13 @@ def _frame_looking_along(direction: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-def measure(
-    scene_path: str | Path,
-    *,
-    width: int | None = None,
-    height: int | None = None,
-    shading: str | None = None,
-    repeats: int = 30,
-    warmup: int = 3,
-) -> dict:
-    """Set up, time ``repeats`` frames after ``warmup``; one JSON-ready record."""
-    renderer = PyrenderRenderer(load_scene(scene_path), width, height, shading=shading)
+def measure(scene_path: str | Path, *, repeats: int = 30, warmup: int = 3, **options) -> dict:
+    """Set up, time ``repeats`` frames after ``warmup``; one JSON-ready record.
+
+    ``options`` are the keyword arguments of :class:`PyrenderRenderer` (``width``, ``height``,
+    ``shading``).
+    """
+    renderer = PyrenderRenderer(load_scene(scene_path), **options)
     try:
         frames = renderer.time_frames(repeats=repeats, warmup=warmup)
         return {
@@ -205,26 +200,11 @@ def measure(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.peers.pyrender_peer",
-        description="Time one scene's geometry in pyrender (headless, timing only); print JSON.",
-    )
-    parser.add_argument("scene")
-    parser.add_argument("--width", type=int)
-    parser.add_argument("--height", type=int)
-    parser.add_argument("--shading", choices=("flat", "gouraud", "phong"))
-    parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--warmup", type=int, default=3)
-    parser.add_argument("--json", help="also write the record to this file")
-    args = parser.parse_args(argv)
-    def run() -> dict:
-        return measure(
-            args.scene, width=args.width, height=args.height, shading=args.shading,
-            repeats=args.repeats, warmup=args.warmup,
-        )  # fmt: skip
-
+    description = "Time one scene's geometry in pyrender (headless, timing only); print JSON."
+    parser = peer_parser("pyrender_peer", description, repeats=30, warmup=3)
     # pyrender is an optional extra: its absence is "unavailable here", not a failure
-    return print_record("pyrender", run, args.json, unavailable=(ImportError,))
+    return run_command_line("pyrender", parser, measure, argv, unavailable=(ImportError,))
+
 
 if __name__ == "__main__":
     sys.exit(main())

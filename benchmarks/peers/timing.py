@@ -1,14 +1,14 @@
-"""Timing helpers shared by the peer renderers: repeated runs after warm-up, and the machine.
+"""Helpers shared by the peer renderers: repeated runs after warm-up, and the command line.
 
 Every peer separates one-time setup (context, upload, compile) from per-frame work and reports
-per-frame figures as the median of repeated runs after warm-up runs, as issue 4 asks.
+per-frame figures as the median of repeated runs after warm-up runs, as issue 4 asks. The
+machine the figures were measured on is :func:`crosscheck.environment.machine_info`.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import os
-import platform
 import sys
 import time
 from collections.abc import Callable
@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from scanline.prepare import SHADING_CODES
 
 
 @dataclass(frozen=True)
@@ -56,8 +58,41 @@ class FrameTimes:
         }
 
 
-def print_record(peer: str, run: Callable[[], dict], json_path: str | None, *, unavailable=()) -> int:
-    """A peer's command line: ``run()``, print its record as JSON; returns the exit status.
+def peer_parser(module: str, description: str, *, repeats: int, warmup: int) -> argparse.ArgumentParser:
+    """The command line every peer starts from: ``scene``, ``--width``, ``--height``,
+    ``--shading``, ``--repeats``, ``--warmup`` and ``--json``; each peer adds its own options.
+
+    Every option's ``dest`` is the name of a keyword argument of the peer's ``measure`` (the
+    scene file is ``scene_path``), so :func:`run_command_line` passes them on unchanged.
+
+    Parameters
+    ----------
+    module : str
+        The peer's module in :mod:`benchmarks.peers` (``"llvmpipe"``): the program's name.
+    repeats, warmup : int
+        The defaults of ``--repeats`` (timed frames) and ``--warmup`` (untimed ones first).
+    """
+    parser = argparse.ArgumentParser(prog=f"python -m benchmarks.peers.{module}", description=description)
+    parser.add_argument("scene_path", metavar="scene")
+    parser.add_argument("--width", type=int)
+    parser.add_argument("--height", type=int)
+    parser.add_argument("--shading", choices=tuple(SHADING_CODES))
+    parser.add_argument("--repeats", type=int, default=repeats)
+    parser.add_argument("--warmup", type=int, default=warmup)
+    parser.add_argument("--json", help="also write the record to this file")
+    return parser
+
+
+def run_command_line(
+    peer: str,
+    parser: argparse.ArgumentParser,
+    measure: Callable[..., dict],
+    argv: list[str] | None = None,
+    *,
+    unavailable: tuple[type[BaseException], ...] = (),
+) -> int:
+    """A peer's command line: parse ``argv``, call ``measure(**options)``, print its record as
+    JSON (and write it to ``--json``); returns the exit status.
 
     A bad scene file ends with its one-line message and status 2 (as scanline's CLI); a peer
     that cannot run on this machine (:class:`PeerUnavailable`, or the ``unavailable``
@@ -67,8 +102,10 @@ def print_record(peer: str, run: Callable[[], dict], json_path: str | None, *, u
 
     from . import PeerUnavailable
 
+    options = vars(parser.parse_args(argv))
+    json_path = options.pop("json")
     try:
-        record = run()
+        record = measure(**options)
     except InputError as error:
         print(str(error), file=sys.stderr)
         return 2
@@ -103,25 +140,3 @@ def time_repeated(run: Callable[[], object], *, repeats: int, warmup: int) -> Fr
         run()
         seconds[k] = time.perf_counter() - start
     return FrameTimes(seconds=seconds, warmup=warmup)
-
-
-def machine_info() -> dict:
-    """What the numbers were measured on: CPU model, core counts, OS, Python and the load."""
-    model = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
-            for line in cpuinfo:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {
-        "cpu": model,
-        "cpu_count": os.cpu_count(),
-        "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        # other work on the machine while measuring (1, 5, 15 minute averages)
-        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-    }
