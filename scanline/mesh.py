@@ -48,12 +48,17 @@ class Mesh:
         return [self.face_vertices[s:e] for s, e in zip(self.face_start[:-1], self.face_start[1:], strict=True)]
 
 
+def offsets_from_lengths(lengths: np.ndarray) -> np.ndarray:
+    """``face_start`` (F + 1,) int64 of faces with the given corner counts (F,): 0, then running sums."""
+    face_start = np.zeros(len(lengths) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=face_start[1:])
+    return face_start
+
+
 def mesh_from_faces(points, faces) -> Mesh:
     """Build a :class:`Mesh` from a point array and a list of index lists."""
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    lengths = np.array([len(f) for f in faces], dtype=np.int64)
-    face_start = np.zeros(len(faces) + 1, dtype=np.int64)
-    np.cumsum(lengths, out=face_start[1:])
+    face_start = offsets_from_lengths(np.array([len(f) for f in faces], dtype=np.int64))
     face_vertices = (
         np.concatenate([np.asarray(f, dtype=np.int64) for f in faces]) if faces else np.zeros(0, dtype=np.int64)
     )

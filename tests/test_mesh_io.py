@@ -192,6 +192,16 @@ def test_bad_obj(tmp_path, text, key, expected):
     assert expected in error.expected
 
 
+def test_a_bad_obj_vertex_is_named_by_its_line_and_its_number(tmp_path):
+    # comments, blank lines, faces and other records between the vertices: the line is the
+    # one the vertex was written on; a non-finite vertex is reported before an earlier huge one
+    text = "# a\nv 0 0 0\n\nvn 0 0 1\nv 1e12 0 0\nf 1 2 3\no thing\n  v 1 nan 0 # here\nv 0 1 0\n"
+    error = error_of(write(tmp_path, "bad.obj", text))
+    assert (error.key, error.expected) == ("line 8", "expected finite coordinates, got [1.0, nan, 0.0] (vertex 3)")
+    error = error_of(write(tmp_path, "huge.obj", text.replace("nan", "0")))
+    assert (error.key, error.expected) == ("line 5", "expected coordinates in [-1e9, 1e9], got [1000000000000.0, 0.0, 0.0] (vertex 2)")
+
+
 def test_obj_not_utf8(tmp_path):
     error = error_of(write(tmp_path, "bad.obj", b"v 0 0 0\xff\n"))
     assert "expected a UTF-8 text OBJ file" in error.expected

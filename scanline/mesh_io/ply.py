@@ -1,19 +1,14 @@
-"""Readers for polygon mesh files: Wavefront OBJ and PLY (ASCII and binary).
+"""PLY, ASCII and binary (either byte order): the ``vertex`` and ``face`` elements.
 
-Both readers keep polygons as they are (no triangulation) and trust nothing the file claims:
-counts that do not match the data, truncated data, trailing data, indices out of range, faces
-of fewer than 3 vertices, non-finite or absurd coordinates all end in an
-:class:`~scanline.errors.InputError` naming the file, where in it (``line 12``,
-``face[3][1]``) and what was expected. Sizes are checked against a :class:`MeshBudget` before
-the arrays are allocated.
-
-Binary PLY face lists are read in one vectorised pass when every face has the same number of
-vertices (all triangles, all quads); files that mix face sizes are read face by face.
+The header is read first and checked against the budget (its counts, before any array is
+allocated); other elements are skipped. Binary face lists are read in one vectorised pass
+when every face has the same number of vertices (all triangles, all quads); files that mix
+face sizes are read face by face. Messages name the header line or the element
+(``face[3][1]``).
 """
 
 from __future__ import annotations
 
-import os
 import re
 import struct
 from array import array
@@ -22,216 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .mesh import Mesh
+from ..errors import InputError
+from ..mesh import offsets_from_lengths
+from .bounds import MAX_TEXT_MESH_BYTES, MeshBudget, first_bad_point
 
-MAX_MESH_BYTES = 2**30  # binary PLY files above 1 GiB are refused before reading
-MAX_TEXT_MESH_BYTES = 2**26  # OBJ and ASCII PLY files above 64 MiB are refused
-MAX_COORDINATE = 1e9  # every vertex coordinate lies in [-1e9, 1e9]
 MAX_PLY_HEADER_BYTES = 2**16
 _ENDS_EARLY = "expected more data: the file ends early (truncated, or the header's counts are wrong)"
-
-
-@dataclass
-class MeshBudget:
-    """What a scene may still allocate: vertices, faces and face corners (vertex references).
-
-    :meth:`take` subtracts a mesh's counts, or returns why it does not fit.
-    """
-
-    faces: int
-    vertices: int
-    corners: int
-
-    def take(self, vertices: int, faces: int, corners: int) -> str | None:
-        for what, wanted, left in (
-            ("vertices", vertices, self.vertices),
-            ("faces", faces, self.faces),
-            ("face corners", corners, self.corners),
-        ):
-            if wanted > left:
-                return f"expected at most {left} {what} (left of the scene limit), got {wanted}"
-        self.vertices -= vertices
-        self.faces -= faces
-        self.corners -= corners
-        return None
-
-    def check(self, path: Path, key: str, *, vertices: int = 0, faces: int = 0, corners: int = 0) -> None:
-        """Raise :class:`InputError` unless the counts fit (without taking them)."""
-        for what, wanted, left in (
-            ("vertices", vertices, self.vertices),
-            ("faces", faces, self.faces),
-            ("face corners", corners, self.corners),
-        ):
-            if wanted > left:
-                raise InputError(path, key, f"expected at most {left} {what} (the scene limit), got {wanted}")
-
-
-def unlimited() -> MeshBudget:
-    return MeshBudget(faces=2**62, vertices=2**62, corners=2**62)
-
-
-def read_bounded(path: Path, limit: int) -> bytes | None:
-    """The bytes of a file, or None if it holds more than ``limit``; never reads past it.
-
-    The size the file system reports is checked first (a sparse 4 GiB file is refused
-    without reading it), but not trusted: ``/proc`` files report 0 and a file may grow while
-    it is read, so the data is read in chunks up to the limit.
-    """
-    with path.open("rb") as stream:
-        size = os.fstat(stream.fileno()).st_size
-        if size > limit:
-            return None
-        chunks = [stream.read(size + 1)]  # one read for an honest file
-        total = len(chunks[0])
-        while total <= limit and len(chunks[-1]):
-            chunks.append(stream.read(min(2**20, limit + 1 - total)))
-            total += len(chunks[-1])
-    return None if total > limit else b"".join(chunks)
-
-
-def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
-    """Read an OBJ or PLY file, chosen by its extension.
-
-    Parameters
-    ----------
-    path : Path
-        The mesh file.
-    budget : MeshBudget, optional
-        Counts the mesh may use; taken from it on success. Unlimited when absent (the
-        documented scene limits apply through :func:`scanline.scene.load_scene`).
-
-    Returns
-    -------
-    Mesh
-        Points in the file's (model) space, faces as written.
-    """
-    path = Path(path)
-    budget = budget if budget is not None else unlimited()
-    suffix = path.suffix.lower()
-    if suffix not in (".obj", ".ply"):
-        raise InputError(path, "", "expected a mesh file ending in .obj or .ply")
-    limit = MAX_TEXT_MESH_BYTES if suffix == ".obj" else MAX_MESH_BYTES
-    try:
-        data = read_bounded(path, limit)
-    except FileNotFoundError:
-        raise InputError(path, "", "mesh file not found") from None
-    except OSError as error:
-        raise InputError(path, "", f"cannot read mesh file ({error.strerror or error})") from None
-    if data is None:
-        raise InputError(path, "", f"expected a mesh file of at most {limit} bytes")
-    if suffix == ".obj":
-        points, face_start, face_vertices = _parse_obj(path, data, budget)
-    else:
-        points, face_start, face_vertices = _parse_ply(path, data, budget)
-    problem = budget.take(len(points), len(face_start) - 1, len(face_vertices))
-    if problem:
-        raise InputError(path, "", problem)
-    return Mesh(points, face_start, face_vertices)
-
-
-def _check_points(path: Path, points: np.ndarray, name: str) -> None:
-    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
-    if len(bad):
-        raise InputError(path, f"{name}[{bad[0]}]", f"expected finite coordinates, got {points[bad[0]].tolist()}")
-    bad = np.flatnonzero((np.abs(points) > MAX_COORDINATE).any(axis=1))
-    if len(bad):
-        raise InputError(
-            path,
-            f"{name}[{bad[0]}]",
-            f"expected coordinates in [-1e9, 1e9], got {points[bad[0]].tolist()}",
-        )
-
-
-def _face_start(lengths: np.ndarray) -> np.ndarray:
-    face_start = np.zeros(len(lengths) + 1, dtype=np.int64)
-    np.cumsum(lengths, out=face_start[1:])
-    return face_start
-
-
-# --- Wavefront OBJ ------------------------------------------------------------------------------
-
-
-def _parse_obj(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as error:
-        raise InputError(path, "", f"expected a UTF-8 text OBJ file (invalid byte at offset {error.start})") from None
-    coords = array("d")
-    corners = array("q")
-    lengths = array("q")
-    lines = array("q")  # the line each face was written on, for messages
-    vertex_count = 0
-    for number, raw in enumerate(text.splitlines(), start=1):
-        words = raw.split("#", 1)[0].split()
-        if not words:
-            continue
-        where = f"line {number}"
-        if words[0] == "v":
-            if len(words) < 4:
-                raise InputError(path, where, "expected 'v x y z'")
-            try:
-                coords.extend((float(words[1]), float(words[2]), float(words[3])))
-            except ValueError:
-                raise InputError(path, where, "expected three numbers after 'v'") from None
-            vertex_count += 1
-            budget.check(path, where, vertices=vertex_count)
-        elif words[0] == "f":
-            if len(words) < 4:
-                raise InputError(path, where, f"expected a face of at least 3 vertices, got {len(words) - 1}")
-            for token in words[1:]:
-                try:
-                    index = int(token.split("/", 1)[0])
-                except ValueError:
-                    raise InputError(path, where, f"expected a vertex index, got {token!r}") from None
-                if index > 0:
-                    corners.append(index - 1)  # checked at the end: may refer forward
-                elif index < 0 and vertex_count + index >= 0:
-                    corners.append(vertex_count + index)  # counts back from the last vertex
-                else:
-                    raise InputError(
-                        path, where,
-                        f"expected a vertex index in 1..n or -{vertex_count}..-1, got {index}",
-                    )  # fmt: skip
-            lengths.append(len(words) - 1)
-            lines.append(number)
-            budget.check(path, where, faces=len(lengths), corners=len(corners))
-        # vt, vn, o, g, s, l, usemtl, mtllib...: not geometry this renderer reads
-    points = np.frombuffer(coords, dtype=np.float64).reshape(-1, 3).copy()
-    if len(points) == 0:
-        raise InputError(path, "", "expected at least one vertex ('v x y z')")
-    if len(lengths) == 0:
-        raise InputError(path, "", "expected at least one face ('f i j k')")
-    _check_points_obj(path, points, text)
-    face_vertices = np.frombuffer(corners, dtype=np.int64).copy()
-    face_start = _face_start(np.frombuffer(lengths, dtype=np.int64))
-    too_big = np.flatnonzero(face_vertices >= len(points))
-    if len(too_big):
-        face = int(np.searchsorted(face_start, too_big[0], side="right") - 1)
-        raise InputError(
-            path, f"line {lines[face]}",
-            f"expected vertex indices in 1..{len(points)}, got {face_vertices[too_big[0]] + 1}",
-        )  # fmt: skip
-    return points, face_start, face_vertices
-
-
-def _check_points_obj(path: Path, points: np.ndarray, text: str) -> None:
-    try:
-        _check_points(path, points, "vertex")
-    except InputError as error:
-        # name the line as well as the vertex: OBJ users count lines
-        index = int(error.key.split("[")[1].rstrip("]"))
-        seen = -1
-        for number, raw in enumerate(text.splitlines(), start=1):
-            words = raw.split("#", 1)[0].split()
-            if words and words[0] == "v":
-                seen += 1
-                if seen == index:
-                    raise InputError(path, f"line {number}", error.expected + f" (vertex {index + 1})") from None
-        raise
-
-
-# --- PLY ----------------------------------------------------------------------------------------
 
 _PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -315,7 +106,8 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
     return fmt, elements, newline + 1
 
 
-def _parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(points, face_start, face_vertices)`` of a PLY file's bytes; see :class:`~scanline.mesh.Mesh`."""
     fmt, elements, body_start = _ply_header(path, data)
     if fmt == "ascii" and len(data) > MAX_TEXT_MESH_BYTES:
         raise InputError(path, "", f"expected an ASCII PLY file of at most {MAX_TEXT_MESH_BYTES} bytes")
@@ -365,7 +157,9 @@ def _parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray,
         else:
             reader.skip(element)
     reader.finish()
-    _check_points(path, points, "vertex")
+    bad = first_bad_point(points)
+    if bad is not None:
+        raise InputError(path, f"vertex[{bad[0]}]", bad[1])
     lengths = np.diff(face_start)
     short = np.flatnonzero(lengths < 3)
     if len(short):
@@ -390,7 +184,7 @@ def _lists_by_rows(reader, element: _Element, which: int, budget: MeshBudget) ->
         lengths.append(len(face))
         if len(corners) > budget.corners:
             budget.check(reader.path, f"{element.name}[{i}]", corners=len(corners))
-    return _face_start(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
+    return offsets_from_lengths(np.frombuffer(lengths, np.int64)), np.frombuffer(corners, np.int64).copy()
 
 
 class _PlyAscii:
