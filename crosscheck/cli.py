@@ -52,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def scene_paths(given: list[Path]) -> list[Path]:
     """Scene files from the command line (folders expand to their ``*.toml``)."""
-    from .report import discover_scenes
+    from .evaluate import discover_scenes
 
     if not given:
         found = discover_scenes()
@@ -91,7 +91,8 @@ def _load_scenes(paths: list[Path]) -> None:
 
 
 def cmd_report(args) -> int:
-    from . import report
+    from . import evaluate, report
+    from .claims import settle_claims
 
     paths = scene_paths(args.scenes)
     out = _check_output_folder(args.output or Path("reports/quick" if args.quick else "reports/latest"))
@@ -101,11 +102,11 @@ def cmd_report(args) -> int:
         import tempfile
 
         cache = Path(tempfile.mkdtemp(prefix="crosscheck-refs-"))
-    ev = report.evaluate(paths, quick=args.quick, cache=cache, progress=not args.quiet)
+    ev = evaluate.evaluate(paths, quick=args.quick, cache=cache, progress=not args.quiet)
     written = report.write_report(ev, out)
     from .measured import load_measured
 
-    claims = report.settle_claims(ev, measured=load_measured(Path(".")))
+    claims = settle_claims(ev, measured=load_measured(Path(".")))
     for c in claims:
         if c["verdict"] != "not yet testable":
             print(f"claim {c['id']}: {c['verdict']}")
@@ -116,15 +117,16 @@ def cmd_report(args) -> int:
 def cmd_refs(args) -> int:
     from scanline.scene import load_scene
 
-    from . import references, report
+    from . import references
     from . import to_mitsuba as tm
+    from .evaluate import TECHNIQUES, image_size, scene_id
 
     paths = scene_paths(args.scenes)
     _load_scenes(paths)
     for path in paths:
         scene = load_scene(path)
-        width, height = report.image_size(scene, quick=args.quick)
-        jobs = [("true-surface", None)] + [("same-mesh", t) for t in report.TECHNIQUES]
+        width, height = image_size(scene, quick=args.quick)
+        jobs = [("true-surface", None)] + [("same-mesh", t) for t in TECHNIQUES]
         for kind, technique in jobs:
             try:
                 ref = references.get_reference(
@@ -132,11 +134,11 @@ def cmd_refs(args) -> int:
                     use_cache=not args.no_cache,
                 )  # fmt: skip
             except tm.NoTrueSurface as error:
-                print(f"{report.scene_id(path)} {kind}: skipped ({error})")
+                print(f"{scene_id(path)} {kind}: skipped ({error})")
                 continue
             state = "cached" if ref.meta.get("cached") else "rendered"
             print(
-                f"{report.scene_id(path)} {kind}{' ' + technique if technique else ''} "
+                f"{scene_id(path)} {kind}{' ' + technique if technique else ''} "
                 f"{width}x{height}: {state}, Mitsuba {ref.meta['mitsuba_ms']:.1f} ms "
                 f"({ref.meta['variant']}), key {ref.meta['key']}"
             )

@@ -3,16 +3,18 @@
 The crosscheck report renders scenes itself; the long measurements are made elsewhere and
 saved as JSON (``benchmarks/results/``): ``stability.json`` by ``benchmarks/stability.py``,
 ``fuzz.json`` by ``make stress``, ``latest.json`` and its plots by ``make bench``. This module
-reads whichever exist and turns them into Markdown and HTML sections, each stating the
-command that produced it and when. A missing file gives a one-line section saying which
-command makes it: nothing is invented.
+reads whichever exist and turns them into :class:`~crosscheck.tables.Section` records (title,
+paragraphs, tables as column specs and rows, figures), which the Markdown writer and the HTML
+template both render, each stating the command that produced it and when. A missing file
+gives a one-line section saying which command makes it: nothing is invented.
 """
 
 from __future__ import annotations
 
-import base64
 import json
 from pathlib import Path
+
+from .tables import Column, Figure, Heading, Section, Table, parse_markdown, section_markdown
 
 RESULTS = Path("benchmarks") / "results"
 
@@ -33,7 +35,8 @@ def load_measured(root: Path = Path(".")) -> dict:
 
 
 def claim_7(measured: dict) -> dict | None:
-    """The thesis' claim 7 (incremental calculation accumulates error), from the drift study.
+    """The thesis' claim 7 (incremental calculation accumulates error), from the drift study:
+    ``{"measured", "verdict"}`` (the statement is :data:`crosscheck.claims.CLAIMS`' entry).
 
     Confirmed when, without re-seeding, float32 stepping misses the targets at some height
     (the risk is real) — and the report says how the design bounds it (the kernel's figures).
@@ -64,85 +67,98 @@ def claim_7(measured: dict) -> dict | None:
         f"per band, and its output depth is within {kernel_depth:.2g} of the exact ray-plane depth "
         f"(float32 output rounding). Source: {stability.get('created', '?')}, benchmarks/stability.py."
     )
-    return {
-        "id": 7,
-        "statement": "Incremental (coherence-based) calculation risks accumulating error.",
-        "measured": measured_text,
-        "verdict": "confirmed" if risk else "refuted",
-    }
+    return {"measured": measured_text, "verdict": "confirmed" if risk else "refuted"}
 
 
 def _g(value, digits=2) -> str:
     return "-" if value is None else f"{value:.{digits}g}"
 
 
-def stability_markdown(measured: dict) -> str:
+def _col(title: str, key: str, show=str) -> Column:
+    return Column(title, lambda r: show(r[key]))
+
+
+DRIFT_COLUMNS = (
+    _col("height", "height"),
+    _col("bands", "band_mode"),
+    _col("shading", "shading"),
+    _col("kernel depth (rel)", "kernel_depth_rel", _g),
+    _col("kernel colour (rel)", "kernel_colour_rel", _g),
+    _col("kernel normal (abs)", "kernel_normal_abs", _g),
+    _col("coverage mismatches", "kernel_coverage_mismatch"),
+    _col("float64 replica x (px)", "f64_x_px", _g),
+    _col("float32 replica x (px)", "f32_x_px", _g),
+    _col("float32 replica depth (rel)", "f32_depth_rel", _g),
+)
+DEGENERATE_COLUMNS = (
+    _col("case", "case"),
+    _col("result", "what"),
+    _col("why", "why"),
+    _col("passed", "passed", lambda passed: "yes" if passed else "NO"),
+)
+FUZZ_COLUMNS = (
+    _col("inputs", "kind"),
+    _col("tried", "tried"),
+    _col("loaded and rendered", "rendered"),
+    _col("rejected with one line", "rejected"),
+    _col("crashes", "crashes"),
+)
+
+
+def stability_section(measured: dict) -> Section:
+    """Issue 5's figures: incremental drift, degenerate geometry, determinism, fuzzing."""
     stability, fuzz = measured.get("stability"), measured.get("fuzz")
-    out = ["## Stability (issue 5)", ""]
+    blocks: list = []
     if not stability:
-        out += ["No stability figures on disk: run `make stress` (or `python benchmarks/stability.py`).", ""]
+        blocks.append("No stability figures on disk: run `make stress` (or `python benchmarks/stability.py`).")
     else:
-        out += [
+        same = sum(1 for r in stability.get("determinism", []) if r["identical"])
+        blocks += [
             f"From `benchmarks/stability.py`, {stability.get('created', '?')}. Targets: x within "
             f"{stability['targets']['x_px']:g} px, depth and colour within "
             f"{stability['targets']['relative']:g} relative.",
-            "",
-            "### Incremental drift: maximum error against height",
-            "",
-            "| height | bands | shading | kernel depth (rel) | kernel colour (rel) | kernel normal (abs) "
-            "| coverage mismatches | float64 replica x (px) | float32 replica x (px) | float32 replica depth (rel) |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            Heading("Incremental drift: maximum error against height"),
+            Table(DRIFT_COLUMNS, stability["drift"]),
+            Heading("Degenerate geometry"),
+            Table(DEGENERATE_COLUMNS, stability["degenerate"]),
+            f"Crashes (an exception, NaN or infinity in any output): **{stability.get('crashes', '?')}**.",
+            f"Determinism: {same} of {len(stability.get('determinism', []))} comparisons bit-identical.",
         ]
-        for r in stability["drift"]:
-            out.append(
-                f"| {r['height']} | {r['band_mode']} | {r['shading']} | {_g(r['kernel_depth_rel'])} | "
-                f"{_g(r['kernel_colour_rel'])} | {_g(r['kernel_normal_abs'])} | {r['kernel_coverage_mismatch']} | "
-                f"{_g(r['f64_x_px'])} | {_g(r['f32_x_px'])} | {_g(r['f32_depth_rel'])} |"
-            )
-        out += ["", "### Degenerate geometry", "", "| case | result | why | passed |", "|---|---|---|---|"]
-        for r in stability["degenerate"]:
-            out.append(f"| {r['case']} | {r['what']} | {r['why']} | {'yes' if r['passed'] else 'NO'} |")
-        out += ["", f"Crashes (an exception, NaN or infinity in any output): **{stability.get('crashes', '?')}**.", ""]
-        same = sum(1 for r in stability.get("determinism", []) if r["identical"])
-        out += [f"Determinism: {same} of {len(stability.get('determinism', []))} comparisons bit-identical.", ""]
-    out += ["### Hostile input (fuzzing the scene and mesh loaders)", ""]
+    blocks.append(Heading("Hostile input (fuzzing the scene and mesh loaders)"))
     if not fuzz:
-        out += ["No fuzz figures on disk: run `make stress`.", ""]
+        blocks.append("No fuzz figures on disk: run `make stress`.")
     else:
-        out += ["| inputs | tried | loaded and rendered | rejected with one line | crashes |", "|---|---|---|---|---|"]
-        for kind, r in fuzz["kinds"].items():
-            out.append(f"| {kind} | {r['tried']} | {r['rendered']} | {r['rejected']} | {r['crashes']} |")
-        t = fuzz["total"]
-        out += [f"| **total** | {t['tried']} | {t['rendered']} | {t['rejected']} | **{t['crashes']}** |", "",
-                f"Command: `{fuzz.get('command', 'make stress')}`.", ""]  # fmt: skip
-    return "\n".join(out)
+        kinds = [{"kind": kind, **r} for kind, r in fuzz["kinds"].items()]
+        total = {"kind": "**total**", **fuzz["total"]}
+        total["crashes"] = f"**{total['crashes']}**"
+        blocks += [Table(FUZZ_COLUMNS, kinds + [total]), f"Command: `{fuzz.get('command', 'make stress')}`."]
+    return Section("Stability (issue 5)", blocks)
+
+
+def benchmarks_section(measured: dict) -> Section:
+    """Issue 4's figures: ``latest.md`` of ``make bench`` as blocks, and its plots."""
+    latest = measured.get("latest")
+    if not latest:
+        return Section("Performance (issue 4)", ["No benchmark results on disk: run `make bench`."])
+    md = Path(measured["folder"]) / "latest.md"
+    body = md.read_text().split("\n", 1)[1] if md.is_file() else ""
+    blocks: list = [
+        f"From `make bench` (`benchmarks/run_all.py`), {latest.get('date', '?')}"
+        f"{' (quick run)' if latest.get('quick') else ''}."
+    ]
+    blocks += parse_markdown(body)
+    blocks += [Figure(name, Path(path)) for name, path in measured["plots"].items()]
+    return Section("Performance (issue 4)", blocks)
+
+
+def measured_sections(measured: dict) -> list[Section]:
+    """The report's sections measured elsewhere, in the order shown."""
+    return [stability_section(measured), benchmarks_section(measured)]
+
+
+def stability_markdown(measured: dict) -> str:
+    return section_markdown(stability_section(measured))
 
 
 def benchmarks_markdown(measured: dict) -> str:
-    latest = measured.get("latest")
-    out = ["## Performance (issue 4)", ""]
-    if not latest:
-        return "\n".join(out + ["No benchmark results on disk: run `make bench`.", ""])
-    md = Path(measured["folder"]) / "latest.md"
-    body = md.read_text().split("\n", 1)[1] if md.is_file() else ""
-    out += [f"From `make bench` (`benchmarks/run_all.py`), {latest.get('date', '?')}"
-            f"{' (quick run)' if latest.get('quick') else ''}.", "", body.replace("\n## ", "\n### ")]  # fmt: skip
-    for name, path in measured["plots"].items():
-        out.append(f"![{name}]({path})")
-    return "\n".join(out) + "\n"
-
-
-def measured_html(measured: dict) -> str:
-    """Both sections as HTML (tables as preformatted Markdown, plots embedded)."""
-    import html
-
-    parts = []
-    for section in (stability_markdown(measured), benchmarks_markdown(measured)):
-        title, _, rest = section.partition("\n")
-        text = "\n".join(line for line in rest.splitlines() if not line.startswith("!["))
-        parts.append(f"<h2>{html.escape(title.lstrip('# '))}</h2><pre>{html.escape(text)}</pre>")
-    for name, path in measured.get("plots", {}).items():
-        data = base64.b64encode(Path(path).read_bytes()).decode()
-        image = f'<img alt="{name}" src="data:image/png;base64,{data}">'
-        parts.append(f"<figure>{image}<figcaption>{name}</figcaption></figure>")
-    return "\n".join(parts)
+    return section_markdown(benchmarks_section(measured))

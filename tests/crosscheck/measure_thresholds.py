@@ -26,15 +26,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from crosscheck import metrics, report  # noqa: E402
+from crosscheck import claims, evaluate, metrics  # noqa: E402
 from crosscheck import to_mitsuba as tm  # noqa: E402
 from scanline.scene import load_scene  # noqa: E402
 
 
 def reason(scene, sid: str, technique: str, reference: str) -> str:
     parallel = scene.camera.projection == "parallel"
-    edged = report._hard_light_edges(scene)
-    curved = bool(report._kinds(scene) & report.CURVED)
+    edged = claims._hard_light_edges(scene)
+    curved = bool(claims._kinds(scene) & claims.CURVED)
     if reference == "same-mesh":
         if technique == "phong":
             if parallel:
@@ -63,14 +63,14 @@ def main() -> None:
     print("# tests/crosscheck/measure_thresholds.py; bounds = measured less 0.3 dB PSNR, SSIM")
     print("# dissimilarity x 1.1, max error x 1.1 + 0.5/255 (all LDR, sRGB-encoded). Both")
     print("# renderers are deterministic: the slack absorbs rounding, not faults.")
-    for path in report.discover_scenes(ROOT / "scenes"):
-        sid = report.scene_id(path)
+    for path in evaluate.discover_scenes(ROOT / "scenes"):
+        sid = evaluate.scene_id(path)
         scene = load_scene(path)
-        width, height = report.image_size(scene, quick=True)
-        for technique in report.TECHNIQUES:
+        width, height = evaluate.image_size(scene, quick=True)
+        for technique in evaluate.TECHNIQUES:
             for kind in tm.REFERENCE_KINDS:
                 try:
-                    row = report.compare_one(
+                    row = evaluate.compare_one(
                         scene, scene_name=sid, technique=technique, reference=kind,
                         width=width, height=height, cache=cache,
                     )  # fmt: skip

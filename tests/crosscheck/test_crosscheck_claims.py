@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from crosscheck_testing import ROOT
 
-from crosscheck import report
+from crosscheck.claims import settle_claims
+from crosscheck.evaluate import Evaluation, Row
 from scanline.scene import load_scene
 
 SPHERES = "thesis/spheres"
@@ -16,7 +17,7 @@ LAPLACIAN = {"flat": 9e-3, "gouraud": 5e-3, "phong": 1e-3}
 
 
 def _row(scene, technique, reference, psnr, interior, max_abs=0.1, ms=10.0):
-    return report.Row(
+    return Row(
         scene=scene, technique=technique, reference=reference, width=64, height=64,
         psnr_db=psnr, ssim=0.99, flip_ldr=0.01, max_abs=max_abs, frac_over_1_255=0.1,
         scanline_ms=ms, mitsuba_ms=20.0, interior_psnr_db=interior,
@@ -41,11 +42,11 @@ def _evaluation(sphere_interior, cube_flat, *, timing=None, raytraced=None, quic
         SPHERES: load_scene(ROOT / "scenes/thesis/spheres.toml"),
         CUBE: load_scene(ROOT / "scenes/technique/cube-point.toml"),
     }
-    return report.Evaluation(rows, scenes, quick, raytraced=raytraced or {}, timing=timing or {})
+    return Evaluation(rows, scenes, quick, raytraced=raytraced or {}, timing=timing or {})
 
 
 def _verdict(ev, claim):
-    return next(c for c in report.settle_claims(ev) if c["id"] == claim)["verdict"]
+    return next(c for c in settle_claims(ev) if c["id"] == claim)["verdict"]
 
 
 def test_claim_1_needs_flat_worse_on_curved_and_fine_on_planar():
@@ -95,7 +96,7 @@ def test_claim_6_compares_times_at_equal_error(scanline_ms, verdict):
 
 
 def test_untested_claims_name_what_will_make_them_testable():
-    claims = report.settle_claims(_evaluation((31, 41, 53), 32.5))
+    claims = settle_claims(_evaluation((31, 41, 53), 32.5))
     assert [c["id"] for c in claims] == list(range(1, 11))
     for c in claims:
         if c["id"] in (4, 5, 7, 8, 9, 10):

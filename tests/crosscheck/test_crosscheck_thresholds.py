@@ -45,14 +45,14 @@ def violations(row, entry: dict) -> list[str]:
 
 def write_evidence(row, entry: dict, folder: Path) -> list[Path]:
     """Scanline, reference and difference images of a failed comparison (paths returned)."""
-    from crosscheck import metrics, report
+    from crosscheck import figures, metrics
 
     folder.mkdir(parents=True, exist_ok=True)
     stem = _id(entry).replace("/", "-").replace(":", "_")
     paths = []
     for name, data in (
-        ("scanline", report._to_png(row.images["scanline"])),
-        ("reference", report._to_png(row.images["mitsuba"])),
+        ("scanline", figures.to_png(row.images["scanline"])),
+        ("reference", figures.to_png(row.images["mitsuba"])),
         ("triptych", row.triptych_png),
     ):
         path = folder / f"{stem}-{name}.png"
@@ -72,14 +72,14 @@ _good_rows: dict[tuple[str, Path], object] = {}
 
 def measure(entry: dict, cache: Path, *, frame=None):
     """The entry's comparison (of ``frame`` when given, else of the scanline render, memoised)."""
-    from crosscheck import report
+    from crosscheck import evaluate
 
     if frame is None and (_id(entry), cache) in _good_rows:
         return _good_rows[(_id(entry), cache)]
 
     scene = load_scene(scene_path(entry["scene"]))
-    width, height = report.image_size(scene, quick=True)
-    row = report.compare_one(
+    width, height = evaluate.image_size(scene, quick=True)
+    row = evaluate.compare_one(
         scene, scene_name=entry["scene"], technique=entry["technique"],
         reference=entry["reference"], width=width, height=height, cache=cache, frame=frame,
     )  # fmt: skip
@@ -92,18 +92,18 @@ def measure(entry: dict, cache: Path, *, frame=None):
 
 
 def test_table_covers_every_scene_technique_and_reference_once(mitsuba):
-    from crosscheck import report
+    from crosscheck import evaluate
     from crosscheck import to_mitsuba as tm
 
     expected = set()
-    for path in report.discover_scenes(ROOT / "scenes"):
+    for path in evaluate.discover_scenes(ROOT / "scenes"):
         scene = load_scene(path)
         kinds = list(tm.REFERENCE_KINDS)
         if any(o.primitive is None for o in scene.objects):
             kinds.remove("true-surface")  # a mesh file has no known true surface
-        for technique in report.TECHNIQUES:
+        for technique in evaluate.TECHNIQUES:
             for kind in kinds:
-                expected.add((report.scene_id(path), technique, kind))
+                expected.add((evaluate.scene_id(path), technique, kind))
     keys = [(e["scene"], e["technique"], e["reference"]) for e in _thresholds]
     assert len(keys) == len(set(keys)), "duplicate entries"
     assert set(keys) == expected, f"missing: {sorted(expected - set(keys))}; extra: {sorted(set(keys) - expected)}"
@@ -170,11 +170,11 @@ FAULT_CASES = [
 def _broken_frame(entry: dict, fault: str):
     """The scanline render of the entry's scene with a fault injected."""
     import scanline
-    from crosscheck import report
+    from crosscheck import evaluate
     from scanline.prepare import prepare_scene
 
     scene = load_scene(scene_path(entry["scene"]))
-    width, height = report.image_size(scene, quick=True)
+    width, height = evaluate.image_size(scene, quick=True)
     options = scanline.RenderOptions(width_px=width, height_px=height, shading=entry["technique"], aovs=("object",))
     if fault == "no-specular":
         dark = tuple(
