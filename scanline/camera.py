@@ -15,7 +15,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import Camera
+from .scene.model import Camera
+
+# The view as the kernels read it (View.as_array): one float64 row, offsets named once here.
+V_WORLD_FROM_CAMERA = 0  # world_from_camera[:3, :], row-major, 12 numbers
+V_PERSPECTIVE = 12  # 1.0 perspective, 0.0 parallel
+V_X_SCALE, V_Y_SCALE = 13, 14
+V_WIDTH, V_HEIGHT, V_NEAR = 15, 16, 17
+V_EYE = 18  # eye_world, 3 numbers
+V_FORWARD = 21  # forward_world, 3 numbers
+V_INV_X_SCALE, V_INV_Y_SCALE = 24, 25
+V_CAMERA_FROM_WORLD = 26  # the rotation camera_from_world[:3, :3], row-major, 9 numbers
+VIEW_COLUMNS = 35
 
 
 @dataclass(frozen=True)
@@ -48,8 +59,8 @@ class View:
     forward_world: np.ndarray
 
     def as_array(self) -> np.ndarray:
-        """The view packed for the kernels (the offsets are named at the top of ``scan.py``)."""
-        return np.concatenate(
+        """The view packed for the kernels: (VIEW_COLUMNS,) float64 at the ``V_*`` offsets."""
+        packed = np.concatenate(
             [
                 self.world_from_camera[:3, :].ravel(),
                 [float(self.perspective), self.x_scale, self.y_scale],
@@ -57,8 +68,11 @@ class View:
                 self.eye_world,
                 self.forward_world,
                 [1.0 / self.x_scale, 1.0 / self.y_scale],
+                self.camera_from_world[:3, :3].ravel(),
             ]
         ).astype(np.float64)
+        assert packed.shape == (VIEW_COLUMNS,)
+        return packed
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -19,16 +19,21 @@ Myers, A. J. (1975). An efficient visible surface program. Ohio State University
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from .clip import RasterPolygons
 
+# The columns of an edge's ``start`` and ``step`` rows: one row type for entering, sorting and
+# stepping, whatever the edge carries.
+EDGE_X = 0  # raster x
+EDGE_Z = 1  # depth key (affine in screen space)
+EDGE_ATTR = 2  # first attribute column; the plan's AttributeLayout names the attributes
 
-@dataclass(frozen=True)
-class EdgeTable:
+
+class EdgeTable(NamedTuple):
     """Edges and their Y-bucket (plain data between the edge and scan stages).
 
     Attributes
@@ -37,31 +42,24 @@ class EdgeTable:
         Polygon of every edge.
     first_line, last_line : (E,) int64
         First and last scanline the edge is active on (inclusive).
-    x0, z0 : (E,) float64
-        Raster x and depth key at the centre of ``first_line``.
-    dx, dz : (E,) float64
+    start : (E, 2 + A) float64
+        At the centre of ``first_line``: x (column ``EDGE_X``), depth key (``EDGE_Z``) and the
+        ``A`` attributes (from ``EDGE_ATTR``).
+    step : (E, 2 + A) float64
         Their increments per scanline.
-    a0, da : (E, A) float64
-        Attributes at the centre of ``first_line`` and their increments per scanline.
     line_start : (H + 1,) int64, line_edge : (K,) int64
         The Y-bucket: edges entering scanline ``j`` (started there, or re-seeded at a band
         start) are ``line_edge[line_start[j]:line_start[j + 1]]``, sorted by the x at which
         they enter.
-    band_height : int
     """
 
     poly: np.ndarray
     first_line: np.ndarray
     last_line: np.ndarray
-    x0: np.ndarray
-    z0: np.ndarray
-    dx: np.ndarray
-    dz: np.ndarray
-    a0: np.ndarray
-    da: np.ndarray
+    start: np.ndarray
+    step: np.ndarray
     line_start: np.ndarray
     line_edge: np.ndarray
-    band_height: int
 
     @property
     def count(self) -> int:
@@ -69,12 +67,16 @@ class EdgeTable:
 
 
 def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: int) -> EdgeTable:
-    """Build the edges of every raster polygon and bucket them by entering scanline."""
+    """Build the edges of every raster polygon and bucket them by entering scanline.
+
+    An edge reaching into a later band is bucketed again at that band's first scanline
+    (``band_height`` scanlines per band), where the scan re-seeds it exactly.
+    """
     arrays = _build(
         polygons.poly_start, polygons.x_raster, polygons.y_raster, polygons.z_key, polygons.attr,
         height_px, band_height,
     )  # fmt: skip
-    return EdgeTable(*arrays, band_height=band_height)
+    return EdgeTable(*arrays)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -85,12 +87,8 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
     poly = np.empty(cap, np.int64)
     first = np.empty(cap, np.int64)
     last = np.empty(cap, np.int64)
-    x0 = np.empty(cap)
-    z0 = np.empty(cap)
-    dx = np.empty(cap)
-    dz = np.empty(cap)
-    a0 = np.empty((cap, n_attr))
-    da = np.empty((cap, n_attr))
+    start = np.empty((cap, EDGE_ATTR + n_attr))
+    step = np.empty((cap, EDGE_ATTR + n_attr))
     n = 0
     for p in range(n_polys):
         s, e = poly_start[p], poly_start[p + 1]
@@ -104,17 +102,17 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
             j1 = min(math.ceil(ys[b] - 0.5) - 1, height - 1)
             if j1 >= j0:  # else horizontal, or between two scanline centres
                 inv_dy = 1.0 / (ys[b] - ys[t])
-                step = (j0 + 0.5) - ys[t]
+                dy = (j0 + 0.5) - ys[t]  # from the top end to the first scanline centre
                 poly[n] = p
                 first[n] = j0
                 last[n] = j1
-                dx[n] = (xs[b] - xs[t]) * inv_dy
-                dz[n] = (zs[b] - zs[t]) * inv_dy
-                x0[n] = xs[t] + step * dx[n]
-                z0[n] = zs[t] + step * dz[n]
+                step[n, EDGE_X] = (xs[b] - xs[t]) * inv_dy
+                step[n, EDGE_Z] = (zs[b] - zs[t]) * inv_dy
+                start[n, EDGE_X] = xs[t] + dy * step[n, EDGE_X]
+                start[n, EDGE_Z] = zs[t] + dy * step[n, EDGE_Z]
                 for k in range(n_attr):
-                    da[n, k] = (attr[b, k] - attr[t, k]) * inv_dy
-                    a0[n, k] = attr[t, k] + step * da[n, k]
+                    step[n, EDGE_ATTR + k] = (attr[b, k] - attr[t, k]) * inv_dy
+                    start[n, EDGE_ATTR + k] = attr[t, k] + dy * step[n, EDGE_ATTR + k]
                 n += 1
     # Y-bucket: an entry where each edge starts, plus one at each later band it reaches
     count = np.zeros(height + 1, np.int64)
@@ -141,9 +139,6 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
             x_enter = np.empty(b1 - b0)
             for k in range(b1 - b0):
                 e = bucket[k]
-                x_enter[k] = x0[e] + (j - first[e]) * dx[e]
+                x_enter[k] = start[e, EDGE_X] + (j - first[e]) * step[e, EDGE_X]
             line_edge[b0:b1] = bucket[np.argsort(x_enter, kind="mergesort")]
-    return (
-        poly[:n].copy(), first[:n].copy(), last[:n].copy(), x0[:n].copy(), z0[:n].copy(),
-        dx[:n].copy(), dz[:n].copy(), a0[:n].copy(), da[:n].copy(), count, line_edge,
-    )  # fmt: skip
+    return poly[:n].copy(), first[:n].copy(), last[:n].copy(), start[:n].copy(), step[:n].copy(), count, line_edge

@@ -23,55 +23,50 @@ import numba as nb
 import numpy as np
 
 from .prepare import PreparedScene
-from .scene import Scene
+from .scene.model import NO_CUTOFF, Scene
 
 POINT, DIRECTIONAL, SPOT = 1, 2, 3
-NO_CUTOFF = -2.0  # cos of the Warn cone when there is none
+
+# One row per direct light (LightTable.rows), float64, at these column offsets.
+L_KIND = 0  # POINT, DIRECTIONAL or SPOT
+L_POSITION = 1  # world space, 3 numbers
+L_DIRECTION = 4  # travel direction (directional) or spot axis, unit, world space, 3 numbers
+L_INTENSITY = 7  # linear RGB, 3 numbers
+L_ATTENUATION = 10  # c0, c1, c2 of 1 / (c0 + c1 d + c2 d^2)
+L_EXPONENT = 13  # Phong spot exponent c
+L_COS_CUTOFF = 14  # Light.cos_cutoff: cos of the Warn cone half-angle, or NO_CUTOFF
+L_FLAPS = 15  # Warn flaps, world space: x_lo, x_hi, y_lo, y_hi, z_lo, z_hi (-inf, inf: unbounded)
+LIGHT_COLUMNS = 21
+
+# One row per object (LightTable.materials), float64, at these column offsets.
+M_KA, M_KD, M_KS = 0, 3, 6  # RGB, 3 numbers each
+M_N = 9  # highlight exponent
+MATERIAL_COLUMNS = 10
 
 
 class LightTable(NamedTuple):
-    """Lights and materials packed for the kernels (all float64 unless said).
+    """Lights and materials packed for the kernels: one row each, columns at ``L_*`` / ``M_*``.
 
     Attributes
     ----------
-    kind : (L,) int32
-        POINT, DIRECTIONAL or SPOT (ambient lights are summed into ``ambient``).
-    position, direction, intensity, attenuation : (L, 3)
-        World space; ``direction`` is the travel direction (directional) or spot axis, unit.
-    exponent : (L,)
-        Phong spot exponent ``c``.
-    cos_cutoff : (L,)
-        Cosine of the Warn cone half-angle, or ``NO_CUTOFF``.
-    flaps : (L, 3, 2)
-        World-space ranges; ``-inf, inf`` where unbounded.
-    ambient : (3,)
+    rows : (L, LIGHT_COLUMNS) float64
+        The direct lights (ambient lights are summed into ``ambient``).
+    materials : (O, MATERIAL_COLUMNS) float64
+        The material of every object.
+    ambient : (3,) float64
         Sum of the ambient lights' intensities, ``Ia``.
     object_light_start : (O + 1,) int64, object_light : (K,) int64
         The lights that can reach object ``o``:
         ``object_light[object_light_start[o]:object_light_start[o + 1]]``.
-    ka, kd, ks : (O, 3)
-        Material of every object.
-    n : (O,)
-        Highlight exponent of every object.
     specular_phong : bool
         True for the mirror-vector ("phong") specular, False for the half-way ("blinn") one.
     """
 
-    kind: np.ndarray
-    position: np.ndarray
-    direction: np.ndarray
-    intensity: np.ndarray
-    attenuation: np.ndarray
-    exponent: np.ndarray
-    cos_cutoff: np.ndarray
-    flaps: np.ndarray
+    rows: np.ndarray
+    materials: np.ndarray
     ambient: np.ndarray
     object_light_start: np.ndarray
     object_light: np.ndarray
-    ka: np.ndarray
-    kd: np.ndarray
-    ks: np.ndarray
-    n: np.ndarray
     specular_phong: bool
 
 
@@ -79,27 +74,17 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -
     """Pack the scene's lights and materials, and decide which light reaches which object."""
     direct = [light for light in scene.lights if light.kind != "ambient"]
     codes = {"point": POINT, "directional": DIRECTIONAL, "spot": SPOT}
-    count = len(direct)
-    kind = np.array([codes[light.kind] for light in direct], dtype=np.int32)
-    position = np.array([light.position for light in direct], dtype=np.float64).reshape(count, 3)
-    direction = np.array([light.direction for light in direct], dtype=np.float64).reshape(count, 3)
-    intensity = np.array([light.intensity for light in direct], dtype=np.float64).reshape(count, 3)
-    attenuation = np.array([light.attenuation for light in direct], dtype=np.float64).reshape(
-        count, 3
-    )
-    exponent = np.array([light.exponent for light in direct], dtype=np.float64)
-    cos_cutoff = np.array(
-        [
-            math.cos(math.radians(light.cutoff_deg)) if light.cutoff_deg is not None else NO_CUTOFF
-            for light in direct
-        ],
-        dtype=np.float64,
-    )
-    flaps = np.array([light.flaps for light in direct], dtype=np.float64).reshape(count, 3, 2)
-    ambient = np.zeros(3)
-    for light in scene.lights:
-        if light.kind == "ambient":
-            ambient += light.intensity
+    rows = np.zeros((len(direct), LIGHT_COLUMNS))
+    for index, light in enumerate(direct):
+        row = rows[index]
+        row[L_KIND] = codes[light.kind]
+        row[L_POSITION : L_POSITION + 3] = light.position
+        row[L_DIRECTION : L_DIRECTION + 3] = light.direction
+        row[L_INTENSITY : L_INTENSITY + 3] = light.intensity
+        row[L_ATTENUATION : L_ATTENUATION + 3] = light.attenuation
+        row[L_EXPONENT] = light.exponent
+        row[L_COS_CUTOFF] = light.cos_cutoff
+        row[L_FLAPS : L_FLAPS + 6] = np.asarray(light.flaps, dtype=np.float64).ravel()
 
     # which lights can reach which object: bounding box and sphere against cone and flaps
     starts, reach = [0], []
@@ -110,29 +95,23 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -
         for index, light in enumerate(direct):
             if not np.any(light.intensity > 0):
                 continue
-            if light.kind == "spot" and not _sphere_meets_spot(light, cos_cutoff[index], centre, radius):
+            if light.kind == "spot" and not _sphere_meets_spot(light, rows[index, L_COS_CUTOFF], centre, radius):
                 continue
             if np.any(hi < light.flaps[:, 0]) or np.any(lo > light.flaps[:, 1]):
                 continue
             reach.append(index)
         starts.append(len(reach))
-    materials = [obj.material for obj in scene.objects]
+    materials = np.zeros((len(scene.objects), MATERIAL_COLUMNS))
+    for o, obj in enumerate(scene.objects):
+        m = obj.material
+        materials[o, M_KA : M_KA + 3], materials[o, M_KD : M_KD + 3] = m.ka, m.kd
+        materials[o, M_KS : M_KS + 3], materials[o, M_N] = m.ks, m.n
     return LightTable(
-        kind=kind,
-        position=position,
-        direction=direction,
-        intensity=intensity,
-        attenuation=attenuation,
-        exponent=exponent,
-        cos_cutoff=cos_cutoff,
-        flaps=flaps,
-        ambient=ambient,
+        rows=rows,
+        materials=materials,
+        ambient=scene.ambient,
         object_light_start=np.array(starts, dtype=np.int64),
         object_light=np.array(reach, dtype=np.int64),
-        ka=np.array([m.ka for m in materials], dtype=np.float64).reshape(-1, 3),
-        kd=np.array([m.kd for m in materials], dtype=np.float64).reshape(-1, 3),
-        ks=np.array([m.ks for m in materials], dtype=np.float64).reshape(-1, 3),
-        n=np.array([m.n for m in materials], dtype=np.float64),
         specular_phong=specular == "phong",
     )
 
@@ -170,9 +149,7 @@ def power(base, exponent):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def illuminate(
-    px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction, intensity,
-    attenuation, exponent, cos_cutoff, flaps, ambient, object_light_start, object_light,
-    ka, kd, ks, shininess_of, specular_phong,
+    px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient, object_lights, light_index, specular_phong,
 ):  # fmt: skip
     """Linear RGB leaving a surface point toward the viewer.
 
@@ -186,10 +163,11 @@ def illuminate(
         Unit direction from the point to the viewer, world space.
     obj : int
         Object index (material and reachable lights).
-    kind_of ... specular_phong
-        The fields of a :class:`LightTable`, in its order (``*table``). Kernels unpack the
-        table once, outside their loops, and pass the arrays: taking an array out of a tuple
-        costs reference counting, which in a per-pixel call was 5x the model itself.
+    light_rows, materials, ambient, object_lights, light_index, specular_phong
+        The fields of a :class:`LightTable` (``object_lights`` is its ``object_light_start``,
+        ``light_index`` its ``object_light``). Kernels take them out of the table once, outside
+        their loops, and pass the arrays: taking an array out of a tuple inside a per-pixel
+        loop costs reference counting, which was 5x the model itself (docs/design.md).
 
     Returns
     -------
@@ -197,37 +175,41 @@ def illuminate(
     """
     # (no `continue` in this loop: each early exit made Numba keep reference counting of
     # every array argument inside the loop, 13x slower per call)
-    r = ambient[0] * ka[obj, 0]
-    g = ambient[1] * ka[obj, 1]
-    b = ambient[2] * ka[obj, 2]
-    shininess = shininess_of[obj]
-    for k in range(object_light_start[obj], object_light_start[obj + 1]):
-        i = object_light[k]
-        kind = kind_of[i]
+    r = ambient[0] * materials[obj, M_KA]
+    g = ambient[1] * materials[obj, M_KA + 1]
+    b = ambient[2] * materials[obj, M_KA + 2]
+    shininess = materials[obj, M_N]
+    for k in range(object_lights[obj], object_lights[obj + 1]):
+        i = light_index[k]
+        kind = light_rows[i, L_KIND]
         weight = 1.0
-        lx, ly, lz = -direction[i, 0], -direction[i, 1], -direction[i, 2]
+        ax, ay, az = light_rows[i, L_DIRECTION], light_rows[i, L_DIRECTION + 1], light_rows[i, L_DIRECTION + 2]
+        lx, ly, lz = -ax, -ay, -az
         if kind != DIRECTIONAL:
-            dx = position[i, 0] - px
-            dy = position[i, 1] - py
-            dz = position[i, 2] - pz
+            dx = light_rows[i, L_POSITION] - px
+            dy = light_rows[i, L_POSITION + 1] - py
+            dz = light_rows[i, L_POSITION + 2] - pz
             d = math.sqrt(dx * dx + dy * dy + dz * dz)
             if d > 0.0:
                 inv = 1.0 / d
                 lx, ly, lz = dx * inv, dy * inv, dz * inv
-                weight = 1.0 / (attenuation[i, 0] + attenuation[i, 1] * d + attenuation[i, 2] * d * d)
+                att = L_ATTENUATION
+                c0, c1, c2 = light_rows[i, att], light_rows[i, att + 1], light_rows[i, att + 2]
+                weight = 1.0 / (c0 + c1 * d + c2 * d * d)
             else:
                 weight = 0.0  # a light exactly at the point: no direction, contributes nothing
             if kind == SPOT:
                 # gamma: angle between the spot axis and the direction light -> point
-                cos_gamma = -(lx * direction[i, 0] + ly * direction[i, 1] + lz * direction[i, 2])
-                if cos_gamma < cos_cutoff[i]:
+                cos_gamma = -(lx * ax + ly * ay + lz * az)
+                exponent = light_rows[i, L_EXPONENT]
+                if cos_gamma < light_rows[i, L_COS_CUTOFF]:
                     weight = 0.0  # outside Warn's cone
-                elif exponent[i] > 0.0:
-                    weight *= power(max(cos_gamma, 0.0), exponent[i])
+                elif exponent > 0.0:
+                    weight *= power(max(cos_gamma, 0.0), exponent)
                 if not (
-                    flaps[i, 0, 0] <= px <= flaps[i, 0, 1]
-                    and flaps[i, 1, 0] <= py <= flaps[i, 1, 1]
-                    and flaps[i, 2, 0] <= pz <= flaps[i, 2, 1]
+                    light_rows[i, L_FLAPS] <= px <= light_rows[i, L_FLAPS + 1]
+                    and light_rows[i, L_FLAPS + 2] <= py <= light_rows[i, L_FLAPS + 3]
+                    and light_rows[i, L_FLAPS + 4] <= pz <= light_rows[i, L_FLAPS + 5]
                 ):
                     weight = 0.0  # outside Warn's flaps
         n_dot_l = nx * lx + ny * ly + nz * lz
@@ -243,10 +225,10 @@ def illuminate(
                 h = math.sqrt(hx * hx + hy * hy + hz * hz)
                 s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
             highlight = power(max(s, 0.0), shininess)
-            w0 = weight * intensity[i, 0]
-            w1 = weight * intensity[i, 1]
-            w2 = weight * intensity[i, 2]
-            r += w0 * (kd[obj, 0] * n_dot_l + ks[obj, 0] * highlight)
-            g += w1 * (kd[obj, 1] * n_dot_l + ks[obj, 1] * highlight)
-            b += w2 * (kd[obj, 2] * n_dot_l + ks[obj, 2] * highlight)
+            w0 = weight * light_rows[i, L_INTENSITY]
+            w1 = weight * light_rows[i, L_INTENSITY + 1]
+            w2 = weight * light_rows[i, L_INTENSITY + 2]
+            r += w0 * (materials[obj, M_KD] * n_dot_l + materials[obj, M_KS] * highlight)
+            g += w1 * (materials[obj, M_KD + 1] * n_dot_l + materials[obj, M_KS + 1] * highlight)
+            b += w2 * (materials[obj, M_KD + 2] * n_dot_l + materials[obj, M_KS + 2] * highlight)
     return r, g, b

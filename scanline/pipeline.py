@@ -17,16 +17,17 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from .camera import make_view
-from .clip import clip_and_project
+from .camera import View, make_view
+from .clip import RasterPolygons, clip_and_project
 from .cull import cull_faces
-from .edges import build_edge_table
+from .edges import EDGE_ATTR, EdgeTable, build_edge_table
 from .errors import InputError
 from .frame import AOV_NAMES, Frame
-from .illumination import build_light_table
+from .illumination import LightTable, build_light_table
 from .prepare import SHADING_CODES, PreparedScene, prepare_scene
-from .scan import scan_bands, scan_bands_serial
-from .scene import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS, Scene
+from .scan import FrameBuffers, ScanParams, Surfaces, scan
+from .scene.limits import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
+from .scene.model import Scene
 from .shade import shade_faces_and_corners
 
 MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
@@ -83,15 +84,51 @@ class RenderOptions:
 
 
 @dataclass(frozen=True)
+class AttributeLayout:
+    """The named attribute slots a polygon vertex carries into the scan, 3 columns each.
+
+    ``"rgb"`` is the Gouraud colour (linear RGB), ``"normal"`` the side-flipped world normal
+    (Phong objects, and Gouraud objects when the normal AOV is asked for). A polygon reads only
+    the slots of its own technique, so slots no polygon reads together share columns: with
+    Gouraud and Phong objects and no normal AOV, ``rgb`` and ``normal`` are both columns 0-2.
+
+    Attributes
+    ----------
+    columns : tuple of (str, int)
+        Each slot's name and first attribute column; attribute column ``c`` is edge-row column
+        ``EDGE_ATTR + c`` (see :mod:`scanline.edges`).
+    width : int
+        Attribute columns in all, ``A``.
+    """
+
+    columns: tuple[tuple[str, int], ...] = ()
+    width: int = 0
+
+    @property
+    def slots(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.columns)
+
+    def column(self, name: str) -> int:
+        """First attribute column of slot ``name``, or -1 when it is not carried."""
+        return dict(self.columns).get(name, -1)
+
+    def edge_column(self, name: str) -> int:
+        """First edge-row column of slot ``name``, or -1 when it is not carried."""
+        column = self.column(name)
+        return EDGE_ATTR + column if column >= 0 else -1
+
+
+@dataclass(frozen=True)
 class RenderPlan:
     """What one render runs, decided from the scene's content before any pixel is touched.
 
     Attributes
     ----------
     kernel : str
-        The scan kernel: ``"opaque"`` (one visible layer per pixel). Later kernels add layer
-        lists (transparency), subpixel coverage (antialiasing) and shadow spans.
-    attributes : tuple of str
+        The scan kernel: ``"opaque"`` (a fragment buffer of one fragment per pixel with a
+        full coverage mask). Later kernels deepen the buffer (transparency), give fragments
+        subpixel masks (antialiasing) and shadow state (shadow volumes).
+    layout : AttributeLayout
         What each polygon vertex carries into the scan, interpolated in screen space.
     techniques : tuple of str
         Shading techniques present.
@@ -104,7 +141,7 @@ class RenderPlan:
     width_px: int
     height_px: int
     kernel: str
-    attributes: tuple[str, ...]
+    layout: AttributeLayout
     techniques: tuple[str, ...]
     lights_per_object: tuple[int, ...]
     aovs: tuple[str, ...]
@@ -112,17 +149,22 @@ class RenderPlan:
     band_height: int
     reasons: tuple[str, ...] = field(default=())
 
+    @property
+    def attributes(self) -> tuple[str, ...]:
+        """The layout's slot names."""
+        return self.layout.slots
+
     def explain(self) -> str:
         lines = [
             f"image {self.width_px} x {self.height_px}, kernel {self.kernel!r}, "
             f"{self.threads} threads, bands of {self.band_height} scanlines",
-            "attributes per vertex: " + (", ".join(self.attributes) or "none"),
+            "attributes per vertex: " + (", ".join(self.layout.slots) or "none"),
             "AOVs: " + (", ".join(self.aovs) or "none"),
         ]
         return "\n".join(lines + [f"- {reason}" for reason in self.reasons])
 
 
-def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lights) -> RenderPlan:
+def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lights: LightTable) -> RenderPlan:
     """Decide what the scan carries and which work is skipped, and say why."""
     width = options.width_px or scene.camera.width_px
     height = options.height_px or scene.camera.height_px
@@ -131,24 +173,36 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
     names = {code: name for name, code in SHADING_CODES.items()}
     techniques = tuple(sorted({names[int(c)] for c in prepared.object_shading}, key=SHADING_TECHNIQUES.index))
     reasons = []
-    attributes: list[str] = []
-    if "gouraud" in techniques or "phong" in techniques:
-        attributes = ["rgb (gouraud) or normal (phong)"]
-        if "gouraud" in techniques and "normal" in options.aovs:
-            attributes.append("normal (gouraud, for the normal AOV)")
-    else:
+    columns: list[tuple[str, int]] = []
+    gouraud_normal = "gouraud" in techniques and "normal" in options.aovs
+    if "gouraud" in techniques:
+        columns.append(("rgb", 0))
+        reasons.append("gouraud objects: the corner colours (rgb) are interpolated along edges and spans")
+    if "phong" in techniques or gouraud_normal:
+        # a Phong polygon never reads rgb: share its columns unless a Gouraud one reads both
+        columns.append(("normal", 3 if gouraud_normal else 0))
+        if "phong" in techniques:
+            reasons.append("phong objects: the corner normals are interpolated and the model runs per pixel")
+        if gouraud_normal:
+            reasons.append("normal AOV with gouraud objects: their corner normals are interpolated too")
+    if not columns:
         reasons.append("only flat objects: no attribute is interpolated along edges or spans")
     if "phong" not in techniques:
         reasons.append("no phong object: the illumination model never runs per pixel")
     starts = lights.object_light_start
     per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
-    direct = len(lights.kind)
+    direct = len(lights.rows)
     for o, count in enumerate(per_object):
         if count < direct:
             reasons.append(
                 f"object {scene.objects[o].name!r}: {direct - count} of {direct} lights cannot reach it (skipped)"
             )
-    reasons.append("no transparent object, no antialiasing, no shadows: opaque kernel")
+    see_through = [obj.name for obj in scene.objects if np.any(np.asarray(obj.material.kt) > 0)]
+    if see_through:
+        reasons.append(
+            f"kt > 0 on {', '.join(repr(n) for n in see_through)}: transparency is not built yet, rendered opaque"
+        )
+    reasons.append("opaque kernel: one fragment per pixel with a full coverage mask (no layers, no subpixels)")
     threads = options.threads or nb.config.NUMBA_NUM_THREADS
     if options.threads is None and width * height < PARALLEL_MIN_PIXELS:
         threads = 1
@@ -159,7 +213,7 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         width_px=width,
         height_px=height,
         kernel="opaque",
-        attributes=tuple(attributes),
+        layout=AttributeLayout(tuple(columns), width=max((c + 3 for _, c in columns), default=0)),
         techniques=techniques,
         lights_per_object=per_object,
         aovs=tuple(a for a in AOV_NAMES if a in options.aovs),
@@ -183,21 +237,21 @@ class _Stopwatch:
         return {**self.laps, "total": (time.perf_counter() - self._start) * 1e3}
 
 
-def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, n_attr: int) -> np.ndarray:
-    """What every face corner carries into the scan: (C, n_attr) float64.
+def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, layout: AttributeLayout) -> np.ndarray:
+    """What every face corner carries into the scan: (C, A) float64, by the plan's layout.
 
-    Columns 0-2 hold the Gouraud colour of Gouraud faces and the (side-flipped) world normal
-    of Phong faces; columns 3-5, when present, the normal of Gouraud faces. Corners of dropped
-    and flat faces stay zero.
+    The ``"rgb"`` slot holds the Gouraud colour of Gouraud faces, the ``"normal"`` slot the
+    side-flipped world normal of Phong faces (and of Gouraud faces when it has columns of its
+    own). Corners of dropped and flat faces stay zero.
     """
     return _corner_attributes(
         prepared.face_start, face_side, prepared.face_object, prepared.object_shading, corner_rgb,
-        prepared.n_corner_world, n_attr,
+        prepared.n_corner_world, layout.width, layout.column("rgb"), layout.column("normal"),
     )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _corner_attributes(face_start, face_side, face_object, object_shading, corner_rgb, n_corner, n_attr):
+def _corner_attributes(face_start, face_side, face_object, object_shading, corner_rgb, n_corner, n_attr, rgb, normal):
     attr = np.zeros((len(n_corner), n_attr))
     if n_attr == 0:
         return attr
@@ -205,17 +259,16 @@ def _corner_attributes(face_start, face_side, face_object, object_shading, corne
         side = face_side[f]
         technique = object_shading[face_object[f]] if side != 0 else 0
         for c in range(face_start[f], face_start[f + 1]):
-            if technique == 1:
-                attr[c, 0], attr[c, 1], attr[c, 2] = corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2]
-            elif technique == 2:
-                attr[c, 0], attr[c, 1], attr[c, 2] = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
-            if n_attr == 6 and technique == 1:
-                attr[c, 3], attr[c, 4], attr[c, 5] = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
+            if technique == 1 and rgb >= 0:
+                attr[c, rgb], attr[c, rgb + 1], attr[c, rgb + 2] = corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2]
+            if (technique == 2 or (technique == 1 and normal != rgb)) and normal >= 0:
+                nx, ny, nz = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
+                attr[c, normal], attr[c, normal + 1], attr[c, normal + 2] = nx, ny, nz
     return attr
 
 
-def _output_buffers(out: Frame | None, plan: RenderPlan):
-    """rgb, depth, normal, object, face arrays for the scan: ``out``'s, or new uninitialised ones."""
+def _frame_buffers(out: Frame | None, plan: RenderPlan) -> FrameBuffers:
+    """The scan's output arrays: ``out``'s, or new uninitialised ones (coverage zeroed)."""
     height, width = plan.height_px, plan.width_px
     want = set(plan.aovs)
     ids = bool({"object", "face"} & want)
@@ -226,14 +279,77 @@ def _output_buffers(out: Frame | None, plan: RenderPlan):
         "object": (height, width) if ids else (0, 0),
         "face": (height, width) if ids else (0, 0),
     }
+    coverage = np.zeros((height, width) if "coverage" in want else (0, 0), np.int32)
     if out is not None:
         reuse = out.buffers if out.buffers is not None else {}
         if {k: v.shape for k, v in reuse.items()} != shapes:
             raise InputError("<options>", "out", "expected a frame of the same size and AOVs to reuse")
-        return reuse["rgb"], reuse["depth"], reuse["normal"], reuse["object"], reuse["face"]
+        return FrameBuffers(**reuse, coverage=coverage)
     dtypes = {"rgb": np.float32, "depth": np.float32, "normal": np.float32, "object": np.int32, "face": np.int32}
-    made = {k: np.empty(shape, dtypes[k]) for k, shape in shapes.items()}
-    return made["rgb"], made["depth"], made["normal"], made["object"], made["face"]
+    return FrameBuffers(**{k: np.empty(shape, dtypes[k]) for k, shape in shapes.items()}, coverage=coverage)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """What the stages before the scan produce (plain data, see :func:`build_geometry`)."""
+
+    prepared: PreparedScene
+    lights: LightTable
+    plan: RenderPlan
+    view: View
+    face_side: np.ndarray
+    face_rgb: np.ndarray
+    polygons: RasterPolygons
+    edges: EdgeTable
+
+
+def build_geometry(
+    scene: Scene,
+    options: RenderOptions,
+    *,
+    prepared: PreparedScene | None = None,
+    shade: bool = True,
+    clock: _Stopwatch | None = None,
+) -> Geometry:
+    """Every stage up to the scan: prepare, light table, plan, cull, shade, clip, edge table.
+
+    ``shade=False`` (what ``scanline info`` needs: counts) evaluates no colour and carries no
+    attribute: the same polygons and edges, none of the illumination work.
+    """
+    clock = clock or _Stopwatch()
+    # prepare: objects to world space, face and corner normals
+    if prepared is None:
+        prepared = prepare_scene(scene, shading=options.shading)
+    clock.lap("prepare")
+    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
+    plan = make_plan(scene, prepared, options, lights)
+    view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
+    clock.lap("plan")
+
+    # cull: back faces of closed objects
+    face_side = cull_faces(prepared, view)
+    clock.lap("cull")
+
+    # shade what is evaluated before the scan: flat faces, Gouraud corners
+    layout = plan.layout if shade else AttributeLayout()
+    face_rgb, corner_rgb = shade_faces_and_corners(
+        face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
+        prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
+        prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
+        view.perspective, lights, flat=shade and "flat" in plan.techniques,
+        gouraud=shade and "gouraud" in plan.techniques,
+    )  # fmt: skip
+    attr = corner_attributes(prepared, face_side, corner_rgb, layout)
+    clock.lap("shade vertices")
+
+    # clip against the view volume, project to raster space
+    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
+    clock.lap("clip")
+
+    # the Y-bucket of edges, split into bands
+    edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
+    clock.lap("edge table")
+    return Geometry(prepared, lights, plan, view, face_side, face_rgb, polygons, edges)
 
 
 def render(
@@ -269,85 +385,41 @@ def render(
         nb.set_num_threads(min(options.threads, nb.config.NUMBA_NUM_THREADS))
     else:
         nb.set_num_threads(nb.config.NUMBA_NUM_THREADS)
-
-    # prepare: objects to world space, face and corner normals
-    if prepared is None:
-        prepared = prepare_scene(scene, shading=options.shading)
-    clock.lap("prepare")
-    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
-    plan = make_plan(scene, prepared, options, lights)
-    view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
-    clock.lap("plan")
-
-    # cull: back faces of closed objects
-    face_side = cull_faces(prepared, view)
-    clock.lap("cull")
-
-    # shade what is evaluated before the scan: flat faces, Gouraud corners
-    face_rgb, corner_rgb = shade_faces_and_corners(
-        face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
-        prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
-        prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
-        view.perspective, lights, flat="flat" in plan.techniques, gouraud="gouraud" in plan.techniques,
-    )  # fmt: skip
-    n_attr = 3 * len(plan.attributes)
-    attr = corner_attributes(prepared, face_side, corner_rgb, n_attr)
-    clock.lap("shade vertices")
-
-    # clip against the view volume, project to raster space
-    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
-    clock.lap("clip")
-
-    # the Y-bucket of edges, split into bands
-    edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
-    clock.lap("edge table")
+    g = build_geometry(scene, options, prepared=prepared, clock=clock)
+    plan, prepared = g.plan, g.prepared
 
     # scan: visibility and per-pixel shading, band by band
-    height, width = plan.height_px, plan.width_px
-    want = set(plan.aovs)
-    rgb, depth, normal, obj, face = _output_buffers(out, plan)  # the scan writes every pixel
-    coverage = np.zeros((height, width) if "coverage" in want else (0, 0), np.int32)
-    scan = scan_bands if plan.threads > 1 else scan_bands_serial
-    scan(
-        edges.poly, edges.first_line, edges.last_line, edges.x0, edges.z0, edges.dx, edges.dz,
-        edges.a0, edges.da, edges.line_start, edges.line_edge, edges.band_height, plan.threads,
-        max(polygons.count, 1), polygons.poly_face, prepared.face_object, face_side,
-        prepared.object_shading, face_rgb, prepared.n_face_world, lights, view.as_array(),
-        np.ascontiguousarray(view.camera_from_world[:3, :3]), 3 if n_attr == 6 else -1,
-        scene.camera.background_linear, rgb, depth, normal, obj, face, coverage,
+    buffers = _frame_buffers(out, plan)  # the scan writes every pixel
+    surfaces = Surfaces(
+        poly_face=g.polygons.poly_face, face_object=prepared.face_object, face_side=g.face_side,
+        n_face=prepared.n_face_world, face_rgb=g.face_rgb, object_shading=prepared.object_shading,
     )  # fmt: skip
+    params = ScanParams(
+        band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
+        rgb_column=plan.layout.edge_column("rgb"), normal_column=plan.layout.edge_column("normal"),
+        fragments_per_pixel=1, full_mask=1, background=scene.camera.background_linear,
+    )  # fmt: skip
+    scan(g.edges, surfaces, g.lights, g.view.as_array(), params, buffers)
     clock.lap("scan")
 
-    aovs = {}
-    if "depth" in want:
-        aovs["depth"] = depth
-    if "normal" in want:
-        aovs["normal"] = normal
-    if "object" in want:
-        aovs["object"] = obj
-    if "coverage" in want:
-        aovs["coverage"] = coverage
+    want = set(plan.aovs)
+    aovs = {name: getattr(buffers, name) for name in ("depth", "normal", "object", "coverage") if name in want}
     if "face" in want:
+        face = buffers.face
         aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
-    buffers = {"rgb": rgb, "depth": depth, "normal": normal, "object": obj, "face": face}
-    return Frame(rgb=rgb, aovs=aovs, plan=plan, timings_ms=clock.total(), buffers=buffers)
+    reuse = {name: getattr(buffers, name) for name in ("rgb", "depth", "normal", "object", "face")}
+    return Frame(rgb=buffers.rgb, aovs=aovs, plan=plan, timings_ms=clock.total(), buffers=reuse)
 
 
 def describe(scene: Scene, options: RenderOptions | None = None) -> str:
     """What ``scanline info`` prints: the scene's contents and the plan of a render.
 
-    Runs the geometric stages (prepare, cull, clip, edge table) to count what the scan would
+    Runs the stages before the scan (:func:`build_geometry`) to count what the scan would
     see; shades and scans nothing.
     """
     options = options or RenderOptions()
-    prepared = prepare_scene(scene, shading=options.shading)
-    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
-    plan = make_plan(scene, prepared, options, lights)
-    view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
-    face_side = cull_faces(prepared, view)
-    attr = np.zeros((len(prepared.corner_vertex), 0))
-    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
-    edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
+    g = build_geometry(scene, options, shade=False)
+    prepared, plan, polygons, edges = g.prepared, g.plan, g.polygons, g.edges
 
     camera = scene.camera
     lens = (
@@ -376,7 +448,7 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
         if light.kind == "directional":
             extra = f" along {light.direction.tolist()}"
         lines.append(f"  {light.kind}: intensity {light.intensity.tolist()}{extra}")
-    kept = int(np.count_nonzero(face_side))
+    kept = int(np.count_nonzero(g.face_side))
     lines += [
         f"faces {prepared.face_count}, kept after culling {kept}, polygons after clipping {polygons.count}",
         f"scan edges {edges.count} (bucket entries {len(edges.line_edge)})",

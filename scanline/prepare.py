@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from .scene import Scene
+from .scene.model import Scene
 
 SHADING_CODES = {"flat": 0, "gouraud": 1, "phong": 2}
 

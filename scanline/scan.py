@@ -1,415 +1,562 @@
 """Scan stage: Myers' scanline Z-buffer over bands of scanlines, with per-pixel shading.
 
-For every scanline of a band (thesis figs. 3.6, 5.9, 5.12):
+For every scanline of a band (thesis figs. 3.6, 5.9, 5.12), one phase each:
 
-1. edges entering the line are added to the active edge list (LAA), seeded exactly, in the
-   x order their bucket was sorted in;
-2. the list is kept sorted by x: the carried-over edges by insertion sort (one pass when
-   coherence holds; only edges that crossed move), then the entering ones merged in;
-3. walking the list, each polygon's crossings pair up into spans (even-odd: concave
-   polygons give several spans on one line);
-4. the line buffer keeps, per pixel, the nearest span (the Z-buffer test on one line);
-   pixel ``i`` belongs to a span ``[x_l, x_r)`` when ``x_l <= i + 0.5 < x_r`` (the left half
-   of the top-left fill rule). Depths equal to within ``DEPTH_TIE`` (relative) go to the lower
-   face index, so z-fighting of coplanar faces is deterministic and independent of thread
-   count and band height;
-5. each visible pixel is shaded once: flat colour, Gouraud colour interpolated along the
-   span, or the Phong normal interpolated and the model evaluated at the pixel's exact
-   surface point (on the pixel's camera ray, at its depth);
-6. active edges step to the next line by their increments (coherence), and ended edges drop.
+1. :func:`enter_edges`: edges entering the line join the active edge list (LAA), seeded
+   exactly, in the x order their bucket was sorted in;
+2. :func:`sort_active`: the list is kept sorted by x: the carried-over edges by insertion sort
+   (one pass when coherence holds; only edges that crossed move), then the entering ones
+   merged in;
+3. :func:`pair_spans`: walking the list, each polygon's crossings pair up into spans
+   (even-odd: concave polygons give several spans on one line);
+4. :func:`resolve_visibility`: the spans are resolved into the line's fragment buffer; pixel
+   ``i`` belongs to a span ``[x_l, x_r)`` when ``x_l <= i + 0.5 < x_r`` (the left half of the
+   top-left fill rule). The opaque buffer keeps the nearest fragment; depths equal to within
+   ``DEPTH_TIE`` (relative) go to the lower face index, so z-fighting of coplanar faces is
+   deterministic and independent of thread count and band height;
+5. :func:`shade_line`: each pixel's fragments are shaded once: flat colour, Gouraud colour
+   interpolated along the span, or the Phong normal interpolated and the model evaluated at
+   the pixel's exact surface point (on the pixel's camera ray, at its depth);
+6. :func:`advance_active`: active edges step to the next line by their increments
+   (coherence), and ended edges drop.
 
-The per-pixel visibility record is a span index, so the layer lists of transparency, the
-subpixel coverage of antialiasing and the shadow spans of shadow volumes attach to step 4
-without touching the others; an opaque scene runs exactly these six steps.
+The kernels take a few records (NamedTuples of arrays, built in Python, passed whole and
+unpacked once per band or scanline, never inside a pixel loop): the :class:`EdgeTable`, the
+:class:`Surfaces` the polygons are made of, the :class:`~scanline.illumination.LightTable`,
+the packed view (``camera.V_*`` offsets), the :class:`ScanParams` and the
+:class:`FrameBuffers` they write. Per band they own the :class:`ActiveEdges`, the line's
+:class:`Spans` and its :class:`Fragments`: the one visibility record per pixel (depth, span,
+coverage mask), in the spirit of Carpenter's A-buffer. ``docs/design.md`` says how layers,
+subpixel coverage and shadow volumes use it.
+
+References
+----------
+Myers, A. J. (1975). An efficient visible surface program. Ohio State University, CGRG.
+Carpenter, L. (1984). The A-buffer, an antialiased hidden surface method. SIGGRAPH.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
+from .camera import (
+    V_CAMERA_FROM_WORLD,
+    V_EYE,
+    V_FORWARD,
+    V_HEIGHT,
+    V_INV_X_SCALE,
+    V_INV_Y_SCALE,
+    V_PERSPECTIVE,
+    V_WIDTH,
+    V_WORLD_FROM_CAMERA,
+)
+from .edges import EDGE_X, EDGE_Z, EdgeTable
 from .illumination import illuminate
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
+FLAT, GOURAUD, PHONG = 0, 1, 2  # object_shading codes (prepare.SHADING_CODES)
 
-# view packing (see View.as_array): world_from_camera[:3, :] in 0-11, then the rest
-_PERSPECTIVE, _X_SCALE, _Y_SCALE, _WIDTH, _HEIGHT, _NEAR = 12, 13, 14, 15, 16, 17
-_EYE, _FORWARD = 18, 21
-_INV_X_SCALE, _INV_Y_SCALE = 24, 25
+
+class Surfaces(NamedTuple):
+    """What the scanned polygons are: their faces, objects and pre-scan shading.
+
+    Attributes
+    ----------
+    poly_face : (P,) int64
+        The prepared face of every raster polygon.
+    face_object : (F,) int64
+    face_side : (F,) int8
+        +1 front, -1 seen from behind (open objects), 0 dropped.
+    n_face : (F, 3) float64
+        Newell face normals, world space.
+    face_rgb : (F, 3) or (0, 3) float64
+        Flat colours, linear RGB (empty when no object is flat).
+    object_shading : (O,) int64
+        FLAT, GOURAUD or PHONG.
+    """
+
+    poly_face: np.ndarray
+    face_object: np.ndarray
+    face_side: np.ndarray
+    n_face: np.ndarray
+    face_rgb: np.ndarray
+    object_shading: np.ndarray
+
+
+class ScanParams(NamedTuple):
+    """How the scan runs and where the attributes sit in an edge row.
+
+    Attributes
+    ----------
+    band_height : int
+        Scanlines per band (the unit of parallel work and of exact re-seeding).
+    n_threads : int
+    n_polys : int
+        Raster polygons (at least 1: sizes the open-crossing table).
+    rgb_column, normal_column : int
+        Edge-row column of the Gouraud colour and of the interpolated normal (Phong objects,
+        and Gouraud objects when the normal AOV is asked for); -1 when not carried.
+    fragments_per_pixel : int
+        ``K``, the fragment buffer's depth: 1 for the opaque kernel.
+    full_mask : int
+        The coverage mask of a fragment covering the whole pixel (1: one sample per pixel).
+    background : (3,) float64
+        Linear RGB where nothing is seen.
+    """
+
+    band_height: int
+    n_threads: int
+    n_polys: int
+    rgb_column: int
+    normal_column: int
+    fragments_per_pixel: int
+    full_mask: int
+    background: np.ndarray
+
+
+class FrameBuffers(NamedTuple):
+    """What the scan writes, (H, W, ...) each; an AOV not asked for is a zero-length array.
+
+    Attributes
+    ----------
+    rgb : (H, W, 3) float32
+        Linear RGB; every pixel written.
+    depth : (H, W) or (0, 0) float32
+        Camera-space depth, 0 on background.
+    normal : (H, W, 3) or (0, 0, 3) float32
+        Unit shading normal in camera space, 0 on background.
+    object, face : (H, W) or (0, 0) int32
+        Object and prepared-face index, -1 on background.
+    coverage : (H, W) or (0, 0) int32
+        Diagnostic, accumulated (must come zeroed): spans covering each pixel centre, all depths.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    normal: np.ndarray
+    object: np.ndarray
+    face: np.ndarray
+    coverage: np.ndarray
+
+
+class ActiveEdges(NamedTuple):
+    """The active edge list of a band (capacity: the band's bucket entries).
+
+    ``edge[a]`` is the edge in slot ``a``, ``row[a]`` its current x, depth key and attributes
+    (the columns of :class:`~scanline.edges.EdgeTable` rows); ``tmp_*`` are merge scratch.
+    """
+
+    edge: np.ndarray
+    row: np.ndarray
+    tmp_edge: np.ndarray
+    tmp_row: np.ndarray
+
+
+class Spans(NamedTuple):
+    """The spans of one scanline: polygon, left and right edge rows, 1 / width (0 if empty)."""
+
+    poly: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    inv_width: np.ndarray
+
+
+class Fragments(NamedTuple):
+    """The line's visibility record: up to ``K`` fragments per pixel.
+
+    Attributes
+    ----------
+    depth : (W, K) float64
+        Depth key of each fragment.
+    span : (W, K) int64
+        The span (of :class:`Spans`) it comes from.
+    mask : (W, K) uint64
+        Subpixel coverage, one bit per sample (``ScanParams.full_mask``: all of the pixel).
+    count : (W,) int64
+        Fragments held per pixel (0: background).
+    """
+
+    depth: np.ndarray
+    span: np.ndarray
+    mask: np.ndarray
+    count: np.ndarray
+
+
+def scan(edges: EdgeTable, surfaces: Surfaces, lights, view: np.ndarray, params: ScanParams, out: FrameBuffers):
+    """Resolve visibility and shade every pixel of the image, band by band.
+
+    Every pixel of ``out.rgb`` and of the AOVs asked for is written, so they may come
+    uninitialised or hold a previous frame; ``out.coverage`` accumulates and must come
+    zeroed. Runs on ``params.n_threads`` threads (on the calling thread alone when 1: no
+    thread wake-up for small images).
+    """
+    kernel = scan_bands if params.n_threads > 1 else scan_bands_serial
+    kernel(edges, surfaces, lights, view, params, out)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def scan_bands(
-    e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
-    band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
-    n_face, lights, view, camera_from_world, normal_slot, background,
-    out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
-):  # fmt: skip
-    """Resolve visibility and shade every pixel of the image, band by band.
-
-    Every pixel of ``out_rgb`` (H, W, 3) and of the AOVs asked for is written (the background
-    (3,), depth 0, normal 0, ids -1 where nothing is seen), so they may come uninitialised or
-    hold a previous frame; ``out_coverage`` accumulates and must come zeroed. The AOV outputs
-    ``out_depth`` (H, W), ``out_normal`` (H, W, 3), ``out_object`` and ``out_face`` (H, W) are
-    written only when their first dimension is not zero (pass ``(0, 0)`` arrays to skip them),
-    and so is the diagnostic ``out_coverage`` (H, W): how many spans cover each pixel centre,
-    whatever their depth (1 everywhere inside a watertight mesh seen from outside).
-    ``normal_slot`` is the attribute column of the interpolated normal of Gouraud polygons
-    (-1 when not carried).
-    """
-    n_bands = (out_rgb.shape[0] + band_height - 1) // band_height
-    n_workers = min(n_threads, n_bands)
+def scan_bands(edges, surfaces, lights, view, params, out):
+    """:func:`scan` on ``params.n_threads`` threads: worker ``w`` takes every ``n``-th band."""
+    n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in nb.prange(n_workers):
-        _scan_worker(
-            worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
-            line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
-            object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
-            background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
-        )  # fmt: skip
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def scan_bands_serial(
-    e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start, line_edge,
-    band_height, n_threads, n_polys, poly_face, face_object, face_side, object_shading, face_rgb,
-    n_face, lights, view, camera_from_world, normal_slot, background,
-    out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
-):  # fmt: skip
-    """:func:`scan_bands` on the calling thread alone (small images: no thread wake-up)."""
-    n_bands = (out_rgb.shape[0] + band_height - 1) // band_height
-    n_workers = min(n_threads, n_bands)
+def scan_bands_serial(edges, surfaces, lights, view, params, out):
+    """:func:`scan` on the calling thread."""
+    n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in range(n_workers):
-        _scan_worker(
-            worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
-            line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
-            object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
-            background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
-        )  # fmt: skip
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _scan_worker(
-    worker, n_workers, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
-    line_start, line_edge, band_height, n_polys, poly_face, face_object, face_side,
-    object_shading, face_rgb, n_face, lights, view, camera_from_world, normal_slot,
-    background, out_rgb, out_depth, out_normal, out_object, out_face, out_coverage,
-):  # fmt: skip
-    """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
-    height, width = out_rgb.shape[0], out_rgb.shape[1]
-    n_bands = (height + band_height - 1) // band_height
-    # the open-crossing table is reused from band to band: every line closes all it opens
-    open_slot = np.full(n_polys, -1, np.int64)
-    for band in range(worker, n_bands, n_workers):
-        _scan_band(
-            open_slot, band * band_height, min(height, (band + 1) * band_height),
-            e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0, e_da, line_start,
-            line_edge, poly_face, face_object, face_side, object_shading, face_rgb, n_face,
-            lights, view, camera_from_world, normal_slot, background,
-            out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
-        )  # fmt: skip
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _scan_band(
-    open_slot, line_begin, line_end, e_poly, e_first, e_last, e_x0, e_z0, e_dx, e_dz, e_a0,
-    e_da, line_start, line_edge, poly_face, face_object, face_side, object_shading,
-    face_rgb, n_face, lights, view, camera_from_world, normal_slot, background,
-    out_rgb, out_depth, out_normal, out_object, out_face, out_coverage, width,
-):  # fmt: skip
-    n_attr = e_a0.shape[1]
-    (
-        kind_of, position, direction, intensity, attenuation, exponent, cos_cutoff, flaps,
-        ambient, object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
-    ) = lights  # once, outside the loops (see illuminate)
-    capacity = line_start[line_end] - line_start[line_begin]
-    # the active edge list, kept sorted by x
-    act_edge = np.empty(capacity, np.int64)
-    act_x = np.empty(capacity)
-    act_z = np.empty(capacity)
-    act_a = np.empty((capacity, n_attr))
-    tmp_edge = np.empty(capacity, np.int64)  # scratch for merging entering edges in
-    tmp_x = np.empty(capacity)
-    tmp_z = np.empty(capacity)
-    tmp_a = np.empty((capacity, n_attr))
-    n_active = 0
-    # spans of the current line
-    span_cap = capacity // 2 + 1
-    span_poly = np.empty(span_cap, np.int64)
-    span_xl = np.empty(span_cap)
-    span_xr = np.empty(span_cap)
-    span_inv_width = np.empty(span_cap)
-    span_zl = np.empty(span_cap)
-    span_zr = np.empty(span_cap)
-    span_al = np.empty((span_cap, n_attr))
-    span_ar = np.empty((span_cap, n_attr))
-    # the line buffer
-    line_z = np.empty(width)
-    line_span = np.empty(width, np.int64)
-    want_depth = out_depth.shape[0] > 0
-    want_normal = out_normal.shape[0] > 0
-    want_ids = out_object.shape[0] > 0
-    want_coverage = out_coverage.shape[0] > 0
-    bg_r, bg_g, bg_b = background[0], background[1], background[2]
-    # the view as scalars, once: an array handed to an inlined helper inside the pixel loop
-    # costs reference counting per pixel (10x on a Gouraud frame)
-    perspective = view[_PERSPECTIVE] != 0.0
-    two_over_width, two_over_height = 2.0 / view[_WIDTH], 2.0 / view[_HEIGHT]
-    inv_x_scale, inv_y_scale = view[_INV_X_SCALE], view[_INV_Y_SCALE]
-    w00, w01, w02, w03 = view[0], view[1], view[2], view[3]
-    w10, w11, w12, w13 = view[4], view[5], view[6], view[7]
-    w20, w21, w22, w23 = view[8], view[9], view[10], view[11]
-    ex, ey, ez = view[_EYE], view[_EYE + 1], view[_EYE + 2]
-    fx, fy, fz = view[_FORWARD], view[_FORWARD + 1], view[_FORWARD + 2]
-    c00, c01, c02 = camera_from_world[0, 0], camera_from_world[0, 1], camera_from_world[0, 2]
-    c10, c11, c12 = camera_from_world[1, 0], camera_from_world[1, 1], camera_from_world[1, 2]
-    c20, c21, c22 = camera_from_world[2, 0], camera_from_world[2, 1], camera_from_world[2, 2]
-
-    for j in range(line_begin, line_end):
-        # 1. add the edges entering this line, seeded from their exact start values
-        n_old = n_active
-        n_active = enter_edges(
-            j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
-            act_edge, act_x, act_z, act_a, n_active,
-        )  # fmt: skip
-        if n_active == 0:
-            # nothing on this line: background colour, depth 0, normal 0, ids -1
-            out_rgb[j, :, 0], out_rgb[j, :, 1], out_rgb[j, :, 2] = bg_r, bg_g, bg_b
-            if want_depth:
-                out_depth[j, :] = 0.0
-            if want_ids:
-                out_object[j, :] = -1
-                out_face[j, :] = -1
-            if want_normal:
-                out_normal[j, :, :] = 0.0
-            continue
-
-        # 2. keep the list sorted by x (insertion sort: one pass when nothing crossed)
-        sort_active(act_edge, act_x, act_z, act_a, n_old, n_active, tmp_edge, tmp_x, tmp_z, tmp_a)
-
-        # 3. pair each polygon's crossings into spans (even-odd rule)
-        n_spans = 0
-        for a in range(n_active):
-            p = e_poly[act_edge[a]]
-            o = open_slot[p]
-            open_slot[p] = a if o < 0 else -1
-            if o >= 0:  # the span of polygon p between active slots o and a
-                span_poly[n_spans] = p
-                span_xl[n_spans], span_xr[n_spans] = act_x[o], act_x[a]
-                width_x = act_x[a] - act_x[o]
-                span_inv_width[n_spans] = 1.0 / width_x if width_x > 0.0 else 0.0
-                span_zl[n_spans], span_zr[n_spans] = act_z[o], act_z[a]
-                for q in range(n_attr):
-                    span_al[n_spans, q] = act_a[o, q]
-                    span_ar[n_spans, q] = act_a[a, q]
-                n_spans += 1
-        for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
-            open_slot[e_poly[act_edge[a]]] = -1
-
-        # 4. depth-resolve the spans into the line buffer: the nearest wins
-        line_z[:] = np.inf
-        line_span[:] = -1
-        for s in range(n_spans):
-            xl, xr = span_xl[s], span_xr[s]
-            i0 = max(math.ceil(xl - 0.5), 0)
-            i1 = min(math.ceil(xr - 0.5), width)
-            # (an empty span runs the loops below zero times: no early exit needed)
-            dzdx = (span_zr[s] - span_zl[s]) * span_inv_width[s]
-            face = poly_face[span_poly[s]]
-            if want_coverage:
-                for i in range(i0, i1):
-                    out_coverage[j, i] += 1
-            for i in range(i0, i1):
-                z = span_zl[s] + (i + 0.5 - xl) * dzdx
-                current = line_span[i]
-                nearer = current < 0
-                if not nearer:
-                    # depths within DEPTH_TIE of each other are a tie: coplanar faces reach the
-                    # same plane through different edges, a few ulps apart
-                    tie = DEPTH_TIE * abs(line_z[i])
-                    nearer = z < line_z[i] - tie or (
-                        z <= line_z[i] + tie and face < poly_face[span_poly[current]]
-                    )
-                if nearer:
-                    line_z[i] = z
-                    line_span[i] = s
-
-        # 5. shade every visible pixel once
-        # (no `continue` in the per-pixel loops: an early exit makes Numba keep reference
-        # counting of the kernel's arrays inside the loop)
-        for i in range(width):
-            s = line_span[i]
-            if s >= 0:
-                face = poly_face[span_poly[s]]
-                obj = face_object[face]
-                technique = object_shading[obj]
-                z_key = line_z[i]
-                depth = -1.0 / z_key if perspective else z_key
-                # where the pixel centre lies along its span: screen-space interpolation
-                xl = span_xl[s]
-                t = (i + 0.5 - xl) * span_inv_width[s]
-                nx = ny = nz = 0.0
-                if technique == 0:
-                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
-                    side = face_side[face]
-                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-                elif technique == 1:
-                    r = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-                    g = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-                    b = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-                    if normal_slot >= 0:
-                        q = normal_slot
-                        nx = span_al[s, q] + t * (span_ar[s, q] - span_al[s, q])
-                        ny = span_al[s, q + 1] + t * (span_ar[s, q + 1] - span_al[s, q + 1])
-                        nz = span_al[s, q + 2] + t * (span_ar[s, q + 2] - span_al[s, q + 2])
-                else:
-                    nx = span_al[s, 0] + t * (span_ar[s, 0] - span_al[s, 0])
-                    ny = span_al[s, 1] + t * (span_ar[s, 1] - span_al[s, 1])
-                    nz = span_al[s, 2] + t * (span_ar[s, 2] - span_al[s, 2])
-                    length2 = nx * nx + ny * ny + nz * nz
-                    if length2 > 0.0:
-                        inv = 1.0 / math.sqrt(length2)
-                        nx, ny, nz = nx * inv, ny * inv, nz * inv
-                    # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
-                    rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
-                    ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
-                    if perspective:
-                        # world ray direction; the viewer lies straight back along it
-                        dx = w00 * rx + w01 * ry - w02
-                        dy = w10 * rx + w11 * ry - w12
-                        dz = w20 * rx + w21 * ry - w22
-                        px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
-                        inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
-                        vx, vy, vz = dx * inv, dy * inv, dz * inv
-                    else:
-                        px = w00 * rx + w01 * ry - w02 * depth + w03
-                        py = w10 * rx + w11 * ry - w12 * depth + w13
-                        pz = w20 * rx + w21 * ry - w22 * depth + w23
-                        vx, vy, vz = -fx, -fy, -fz
-                    r, g, b = illuminate(
-                        px, py, pz, nx, ny, nz, vx, vy, vz, obj, kind_of, position, direction,
-                        intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
-                        object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
-                    )  # fmt: skip
-                out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
-                if want_depth:
-                    out_depth[j, i] = depth
-                if want_ids:
-                    out_object[j, i] = obj
-                    out_face[j, i] = face
-                if want_normal:
-                    # the shading normal in camera space
-                    vnx = c00 * nx + c01 * ny + c02 * nz
-                    vny = c10 * nx + c11 * ny + c12 * nz
-                    vnz = c20 * nx + c21 * ny + c22 * nz
-                    length2 = vnx * vnx + vny * vny + vnz * vnz
-                    inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
-                    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx * inv, vny * inv, vnz * inv
-            else:
-                # nothing seen: background colour, depth 0, normal 0, ids -1
-                out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = bg_r, bg_g, bg_b
-                if want_depth:
-                    out_depth[j, i] = 0.0
-                if want_ids:
-                    out_object[j, i] = -1
-                    out_face[j, i] = -1
-                if want_normal:
-                    out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
-
-        # 6. step the active edges to the next line; drop those that end here
-        n_active = advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active)
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def enter_edges(
-    j, line_start, line_edge, e_first, e_x0, e_z0, e_dx, e_dz, e_a0, e_da,
-    act_edge, act_x, act_z, act_a, n_active,
-):  # fmt: skip
+def _band_count(height, band_height):
+    return (height + band_height - 1) // band_height
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out):
+    """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
+    height = out.rgb.shape[0]
+    band_height = params.band_height
+    # the open-crossing table is reused from band to band: every line closes all it opens
+    open_slot = np.full(params.n_polys, -1, np.int64)
+    for band in range(worker, _band_count(height, band_height), n_workers):
+        line_begin = band * band_height
+        line_end = min(height, line_begin + band_height)
+        _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out):
+    """Scanlines ``[line_begin, line_end)``: the six phases per line, on per-band scratch."""
+    width = out.rgb.shape[1]
+    n_columns = edges.start.shape[1]
+    capacity = edges.line_start[line_end] - edges.line_start[line_begin]
+    active = ActiveEdges(
+        np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+        np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+    )  # fmt: skip
+    span_cap = capacity // 2 + 1
+    spans = Spans(
+        np.empty(span_cap, np.int64), np.empty((span_cap, n_columns)), np.empty((span_cap, n_columns)),
+        np.empty(span_cap),
+    )  # fmt: skip
+    k = params.fragments_per_pixel
+    fragments = Fragments(
+        np.empty((width, k)), np.empty((width, k), np.int64), np.empty((width, k), np.uint64),
+        np.zeros(width, np.int64),
+    )  # fmt: skip
+    n_active = 0
+    for j in range(line_begin, line_end):
+        n_old = n_active
+        n_active = enter_edges(j, edges, active, n_active)  # 1.
+        if n_active == 0:
+            _clear_line(j, params.background, out)
+        else:
+            sort_active(active, n_old, n_active)  # 2.
+            n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
+            resolve_visibility(j, spans, n_spans, surfaces.poly_face, params.full_mask, fragments, out.coverage)  # 4.
+            shade_line(j, spans, fragments, surfaces, lights, view, params, out)  # 5.
+        n_active = advance_active(j, edges, active, n_active)  # 6.
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def enter_edges(j, edges, active, n_active):
     """Append the edges of line ``j``'s bucket to the active list; return its new length.
 
     An edge entering at a band start is seeded from its exact start values, not stepped.
     """
-    n_attr = act_a.shape[1]
+    line_start, line_edge, first_line = edges.line_start, edges.line_edge, edges.first_line
+    start, step = edges.start, edges.step
+    act_edge, act_row = active.edge, active.row
+    n_columns = act_row.shape[1]
     for k in range(line_start[j], line_start[j + 1]):
         e = line_edge[k]
-        steps = j - e_first[e]
+        steps = j - first_line[e]
         act_edge[n_active] = e
-        act_x[n_active] = e_x0[e] + steps * e_dx[e]
-        act_z[n_active] = e_z0[e] + steps * e_dz[e]
-        for q in range(n_attr):
-            act_a[n_active, q] = e_a0[e, q] + steps * e_da[e, q]
+        for q in range(n_columns):
+            act_row[n_active, q] = start[e, q] + steps * step[e, q]
         n_active += 1
     return n_active
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _insertion_sort(act_edge, act_x, act_z, act_a, begin, end):
+def _insertion_sort(act_edge, act_row, begin, end):
     """Insertion sort of slots [begin, end) by x: one pass when they are already in order."""
-    n_attr = act_a.shape[1]
+    n_columns = act_row.shape[1]
     for a in range(begin + 1, end):
-        if act_x[a] < act_x[a - 1]:
-            e, x, z = act_edge[a], act_x[a], act_z[a]
+        x = act_row[a, EDGE_X]
+        if x < act_row[a - 1, EDGE_X]:
             b = a
-            while b > begin and act_x[b - 1] > x:
+            while b > begin and act_row[b - 1, EDGE_X] > x:
                 b -= 1
-            # rotate slots b..a right by one, attributes included
-            for q in range(n_attr):
-                value = act_a[a, q]
-                for c in range(a, b, -1):
-                    act_a[c, q] = act_a[c - 1, q]
-                act_a[b, q] = value
+            # rotate slots b..a right by one, the whole row
+            e = act_edge[a]
             for c in range(a, b, -1):
-                act_edge[c], act_x[c], act_z[c] = act_edge[c - 1], act_x[c - 1], act_z[c - 1]
-            act_edge[b], act_x[b], act_z[b] = e, x, z
+                act_edge[c] = act_edge[c - 1]
+            act_edge[b] = e
+            for q in range(n_columns):
+                value = act_row[a, q]
+                for c in range(a, b, -1):
+                    act_row[c, q] = act_row[c - 1, q]
+                act_row[b, q] = value
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def sort_active(act_edge, act_x, act_z, act_a, n_old, n_active, tmp_edge, tmp_x, tmp_z, tmp_a):
-    """Sort the active list by x after edges ``n_old:n_active`` entered.
+def sort_active(active, n_old, n_active):
+    """Sort the active list by x after slots ``n_old:n_active`` entered.
 
     The edges carried over from the last line are nearly sorted (coherence: only crossing
     edges move), so they get an insertion sort; the entering ones arrive sorted from their
-    bucket; the two runs are then merged through the ``tmp_*`` scratch arrays. Cost: one pass
-    plus the crossings, instead of moving every entering edge past the whole list.
+    bucket; the two runs are then merged through the ``tmp_*`` scratch. Cost: one pass plus
+    the crossings, instead of moving every entering edge past the whole list.
     """
-    _insertion_sort(act_edge, act_x, act_z, act_a, 0, n_old)
-    _insertion_sort(act_edge, act_x, act_z, act_a, n_old, n_active)
-    if 0 < n_old < n_active and act_x[n_old] < act_x[n_old - 1]:
-        n_attr = act_a.shape[1]
+    act_edge, act_row, tmp_edge, tmp_row = active.edge, active.row, active.tmp_edge, active.tmp_row
+    _insertion_sort(act_edge, act_row, 0, n_old)
+    _insertion_sort(act_edge, act_row, n_old, n_active)
+    if 0 < n_old < n_active and act_row[n_old, EDGE_X] < act_row[n_old - 1, EDGE_X]:
+        n_columns = act_row.shape[1]
         a, b = 0, n_old
         for k in range(n_active):
-            take_old = b >= n_active or (a < n_old and act_x[a] <= act_x[b])
+            take_old = b >= n_active or (a < n_old and act_row[a, EDGE_X] <= act_row[b, EDGE_X])
             src = a if take_old else b
-            tmp_edge[k], tmp_x[k], tmp_z[k] = act_edge[src], act_x[src], act_z[src]
-            for q in range(n_attr):
-                tmp_a[k, q] = act_a[src, q]
+            tmp_edge[k] = act_edge[src]
+            for q in range(n_columns):
+                tmp_row[k, q] = act_row[src, q]
             if take_old:
                 a += 1
             else:
                 b += 1
         for k in range(n_active):
-            act_edge[k], act_x[k], act_z[k] = tmp_edge[k], tmp_x[k], tmp_z[k]
-            for q in range(n_attr):
-                act_a[k, q] = tmp_a[k, q]
+            act_edge[k] = tmp_edge[k]
+            for q in range(n_columns):
+                act_row[k, q] = tmp_row[k, q]
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def advance_active(j, e_last, e_dx, e_dz, e_da, act_edge, act_x, act_z, act_a, n_active):
+def pair_spans(edge_poly, active, n_active, open_slot, spans):
+    """Pair each polygon's crossings on the sorted active list into spans (even-odd rule).
+
+    ``open_slot`` (P,) int64 comes all -1 and is left all -1. Returns the span count.
+    """
+    act_edge, act_row = active.edge, active.row
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    n_columns = act_row.shape[1]
+    n_spans = 0
+    for a in range(n_active):
+        p = edge_poly[act_edge[a]]
+        o = open_slot[p]
+        open_slot[p] = a if o < 0 else -1
+        if o >= 0:  # the span of polygon p between active slots o and a
+            span_poly[n_spans] = p
+            for q in range(n_columns):
+                left[n_spans, q] = act_row[o, q]
+                right[n_spans, q] = act_row[a, q]
+            width_x = act_row[a, EDGE_X] - act_row[o, EDGE_X]
+            inv_width[n_spans] = 1.0 / width_x if width_x > 0.0 else 0.0
+            n_spans += 1
+    for a in range(n_active):  # an odd crossing count cannot happen; never carry one over
+        open_slot[edge_poly[act_edge[a]]] = -1
+    return n_spans
+
+
+@nb.njit(cache=True, error_model="numpy")
+def resolve_visibility(j, spans, n_spans, poly_face, full_mask, fragments, out_coverage):
+    """Resolve line ``j``'s spans into the fragment buffer: the opaque buffer (K = 1).
+
+    Each pixel keeps the nearest fragment, with a full coverage mask; a depth within
+    ``DEPTH_TIE`` of the held one goes to the lower face index. When ``out_coverage`` is not
+    empty it counts, per pixel centre, the spans covering it at any depth.
+    """
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    frag_depth, frag_span, frag_mask, frag_count = fragments.depth, fragments.span, fragments.mask, fragments.count
+    width = frag_count.shape[0]
+    want_coverage = out_coverage.shape[0] > 0
+    mask = np.uint64(full_mask)
+    frag_count[:] = 0
+    for s in range(n_spans):
+        xl, xr = left[s, EDGE_X], right[s, EDGE_X]
+        i0 = max(math.ceil(xl - 0.5), 0)
+        i1 = min(math.ceil(xr - 0.5), width)
+        # (an empty span runs the loops below zero times: no early exit needed)
+        zl = left[s, EDGE_Z]
+        dzdx = (right[s, EDGE_Z] - zl) * inv_width[s]
+        face = poly_face[span_poly[s]]
+        if want_coverage:
+            for i in range(i0, i1):
+                out_coverage[j, i] += 1
+        for i in range(i0, i1):
+            z = zl + (i + 0.5 - xl) * dzdx
+            nearer = frag_count[i] == 0
+            if not nearer:
+                # depths within DEPTH_TIE of each other are a tie: coplanar faces reach the
+                # same plane through different edges, a few ulps apart
+                held = frag_depth[i, 0]
+                tie = DEPTH_TIE * abs(held)
+                nearer = z < held - tie or (z <= held + tie and face < poly_face[span_poly[frag_span[i, 0]]])
+            if nearer:
+                frag_depth[i, 0] = z
+                frag_span[i, 0] = s
+                frag_mask[i, 0] = mask
+                frag_count[i] = 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
+    """Shade line ``j`` from its fragment buffer into the frame buffers, every pixel once.
+
+    Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
+    0, ids -1).
+    """
+    # every array out of its record once, here: inside the pixel loop a tuple access or an
+    # array handed to a helper costs reference counting per pixel (docs/design.md)
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
+    poly_face, face_object, face_side = surfaces.poly_face, surfaces.face_object, surfaces.face_side
+    n_face, face_rgb, object_shading = surfaces.n_face, surfaces.face_rgb, surfaces.object_shading
+    light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
+    object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
+    out_rgb, out_depth, out_normal = out.rgb, out.depth, out.normal
+    out_object, out_face = out.object, out.face
+    width = out_rgb.shape[1]
+    want_depth = out_depth.shape[0] > 0
+    want_normal = out_normal.shape[0] > 0
+    want_ids = out_object.shape[0] > 0
+    rgb_col, normal_col = params.rgb_column, params.normal_column
+    bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
+    # the view as scalars, once: an array handed to an inlined helper inside the pixel loop
+    # costs reference counting per pixel (10x on a Gouraud frame)
+    perspective = view[V_PERSPECTIVE] != 0.0
+    two_over_width, two_over_height = 2.0 / view[V_WIDTH], 2.0 / view[V_HEIGHT]
+    inv_x_scale, inv_y_scale = view[V_INV_X_SCALE], view[V_INV_Y_SCALE]
+    w = V_WORLD_FROM_CAMERA
+    w00, w01, w02, w03 = view[w], view[w + 1], view[w + 2], view[w + 3]
+    w10, w11, w12, w13 = view[w + 4], view[w + 5], view[w + 6], view[w + 7]
+    w20, w21, w22, w23 = view[w + 8], view[w + 9], view[w + 10], view[w + 11]
+    ex, ey, ez = view[V_EYE], view[V_EYE + 1], view[V_EYE + 2]
+    fx, fy, fz = view[V_FORWARD], view[V_FORWARD + 1], view[V_FORWARD + 2]
+    c = V_CAMERA_FROM_WORLD
+    c00, c01, c02 = view[c], view[c + 1], view[c + 2]
+    c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
+    c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
+
+    # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
+    # counting of the kernel's arrays inside the loop)
+    for i in range(width):
+        if frag_count[i] > 0:
+            s = frag_span[i, 0]
+            face = poly_face[span_poly[s]]
+            obj = face_object[face]
+            technique = object_shading[obj]
+            z_key = frag_depth[i, 0]
+            depth = -1.0 / z_key if perspective else z_key
+            # where the pixel centre lies along its span: screen-space interpolation
+            t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
+            nx = ny = nz = 0.0
+            if technique == FLAT:
+                r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                side = face_side[face]
+                nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+            elif technique == GOURAUD:
+                q = rgb_col
+                r = left[s, q] + t * (right[s, q] - left[s, q])
+                g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                if normal_col >= 0:
+                    q = normal_col
+                    nx = left[s, q] + t * (right[s, q] - left[s, q])
+                    ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+            else:
+                q = normal_col
+                nx = left[s, q] + t * (right[s, q] - left[s, q])
+                ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                length2 = nx * nx + ny * ny + nz * nz
+                if length2 > 0.0:
+                    inv = 1.0 / math.sqrt(length2)
+                    nx, ny, nz = nx * inv, ny * inv, nz * inv
+                # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
+                rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
+                ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
+                if perspective:
+                    # world ray direction; the viewer lies straight back along it
+                    dx = w00 * rx + w01 * ry - w02
+                    dy = w10 * rx + w11 * ry - w12
+                    dz = w20 * rx + w21 * ry - w22
+                    px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
+                    inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
+                    vx, vy, vz = dx * inv, dy * inv, dz * inv
+                else:
+                    px = w00 * rx + w01 * ry - w02 * depth + w03
+                    py = w10 * rx + w11 * ry - w12 * depth + w13
+                    pz = w20 * rx + w21 * ry - w22 * depth + w23
+                    vx, vy, vz = -fx, -fy, -fz
+                r, g, b = illuminate(
+                    px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
+                    object_lights, light_index, specular_phong,
+                )  # fmt: skip
+            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
+            if want_depth:
+                out_depth[j, i] = depth
+            if want_ids:
+                out_object[j, i] = obj
+                out_face[j, i] = face
+            if want_normal:
+                # the shading normal in camera space
+                vnx = c00 * nx + c01 * ny + c02 * nz
+                vny = c10 * nx + c11 * ny + c12 * nz
+                vnz = c20 * nx + c21 * ny + c22 * nz
+                length2 = vnx * vnx + vny * vny + vnz * vnz
+                inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
+                out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx * inv, vny * inv, vnz * inv
+        else:
+            # nothing seen: background colour, depth 0, normal 0, ids -1
+            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = bg_r, bg_g, bg_b
+            if want_depth:
+                out_depth[j, i] = 0.0
+            if want_ids:
+                out_object[j, i] = -1
+                out_face[j, i] = -1
+            if want_normal:
+                out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _clear_line(j, background, out):
+    """Line ``j`` with nothing on it: background colour, depth 0, normal 0, ids -1."""
+    out_rgb = out.rgb
+    out_rgb[j, :, 0], out_rgb[j, :, 1], out_rgb[j, :, 2] = background[0], background[1], background[2]
+    if out.depth.shape[0] > 0:
+        out.depth[j, :] = 0.0
+    if out.object.shape[0] > 0:
+        out.object[j, :] = -1
+        out.face[j, :] = -1
+    if out.normal.shape[0] > 0:
+        out.normal[j, :, :] = 0.0
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def advance_active(j, edges, active, n_active):
     """Step the active edges from line ``j`` to ``j + 1`` and drop those ending on ``j``.
 
     The order of the survivors is kept; returns the new length.
     """
-    n_attr = act_a.shape[1]
+    last_line, step = edges.last_line, edges.step
+    act_edge, act_row = active.edge, active.row
+    n_columns = act_row.shape[1]
     kept = 0
     for a in range(n_active):
         e = act_edge[a]
-        if e_last[e] <= j:
-            continue
-        act_edge[kept] = e
-        act_x[kept] = act_x[a] + e_dx[e]
-        act_z[kept] = act_z[a] + e_dz[e]
-        for q in range(n_attr):
-            act_a[kept, q] = act_a[a, q] + e_da[e, q]
-        kept += 1
+        if last_line[e] > j:
+            act_edge[kept] = e
+            for q in range(n_columns):
+                act_row[kept, q] = act_row[a, q] + step[e, q]
+            kept += 1
     return kept

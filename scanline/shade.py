@@ -75,10 +75,9 @@ def _shade_range(
     f0, f1, face_side, face_object, object_shading, face_start, corner_vertex, p_world,
     n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
 ):  # fmt: skip
-    (
-        kind_of, position, direction, intensity, attenuation, exponent, cos_cutoff, flaps,
-        ambient, object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
-    ) = lights  # once, outside the loops (see illuminate)
+    # the light table's arrays, once, outside the loops (see illuminate)
+    light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
+    object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
     ex, ey, ez, fx, fy, fz = eye[0], eye[1], eye[2], forward[0], forward[1], forward[2]
     for f in range(f0, f1):
         side = face_side[f]
@@ -89,9 +88,7 @@ def _shade_range(
             vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
             r, g, b = illuminate(
                 px, py, pz, side * n_face[f, 0], side * n_face[f, 1], side * n_face[f, 2],
-                vx, vy, vz, obj, kind_of, position, direction, intensity, attenuation, exponent,
-                cos_cutoff, flaps, ambient, object_light_start, object_light, ka, kd, ks,
-                shininess_of, specular_phong,
+                vx, vy, vz, obj, light_rows, materials, ambient, object_lights, light_index, specular_phong,
             )  # fmt: skip
             face_rgb[f, 0], face_rgb[f, 1], face_rgb[f, 2] = r, g, b
         elif technique == 1:
@@ -101,9 +98,8 @@ def _shade_range(
                 vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
                 r, g, b = illuminate(
                     px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1],
-                    side * n_corner[c, 2], vx, vy, vz, obj, kind_of, position, direction,
-                    intensity, attenuation, exponent, cos_cutoff, flaps, ambient,
-                    object_light_start, object_light, ka, kd, ks, shininess_of, specular_phong,
+                    side * n_corner[c, 2], vx, vy, vz, obj, light_rows, materials, ambient,
+                    object_lights, light_index, specular_phong,
                 )  # fmt: skip
                 corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = r, g, b
 
