@@ -9,6 +9,8 @@ from typing import NoReturn
 import numpy as np
 import pytest
 
+from tests.scene_text import scene_text  # noqa: F401  (tests/test_triangulate.py imports it from here)
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -22,12 +24,6 @@ def pytest_addoption(parser):
 @pytest.fixture
 def regenerate_goldens(request) -> bool:
     return bool(request.config.getoption("--regenerate-goldens"))
-
-
-def scene_text(body: str, *, width: int = 48, height: int = 40, camera: str = "") -> str:
-    """A scene file with a default camera at z = 4 looking at the origin."""
-    camera = camera or 'eye = [0.0, 0.0, 4.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 40.0'
-    return f"[camera]\n{camera}\nwidth = {width}\nheight = {height}\n\n{body}"
 
 
 def in_ci() -> bool:

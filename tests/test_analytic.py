@@ -13,33 +13,27 @@ import pytest
 
 import scanline
 from tests.conftest import assert_finite
+from tests.scene_text import camera, light, polygon_object, scene_object, table
 
 TOL = 1e-5
-QUAD = """
-[[objects]]
-points = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]]
-faces = [[0, 1, 2, 3]]
-shading = "{shading}"
-material = {{ ka = {ka}, kd = {kd}, ks = {ks}, n = {n} }}
-"""
-# parallel camera looking down -z at the quad: V = +z everywhere, pixel -> world is affine
-PARALLEL_CAMERA = """[camera]
-eye = [0.0, 0.0, 5.0]
-look_at = [0.0, 0.0, 0.0]
-projection = "parallel"
-view_height = 2.5
-width = {size}
-height = {size}
-"""
+def parallel_camera(size: int) -> str:
+    """A parallel camera looking down -z at the origin: V = +z everywhere, pixel -> world is affine."""
+    return camera(
+        eye=[0.0, 0.0, 5.0], look_at=[0.0, 0.0, 0.0], projection="parallel", view_height=2.5, width=size, height=size
+    )
 
 
 def quad_scene(lights: str, *, shading="phong", ka=0.0, kd=0.8, ks=0.0, n=10.0, size=41, specular="blinn"):
+    """The 2 x 2 quad at z = 0 facing +z, seen by a parallel camera of ``size`` x ``size`` pixels."""
     text = (
-        PARALLEL_CAMERA.format(size=size)
-        + QUAD.format(shading=shading, ka=ka, kd=kd, ks=ks, n=n)
+        parallel_camera(size)
+        + polygon_object(
+            [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]], [[0, 1, 2, 3]],
+            shading=shading, material={"ka": ka, "kd": kd, "ks": ks, "n": n},
+        )
         + lights
-        + f'\n[render]\nspecular = "{specular}"\n'
-    )
+        + table("[render]", specular=specular)
+    )  # fmt: skip
     return scanline.parse_scene(text)
 
 
@@ -54,7 +48,7 @@ def test_lambertian_quad_at_60_degrees(shading):
     angle = math.radians(60.0)
     travel = [-math.sin(angle), 0.0, -math.cos(angle)]
     scene = quad_scene(
-        f'[[lights]]\ntype = "directional"\ndirection = {travel}\nintensity = 1.5\n', shading=shading
+        light("directional", direction=travel, intensity=1.5), shading=shading
     )
     frame = scanline.render(scene, scanline.RenderOptions(aovs=("object",)))
     assert_finite(frame)
@@ -67,8 +61,7 @@ def test_lambertian_quad_at_60_degrees(shading):
 def test_point_light_linear_law_at_the_foot_point():
     d, k, intensity, kd = 2.0, 0.7, 3.0, 0.8
     scene = quad_scene(
-        f'[[lights]]\ntype = "point"\nposition = [0.0, 0.0, {d}]\nintensity = {intensity}\n'
-        f"attenuation = [0.0, {k}, 0.0]\n"
+        light("point", position=[0.0, 0.0, d], intensity=intensity, attenuation=[0.0, k, 0.0])
     )
     frame = scanline.render(scene)
     centre = frame.rgb[20, 20]  # odd size: pixel (20, 20) is centred on the origin
@@ -85,8 +78,10 @@ def test_point_light_linear_law_at_the_foot_point():
 def test_phong_spot_falloff(exponent):
     d = 1.5
     scene = quad_scene(
-        f'[[lights]]\ntype = "spot"\nposition = [0.0, 0.0, {d}]\ndirection = [0.0, 0.0, -1.0]\n'
-        f"intensity = 2.0\nattenuation = [1.0, 0.0, 0.0]\nexponent = {exponent}\n"
+        light(
+            "spot", position=[0.0, 0.0, d], direction=[0.0, 0.0, -1.0], intensity=2.0, attenuation=[1.0, 0.0, 0.0],
+            exponent=exponent,
+        )
     )
     frame = scanline.render(scene)
     x, y = world_xy(41)
@@ -100,9 +95,11 @@ def test_phong_spot_falloff(exponent):
 def test_warn_cone_cuts_off_at_its_half_angle():
     d, cutoff = 1.5, 30.0
     scene = quad_scene(
-        '[[lights]]\ntype = "ambient"\nintensity = 0.5\n'
-        f'[[lights]]\ntype = "spot"\nposition = [0.0, 0.0, {d}]\ndirection = [0.0, 0.0, -1.0]\n'
-        f"intensity = 1.0\nattenuation = [1.0, 0.0, 0.0]\ncutoff = {cutoff}\n",
+        light("ambient", intensity=0.5)
+        + light(
+            "spot", position=[0.0, 0.0, d], direction=[0.0, 0.0, -1.0], intensity=1.0, attenuation=[1.0, 0.0, 0.0],
+            cutoff=cutoff,
+        ),
         ka=0.2,
     )
     frame = scanline.render(scene)
@@ -119,8 +116,10 @@ def test_warn_cone_cuts_off_at_its_half_angle():
 
 def test_flaps_limit_the_spot_to_their_ranges():
     scene = quad_scene(
-        '[[lights]]\ntype = "spot"\nposition = [0.0, 0.0, 1.0]\ndirection = [0.0, 0.0, -1.0]\n'
-        "intensity = 1.0\nattenuation = [1.0, 0.0, 0.0]\nflaps = { x = [-0.5, 0.25], y = [0.0, 2.0] }\n"
+        light(
+            "spot", position=[0.0, 0.0, 1.0], direction=[0.0, 0.0, -1.0], intensity=1.0, attenuation=[1.0, 0.0, 0.0],
+            flaps={"x": [-0.5, 0.25], "y": [0.0, 2.0]},
+        )
     )
     frame = scanline.render(scene)
     x, y = world_xy(41)
@@ -137,7 +136,7 @@ def test_specular_models_at_a_known_angle(specular, theta_deg):
     travel = [-math.sin(theta), 0.0, -math.cos(theta)]
     n, ks, kd = 12.0, 0.6, 0.3
     scene = quad_scene(
-        f'[[lights]]\ntype = "directional"\ndirection = {travel}\nintensity = 1.0\n',
+        light("directional", direction=travel, intensity=1.0),
         kd=kd, ks=ks, n=n, specular=specular,
     )  # fmt: skip
     frame = scanline.render(scene)
@@ -149,8 +148,7 @@ def test_specular_models_at_a_known_angle(specular, theta_deg):
 
 def test_light_behind_the_surface_adds_nothing():
     scene = quad_scene(
-        '[[lights]]\ntype = "point"\nposition = [0.0, 0.0, -1.0]\nintensity = 5.0\n'
-        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n',
+        light("point", position=[0.0, 0.0, -1.0], intensity=5.0) + light("ambient", intensity=1.0),
         ka=0.25, ks=0.9,
     )  # fmt: skip
     frame = scanline.render(scene, scanline.RenderOptions(aovs=("object",)))
@@ -159,10 +157,10 @@ def test_light_behind_the_surface_adds_nothing():
 
 def test_ambient_only_sphere_is_a_flat_disc():
     """The thesis' remark: a sphere lit only by ambient light looks like a flat disc."""
-    text = PARALLEL_CAMERA.format(size=33) + (
-        '[[objects]]\nprimitive = "sphere"\nshading = "phong"\nscale = 2.0\n'
-        "material = { ka = [0.3, 0.2, 0.1], kd = 0.9, ks = 0.9 }\n"
-        '[[lights]]\ntype = "ambient"\nintensity = 2.0\n'
+    text = (
+        parallel_camera(33)
+        + scene_object(primitive="sphere", shading="phong", scale=2.0, material={"ka": [0.3, 0.2, 0.1], "kd": 0.9, "ks": 0.9})
+        + light("ambient", intensity=2.0)
     )
     frame = scanline.render(scanline.parse_scene(text), scanline.RenderOptions(aovs=("object",)))
     disc = frame.rgb[frame.aovs["object"] == 0]

@@ -16,24 +16,17 @@ from pathlib import Path
 
 import pytest
 
+from tests.scene_text import camera, light, scene_object
+
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).parent.parent
 
-GOOD = """
-[camera]
-eye = [0, 0, 4]
-look_at = [0, 0, 0]
-width = 16
-height = 16
-
-[[objects]]
-points = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
-faces = [[0, 1, 2, 3]]
-
-[[lights]]
-type = "directional"
-direction = [0, 0, -1]
-"""
+# the cases below edit this text by string replacement: its lines are the ones they name
+GOOD = "\n" + "\n".join([
+    camera(eye=[0, 0, 4], look_at=[0, 0, 0], width=16, height=16),
+    scene_object(points=[[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], faces=[[0, 1, 2, 3]]),
+    light("directional", direction=[0, 0, -1]),
+])  # fmt: skip
 
 # (case, scene text or None for a special file, extra arguments, key path in the message)
 CASES = [

@@ -14,7 +14,7 @@ from scanline.cull import cull_faces
 from scanline.edges import build_edge_table
 from scanline.prepare import prepare_scene
 from scanline.scan import advance_active, enter_edges, sort_active
-from tests.conftest import scene_text
+from tests.scene_text import light, polygon_object, scene_object, scene_text
 
 
 def coverage(body: str, *, camera: str = "", width=64, height=48) -> np.ndarray:
@@ -22,11 +22,9 @@ def coverage(body: str, *, camera: str = "", width=64, height=48) -> np.ndarray:
     return scanline.render(scene, scanline.RenderOptions(aovs=("coverage",))).aovs["coverage"]
 
 
-def polygon(points, faces, extra="") -> str:
-    return (
-        f"[[objects]]\npoints = {[list(map(float, p)) for p in points]}\nfaces = {faces}\n"
-        f'type = "open"\nshading = "flat"\n{extra}\n'
-    )
+def polygon(points, faces) -> str:
+    """An open, flat-shaded object of explicit polygons."""
+    return polygon_object(points, faces, type="open", shading="flat")
 
 
 def fan(n: int, radius: float, centre=(0.013, -0.021), phase=0.1):
@@ -49,9 +47,13 @@ def test_triangle_fan_covers_each_pixel_once(n):
 
 @pytest.mark.parametrize("rotate", [0.0, 17.0, 45.0, 90.0])
 def test_grid_of_quads_covers_each_pixel_once(rotate):
-    grid = f'[[objects]]\nprimitive = "plane"\ndivisions = 9\nscale = 2.4\nrotate = {{ x = 90.0, z = {rotate} }}\ntype = "open"\nshading = "flat"\n'
-    single = grid.replace("divisions = 9", "divisions = 1")
-    grid_cover = coverage(grid)
+    def grid(divisions: int) -> str:
+        return scene_object(
+            primitive="plane", divisions=divisions, scale=2.4, rotate={"x": 90.0, "z": rotate}, type="open", shading="flat"
+        )
+
+    single = grid(1)
+    grid_cover = coverage(grid(9))
     assert grid_cover.max() == 1
     np.testing.assert_array_equal(grid_cover, coverage(single))
 
@@ -90,10 +92,9 @@ def _edge_table(text: str, band_height: int):
 
 @pytest.mark.parametrize("band_height", [5, 64])
 def test_active_edge_list_is_sorted_and_exact_after_every_update(band_height):
-    body = (
-        '[[objects]]\nprimitive = "sphere"\nslices = 17\nstacks = 9\nscale = 2.2\nrotate = [20.0, 10.0, 5.0]\n'
-        '[[objects]]\nprimitive = "cube"\nscale = 1.4\nrotate = [35.0, 45.0, 0.0]\ntranslate = [0.4, 0.1, 0.2]\n'
-    )
+    body = scene_object(
+        primitive="sphere", slices=17, stacks=9, scale=2.2, rotate=[20.0, 10.0, 5.0]
+    ) + scene_object(primitive="cube", scale=1.4, rotate=[35.0, 45.0, 0.0], translate=[0.4, 0.1, 0.2])
     edges, view = _edge_table(scene_text(body, width=80, height=70), band_height)
     cap = len(edges.line_edge)
     act_edge, act_x, act_z = np.empty(cap, np.int64), np.empty(cap), np.empty(cap)
@@ -120,15 +121,18 @@ def test_active_edge_list_is_sorted_and_exact_after_every_update(band_height):
 
 def test_gouraud_equals_flat_on_a_planar_face_under_a_directional_light():
     camera = 'eye = [0.3, 0.2, 5.0]\nlook_at = [0.0, 0.0, 0.0]\nprojection = "parallel"\nview_height = 3.0'
-    body = (
-        '[[objects]]\nprimitive = "plane"\ndivisions = 4\nscale = 2.0\nrotate = { x = 70.0, y = 20.0 }\n'
-        'type = "open"\nshading = "SHADING"\nmaterial = { ka = 0.1, kd = [0.8, 0.5, 0.3], ks = 0.5, n = 9.0 }\n'
-        '[[lights]]\ntype = "directional"\ndirection = [-0.3, -0.5, -1.0]\nintensity = 1.2\n'
-        '[[lights]]\ntype = "ambient"\nintensity = 0.4\n'
-    )
+    def body(shading: str) -> str:
+        return (
+            scene_object(
+                primitive="plane", divisions=4, scale=2.0, rotate={"x": 70.0, "y": 20.0}, type="open",
+                shading=shading, material={"ka": 0.1, "kd": [0.8, 0.5, 0.3], "ks": 0.5, "n": 9.0},
+            )
+            + light("directional", direction=[-0.3, -0.5, -1.0], intensity=1.2)
+            + light("ambient", intensity=0.4)
+        )  # fmt: skip
+
     frames = {
-        s: scanline.render(scanline.parse_scene(scene_text(body.replace("SHADING", s), camera=camera)))
-        for s in ("flat", "gouraud", "phong")
+        s: scanline.render(scanline.parse_scene(scene_text(body(s), camera=camera))) for s in ("flat", "gouraud", "phong")
     }
     assert frames["flat"].rgb.max() > 0.3
     np.testing.assert_allclose(frames["gouraud"].rgb, frames["flat"].rgb, atol=1e-6)

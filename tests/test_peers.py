@@ -24,6 +24,7 @@ import pytest
 from benchmarks.peers import PeerUnavailable, llvmpipe, mitsuba_peer, run_peer
 from scanline.scene import parse_scene
 from tests.conftest import unavailable
+from tests.scene_text import camera, light, scene_object, table, write_scene
 
 
 def _require_llvmpipe() -> None:
@@ -56,11 +57,10 @@ def test_without_egl_ci_fails_instead_of_skipping(monkeypatch):
 
 def _camera(*, projection: str = "perspective", width: int = 64, height: int = 48) -> str:
     """On the +z axis at distance 3 looking at the origin: fov 40 degrees or view height 2."""
-    return (
-        "[camera]\neye = [0.0, 0.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\n"
-        f'projection = "{projection}"\nfov = 40.0\nview_height = 2.0\n'
-        f"width = {width}\nheight = {height}\n"
-    )
+    return camera(
+        eye=[0.0, 0.0, 3.0], look_at=[0.0, 0.0, 0.0], projection=projection, fov=40.0, view_height=2.0,
+        width=width, height=height,
+    )  # fmt: skip
 
 
 def _scene(body: str, *, camera: str | None = None):
@@ -75,30 +75,33 @@ def _render(scene, **options) -> np.ndarray:
         renderer.release()
 
 
-# a 2 x 2 quad through the origin facing +z (the plane primitive faces +y)
-_QUAD = """
-[[objects]]
-primitive = "plane"
-divisions = {divisions}
-rotate = [90.0, 0.0, 0.0]
-scale = 2.0
-shading = "{shading}"
-material = {{ ka = 0.0, kd = 0.8, ks = 0.0 }}
-"""
+def _quad(*, divisions: int, shading: str) -> str:
+    """A 2 x 2 quad through the origin facing +z (the plane primitive faces +y)."""
+    return scene_object(
+        primitive="plane", divisions=divisions, rotate=[90.0, 0.0, 0.0], scale=2.0, shading=shading,
+        material={"ka": 0.0, "kd": 0.8, "ks": 0.0},
+    )  # fmt: skip
+
 
 # travels at 60 degrees to the quad's normal: L = (sin 60, 0, cos 60), N.L = cos 60
-_SUN_60 = f"""
-[[lights]]
-type = "directional"
-direction = [{-math.sin(math.radians(60.0))}, 0.0, {-math.cos(math.radians(60.0))}]
-intensity = 1.5
-"""
+_SUN_60 = light(
+    "directional", direction=[-math.sin(math.radians(60.0)), 0.0, -math.cos(math.radians(60.0))], intensity=1.5
+)
+# ambient light only: a surface reads its ka
+_AMBIENT_1 = light("ambient", intensity=1.0)
+
+
+def _plane(*, scale: float, translate: list[float], ka: float, kd: float) -> str:
+    """The plane primitive turned to face +z, ``scale`` wide, moved by ``translate``."""
+    return scene_object(
+        primitive="plane", rotate=[90.0, 0.0, 0.0], scale=scale, translate=translate, material={"ka": ka, "kd": kd}
+    )
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 @pytest.mark.parametrize("interpolation", ["screen", "noperspective", "perspective"])
 def test_lambertian_quad_at_60_degrees(gl_available, shading, interpolation):
-    scene = _scene(_QUAD.format(divisions=1, shading=shading) + _SUN_60)
+    scene = _scene(_quad(divisions=1, shading=shading) + _SUN_60)
     rgb = _render(scene, interpolation=interpolation)
     # the quad spans +-1 at distance 3 with a 40-degree fov: well inside the central rows
     centre = rgb[14:34, 22:42]
@@ -111,9 +114,8 @@ def test_lambertian_quad_at_60_degrees(gl_available, shading, interpolation):
 def test_point_light_linear_law_at_the_foot_point(gl_available, shading):
     # light on the quad's axis at d = 2 with att = 1/(k d), k = 0.5: I = Ip kd / (k d)
     scene = _scene(
-        _QUAD.format(divisions=1, shading=shading)
-        + '[[lights]]\ntype = "point"\nposition = [0.0, 0.0, 2.0]\nintensity = 1.0\n'
-        "attenuation = [0.0, 0.5, 0.0]\n",
+        _quad(divisions=1, shading=shading)
+        + light("point", position=[0.0, 0.0, 2.0], intensity=1.0, attenuation=[0.0, 0.5, 0.0]),
         camera=_camera(width=41, height=41),
     )
     rgb = _render(scene)
@@ -130,9 +132,7 @@ def test_point_light_linear_law_at_the_foot_point(gl_available, shading):
 @pytest.mark.parametrize("projection", ["perspective", "parallel"])
 def test_a_quad_in_the_top_left_quadrant_appears_top_left(gl_available, projection):
     scene = _scene(
-        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 0.4\n'
-        "translate = [-0.5, 0.5, 0.0]\nmaterial = { ka = 1.0, kd = 0.0 }\n"
-        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n',
+        _plane(scale=0.4, translate=[-0.5, 0.5, 0.0], ka=1.0, kd=0.0) + _AMBIENT_1,
         camera=_camera(projection=projection),
     )
     rgb = _render(scene)
@@ -144,20 +144,20 @@ def test_a_quad_in_the_top_left_quadrant_appears_top_left(gl_available, projecti
 
 
 def test_gouraud_equals_flat_on_a_planar_face_under_a_directional_light(gl_available):
-    images = [_render(_scene(_QUAD.format(divisions=4, shading=shading) + _SUN_60)) for shading in ("flat", "gouraud")]
+    images = [_render(_scene(_quad(divisions=4, shading=shading) + _SUN_60)) for shading in ("flat", "gouraud")]
     assert np.count_nonzero(images[0][..., 0]) > 500
     np.testing.assert_allclose(images[1], images[0], atol=1e-5)
 
 
 def test_back_faces_of_closed_objects_are_culled_open_ones_lit_from_behind(gl_available):
     # the quad faces away from the eye; lit from the eye's side
-    body = (
-        '[[objects]]\nprimitive = "plane"\nrotate = [-90.0, 0.0, 0.0]\nscale = 2.0\n'
-        'type = "{type}"\nmaterial = {{ ka = 0.0, kd = 0.5 }}\n'
-        '[[lights]]\ntype = "directional"\ndirection = [0.0, 0.0, -1.0]\nintensity = 1.0\n'
-    )
-    closed = _render(_scene(body.format(type="closed")))
-    opened = _render(_scene(body.format(type="open")))
+    def body(kind: str) -> str:
+        return scene_object(
+            primitive="plane", rotate=[-90.0, 0.0, 0.0], scale=2.0, type=kind, material={"ka": 0.0, "kd": 0.5}
+        ) + light("directional", direction=[0.0, 0.0, -1.0], intensity=1.0)
+
+    closed = _render(_scene(body("closed")))
+    opened = _render(_scene(body("open")))
     assert np.all(closed == 0.0)
     np.testing.assert_allclose(opened[14:34, 22:42], 0.5, atol=1e-5)
 
@@ -165,9 +165,7 @@ def test_back_faces_of_closed_objects_are_culled_open_ones_lit_from_behind(gl_av
 def test_msaa_resolves_a_vertical_edge_to_partial_coverage(gl_available):
     # a white half-plane whose edge x = 0 runs through the centre column of pixels
     scene = _scene(
-        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 4.0\n'
-        "translate = [-2.0, 0.0, 0.0]\nmaterial = { ka = 1.0, kd = 0.0 }\n"
-        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n',
+        _plane(scale=4.0, translate=[-2.0, 0.0, 0.0], ka=1.0, kd=0.0) + _AMBIENT_1,
         camera=_camera(projection="parallel", width=33, height=33),
     )
     single = _render(scene)
@@ -180,7 +178,7 @@ def test_msaa_resolves_a_vertical_edge_to_partial_coverage(gl_available):
 
 
 def test_the_renderer_reports_what_ran(gl_available):
-    scene = _scene(_QUAD.format(divisions=1, shading="phong") + _SUN_60)
+    scene = _scene(_quad(divisions=1, shading="phong") + _SUN_60)
     renderer = llvmpipe.LlvmpipeRenderer(scene, 32, 16, msaa=4)
     try:
         info = renderer.info()
@@ -204,7 +202,7 @@ def mitsuba_available():
 
 
 def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available):
-    scene = _scene(_QUAD.format(divisions=1, shading="phong") + _SUN_60)
+    scene = _scene(_quad(divisions=1, shading="phong") + _SUN_60)
     peer = mitsuba_peer.MitsubaPeer(scene, 32, 24)
     expected = 1.5 * 0.8 * math.cos(math.radians(60.0))
     for spp in (1, 4):
@@ -231,11 +229,7 @@ def pyrender_available():
 def test_pyrender_peer_draws_our_geometry_the_right_way_up(pyrender_available):
     from benchmarks.peers import pyrender_peer
 
-    scene = _scene(
-        '[[objects]]\nprimitive = "plane"\nrotate = [90.0, 0.0, 0.0]\nscale = 0.4\n'
-        "translate = [-0.5, 0.5, 0.0]\nmaterial = { ka = 1.0, kd = 1.0 }\n"
-        '[[lights]]\ntype = "ambient"\nintensity = 1.0\n'
-    )
+    scene = _scene(_plane(scale=0.4, translate=[-0.5, 0.5, 0.0], ka=1.0, kd=1.0) + _AMBIENT_1)
     renderer = pyrender_peer.PyrenderRenderer(scene)
     try:
         rgb = renderer.render()
@@ -248,8 +242,7 @@ def test_pyrender_peer_draws_our_geometry_the_right_way_up(pyrender_available):
 
 
 def test_run_peer_times_a_scene_in_its_own_process(gl_available, tmp_path):
-    path = tmp_path / "quad.toml"
-    path.write_text(_camera() + _QUAD.format(divisions=1, shading="gouraud") + _SUN_60)
+    path = write_scene(tmp_path, _camera() + _quad(divisions=1, shading="gouraud") + _SUN_60, "quad.toml")
     image = tmp_path / "quad.npy"
     record = run_peer(
         "llvmpipe", str(path), "--width", "32", "--height", "24", "--repeats", "3",
@@ -271,47 +264,25 @@ def _triangle_obj(path: Path, mesh) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-_EVERY_LIGHT = """
-[render]
-specular = "{specular}"
-
-[[objects]]
-mesh = "sphere.obj"
-shading = "{shading}"
-material = {{ ka = [0.2, 0.1, 0.1], kd = [0.6, 0.4, 0.3], ks = 0.5, n = 20.0 }}
-
-[[objects]]
-mesh = "floor.obj"
-scale = [3.0, 1.0, 3.0]
-translate = [0.0, -0.5, 0.0]
-shading = "{shading}"
-type = "open"
-material = {{ ka = 0.1, kd = 0.5, ks = 0.2, n = 5.0 }}
-
-[[lights]]
-type = "ambient"
-intensity = 0.2
-
-[[lights]]
-type = "point"
-position = [1.5, 1.5, 1.0]
-intensity = 0.8
-attenuation = [0.5, 0.5, 0.1]
-
-[[lights]]
-type = "directional"
-direction = [0.3, -1.0, -0.4]
-intensity = [0.3, 0.3, 0.5]
-
-[[lights]]
-type = "spot"
-position = [-1.0, 2.0, 1.0]
-direction = [0.4, -1.0, -0.4]
-intensity = 1.2
-exponent = 4.0
-cutoff = 25.0
-flaps = {{ x = [-0.8, 10.0] }}
-"""
+def _every_light(*, shading: str, specular: str) -> str:
+    """A sphere over a floor (the OBJ files of the test) under one light of every kind."""
+    return (
+        table("[render]", specular=specular)
+        + scene_object(
+            mesh="sphere.obj", shading=shading, material={"ka": [0.2, 0.1, 0.1], "kd": [0.6, 0.4, 0.3], "ks": 0.5, "n": 20.0}
+        )
+        + scene_object(
+            mesh="floor.obj", scale=[3.0, 1.0, 3.0], translate=[0.0, -0.5, 0.0], shading=shading, type="open",
+            material={"ka": 0.1, "kd": 0.5, "ks": 0.2, "n": 5.0},
+        )
+        + light("ambient", intensity=0.2)
+        + light("point", position=[1.5, 1.5, 1.0], intensity=0.8, attenuation=[0.5, 0.5, 0.1])
+        + light("directional", direction=[0.3, -1.0, -0.4], intensity=[0.3, 0.3, 0.5])
+        + light(
+            "spot", position=[-1.0, 2.0, 1.0], direction=[0.4, -1.0, -0.4], intensity=1.2, exponent=4.0, cutoff=25.0,
+            flaps={"x": [-0.8, 10.0]},
+        )
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
@@ -328,13 +299,11 @@ def test_llvmpipe_matches_the_scanline_renderer_on_triangles_under_every_light(
 
     _triangle_obj(tmp_path / "sphere.obj", primitives.sphere(24, 12))
     _triangle_obj(tmp_path / "floor.obj", primitives.plane(6))
-    camera = (
-        "[camera]\neye = [0.6, 1.2, 3.0]\nlook_at = [0.0, -0.1, 0.0]\n"
-        f'projection = "{projection}"\nfov = 40.0\nview_height = 2.4\n'
-        "width = 96\nheight = 80\nbackground = [0.05, 0.05, 0.1]\n"
-    )
-    path = tmp_path / "scene.toml"
-    path.write_text(camera + _EVERY_LIGHT.format(shading=shading, specular=specular))
+    view = camera(
+        eye=[0.6, 1.2, 3.0], look_at=[0.0, -0.1, 0.0], projection=projection, fov=40.0, view_height=2.4,
+        width=96, height=80, background=[0.05, 0.05, 0.1],
+    )  # fmt: skip
+    path = write_scene(tmp_path, view + _every_light(shading=shading, specular=specular))
     scene = scanline.load_scene(path)
     ours = scanline.render(scene).rgb
     peer = _render(scene)

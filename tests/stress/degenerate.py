@@ -14,41 +14,33 @@ from dataclasses import dataclass
 import numpy as np
 
 import scanline
-from tests.conftest import assert_finite, scene_text
+from tests.conftest import assert_finite
+from tests.scene_text import light, polygon_object, scene_text
 
 AOVS = ("depth", "normal", "object", "face", "coverage")
 SHADINGS = ("flat", "gouraud", "phong")
 BACKGROUND = [0.05, 0.1, 0.2]
 
-LIGHTS = """
-[[lights]]
-type = "ambient"
-intensity = 0.2
-[[lights]]
-type = "point"
-position = [1.5, 2.0, 3.0]
-intensity = 4.0
-[[lights]]
-type = "directional"
-direction = [0.3, -0.2, -1.0]
-intensity = 0.5
-"""
+AMBIENT = light("ambient", intensity=0.2)
+
+
+def lights(point_position=(1.5, 2.0, 3.0)) -> str:
+    """Ambient, a point light at ``point_position`` and a directional light."""
+    return (
+        AMBIENT
+        + light("point", position=list(point_position), intensity=4.0)
+        + light("directional", direction=[0.3, -0.2, -1.0], intensity=0.5)
+    )
+
+
+LIGHTS = lights()
 # a directional light only: flat colour depends on the normal alone, not on the centroid
-SUN = """
-[[lights]]
-type = "ambient"
-intensity = 0.2
-[[lights]]
-type = "directional"
-direction = [0.3, -0.2, -1.0]
-intensity = 0.8
-"""
+SUN = AMBIENT + light("directional", direction=[0.3, -0.2, -1.0], intensity=0.8)
 
 
-def obj(points, faces, *, kind="open", extra="") -> str:
-    pts = ", ".join("[" + ", ".join(repr(float(c)) for c in p) + "]" for p in points)
-    fcs = ", ".join("[" + ", ".join(str(i) for i in f) + "]" for f in faces)
-    return f'[[objects]]\npoints = [{pts}]\nfaces = [{fcs}]\ntype = "{kind}"\n{extra}\n'
+def obj(points, faces, *, kind="open", **fields) -> str:
+    """An object of explicit polygons, open unless ``kind`` says otherwise."""
+    return polygon_object(points, faces, type=kind, **fields)
 
 
 QUAD = [[-1.0, -0.8, 0.0], [1.1, -0.7, 0.1], [0.9, 0.9, -0.1], [-1.2, 0.8, 0.0]]
@@ -274,14 +266,7 @@ def check_zero_normal(frames, case):
 # --- the scenes --------------------------------------------------------------------------
 
 NON_PLANAR = [[-1.0, -0.8, 0.6], [1.1, -0.7, -0.5], [0.9, 0.9, 0.7], [-1.2, 0.8, -0.4]]
-ZERO_SPOT = """
-[[lights]]
-type = "spot"
-position = [0.0, 0.0, 3.0]
-direction = [0.05, 0.03, -1.0]
-intensity = 5.0
-cutoff = 0.0
-"""
+ZERO_SPOT = light("spot", position=[0.0, 0.0, 3.0], direction=[0.05, 0.03, -1.0], intensity=5.0, cutoff=0.0)
 UNIT_CUBE = 'primitive = "cube"\nrotate = [25.0, 35.0, 0.0]\n'
 UNIT_CUBE_TEXT = scene_text(
     "[[objects]]\n" + UNIT_CUBE + LIGHTS,
@@ -381,12 +366,12 @@ CASES = [
         obj(
             [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.2], [1.0, 1.0, 0.4], [-1.0, 1.0, 0.2]],
             [[0, 1, 2, 3]],
-            extra="material = { kd = [0.9, 0.1, 0.1] }",
+            material={"kd": [0.9, 0.1, 0.1]},
         )
         + obj(
             [[x, y, 0.1 * x + 0.1 * y + 0.2] for x, y in ((-0.37, -0.53), (0.71, -0.43), (0.61, 0.77), (-0.47, 0.67))],
             [[0, 1, 2, 3]],
-            extra="material = { kd = [0.1, 0.9, 0.1] }",
+            material={"kd": [0.1, 0.9, 0.1]},
         )
         + LIGHTS,
         "the lower face index wins every pixel of the overlap, whatever the band height "
@@ -408,7 +393,7 @@ CASES = [
     ),
     Case(
         "huge coordinates (1e7)",
-        "[[objects]]\n" + UNIT_CUBE + "scale = 1e7\n" + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e7, 2e7, 3e7]"),
+        "[[objects]]\n" + UNIT_CUBE + "scale = 1e7\n" + lights((1.5e7, 2e7, 3e7)),
         "the same picture as the unit scene; depth scaled by 1e7",
         "projection divides by depth: only ratios matter, and float64 keeps 1e-16 of them",
         check_scaled(1e7),
@@ -416,7 +401,7 @@ CASES = [
     ),
     Case(
         "tiny coordinates (1e-7)",
-        "[[objects]]\n" + UNIT_CUBE + "scale = 1e-7\n" + LIGHTS.replace("[1.5, 2.0, 3.0]", "[1.5e-7, 2e-7, 3e-7]"),
+        "[[objects]]\n" + UNIT_CUBE + "scale = 1e-7\n" + lights((1.5e-7, 2e-7, 3e-7)),
         "the same picture as the unit scene; depth scaled by 1e-7",
         "as above; the near plane (1e-9) is below the scene's scale",
         check_scaled(1e-7),
@@ -427,7 +412,7 @@ CASES = [
         "[[objects]]\n"
         + UNIT_CUBE
         + "translate = [1e7, -1e7, 1e7]\n"
-        + LIGHTS.replace("[1.5, 2.0, 3.0]", "[10000001.5, -9999998.0, 10000003.0]"),
+        + lights((10000001.5, -9999998.0, 10000003.0)),
         "the same picture as the unit cube at the origin (a few edge pixels may flip), same depths to 1e-6",
         "camera and object are both 1e7 away from the origin: float64 still resolves 2e-9 of "
         "a unit there, and the camera transform subtracts the eye before anything is projected",
@@ -479,21 +464,9 @@ CASES = [
         '[[objects]]\nprimitive = "sphere"\nslices = 16\nstacks = 8\nscale = 2.0\n'
         "material = { ks = 0.5, n = 20.0 }\n"
         + obj(QUAD, [[0, 1, 2, 3]])
-        + """
-[[lights]]
-type = "ambient"
-intensity = 0.2
-[[lights]]
-type = "point"
-position = [0.0, 1.0, 0.0]
-attenuation = [0.0, 1.0, 0.0]
-intensity = 1.0
-[[lights]]
-type = "point"
-position = [-1.0, -0.8, 0.0]
-attenuation = [0.0, 1.0, 0.0]
-intensity = 1.0
-""",
+        + AMBIENT
+        + light("point", position=[0.0, 1.0, 0.0], attenuation=[0.0, 1.0, 0.0], intensity=1.0)
+        + light("point", position=[-1.0, -0.8, 0.0], attenuation=[0.0, 1.0, 0.0], intensity=1.0),
         "the light adds nothing at the point itself (no direction there): the sphere's pole "
         "vertex (Gouraud) gets ambient only; near it the 1/d law is large but finite; a flat "
         "face holding the light is lit edge-on (N.L = 0) and gets ambient only",
@@ -512,15 +485,8 @@ intensity = 1.0
     Case(
         "zero normal",
         obj([[-1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]], [[0, 1, 2, 3]])
-        + """
-[[lights]]
-type = "ambient"
-intensity = 0.2
-[[lights]]
-type = "point"
-position = [0.5, 1.0, 2.0]
-intensity = 4.0
-""",
+        + AMBIENT
+        + light("point", position=[0.5, 1.0, 2.0], intensity=4.0),
         "a balanced bow-tie (Newell normal exactly zero) drawn open: both lobes covered, "
         "ambient only, normal AOV zero; a closed object drops it",
         "with N = 0, N.L = 0 for every light; the Phong normal has length 0 and is left "

@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 import scanline
-from tests.conftest import assert_finite, scene_text
+from tests.conftest import assert_finite
+from tests.scene_text import scene_text
 from tests.stress.degenerate import AOVS, BY_NAME
 
 ROOT = Path(__file__).resolve().parents[2]

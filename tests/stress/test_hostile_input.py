@@ -44,6 +44,7 @@ from hypothesis import strategies as st
 
 from scanline.errors import InputError, one_line
 from scanline.scene import MAX_FACES, MAX_PIXELS, MAX_VERTICES, Scene, load_scene
+from tests.scene_text import camera, light, scene_object, table, toml_document
 
 FULL = os.environ.get("STRESS_FULL") == "1"
 DATA = Path(__file__).parent.parent / "data"
@@ -64,76 +65,24 @@ SETTINGS = dict(
 MESHES = ["cube.obj", "pyramid-vtvn.obj", "cube-ascii.ply", "cube-le.ply", "cube-be.ply",
           "pyramid-mixed-le.ply"]  # fmt: skip
 
-SEED_TEXT = """
-[camera]
-eye = [0, 1.5, 6]
-look_at = [0, 0, 0]
-up = [0, 1, 0]
-fov = 40
-width = 48
-height = 32
-background = [0.1, 0.1, 0.2]
-
-[materials.red]
-ka = 0.1
-kd = [0.8, 0.1, 0.1]
-ks = 0.4
-n = 40
-
-[[objects]]
-primitive = "sphere"
-slices = 12
-stacks = 6
-material = "red"
-
-[[objects]]
-primitive = "cube"
-scale = [1, 2, 0.5]
-rotate = {y = 30, x = 10}
-translate = [1, 0, 0]
-shading = "flat"
-material = { kd = 0.5, ks = [0.1, 0.2, 0.3], n = 20, kt = 0.2 }
-
-[[objects]]
-points = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]]
-faces = [[0, 1, 2, 3, 4, 5]]
-type = "open"
-
-[[objects]]
-mesh = "meshes/cube.obj"
-rotate = [0, 45, 0]
-shading = "gouraud"
-crease_angle = 30
-
-[[objects]]
-mesh = "meshes/pyramid-mixed-le.ply"
-scale = 0.5
-
-[[lights]]
-type = "ambient"
-intensity = 0.1
-
-[[lights]]
-type = "point"
-position = [2, 3, 4]
-attenuation = [0, 1, 0]
-
-[[lights]]
-type = "directional"
-direction = [0, -1, -1]
-intensity = [1, 0.9, 0.8]
-
-[[lights]]
-type = "spot"
-position = [0, 5, 0]
-direction = [0, -1, 0]
-exponent = 5
-cutoff = 30
-flaps = { x = [-1, 1], z = [-2, 2] }
-
-[render]
-specular = "blinn"
-"""
+# the seed of every mutation; the byte-level fuzz mutates this very text
+SEED_TEXT = "\n" + "\n".join([
+    camera(eye=[0, 1.5, 6], look_at=[0, 0, 0], up=[0, 1, 0], fov=40, width=48, height=32, background=[0.1, 0.1, 0.2]),
+    table("[materials.red]", ka=0.1, kd=[0.8, 0.1, 0.1], ks=0.4, n=40),
+    scene_object(primitive="sphere", slices=12, stacks=6, material="red"),
+    scene_object(
+        primitive="cube", scale=[1, 2, 0.5], rotate={"y": 30, "x": 10}, translate=[1, 0, 0], shading="flat",
+        material={"kd": 0.5, "ks": [0.1, 0.2, 0.3], "n": 20, "kt": 0.2},
+    ),
+    scene_object(points=[[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]], faces=[[0, 1, 2, 3, 4, 5]], type="open"),
+    scene_object(mesh="meshes/cube.obj", rotate=[0, 45, 0], shading="gouraud", crease_angle=30),
+    scene_object(mesh="meshes/pyramid-mixed-le.ply", scale=0.5),
+    light("ambient", intensity=0.1),
+    light("point", position=[2, 3, 4], attenuation=[0, 1, 0]),
+    light("directional", direction=[0, -1, -1], intensity=[1, 0.9, 0.8]),
+    light("spot", position=[0, 5, 0], direction=[0, -1, 0], exponent=5, cutoff=30, flaps={"x": [-1, 1], "z": [-2, 2]}),
+    table("[render]", specular="blinn"),
+])  # fmt: skip
 SEED = tomllib.loads(SEED_TEXT)
 
 # --- what happened, for the report -------------------------------------------------------------
@@ -202,11 +151,11 @@ def _check_loaded(scene: Scene) -> None:
         faces += mesh.face_count
         vertices += len(mesh.points)
     assert faces <= MAX_FACES and vertices <= MAX_VERTICES
-    for light in scene.lights:
-        assert np.isfinite(light.intensity).all() and np.isfinite(light.position).all()
-        assert np.isfinite(light.direction).all() and np.isfinite(light.attenuation).all()
-        if light.kind in ("directional", "spot"):
-            assert math.isclose(float(np.linalg.norm(light.direction)), 1.0, rel_tol=1e-9)
+    for lamp in scene.lights:
+        assert np.isfinite(lamp.intensity).all() and np.isfinite(lamp.position).all()
+        assert np.isfinite(lamp.direction).all() and np.isfinite(lamp.attenuation).all()
+        if lamp.kind in ("directional", "spot"):
+            assert math.isclose(float(np.linalg.norm(lamp.direction)), 1.0, rel_tol=1e-9)
 
 
 def _outcome(kind: str, action, file: Path) -> None:
@@ -249,32 +198,6 @@ def _check_renders(scene: Scene) -> None:
 
 
 # --- writing TOML (the standard library only reads it) -----------------------------------------
-
-
-def toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value).replace("\x7f", "\\u007f")
-    if isinstance(value, datetime.date | datetime.time):
-        return value.isoformat()
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
-    raise TypeError(type(value))
-
-
-def toml_document(data: dict) -> str:
-    return "".join(f"{json.dumps(key)} = {toml_value(value)}\n" for key, value in data.items())
 
 
 def test_toml_writer_round_trips_the_seed():
