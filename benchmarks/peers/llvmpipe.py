@@ -254,14 +254,17 @@ _SPOT_FLAPS = (
     " && all(lessThanEqual(p, u_light_flaps_max[{i}])) ? w : 0.0;  // Warn's flaps\n"
 )
 
-_VERTEX_LIT = """
+# the vertex streams and the matrix every vertex shader reads
+_VERTEX_INPUTS = """
 uniform mat4 u_clip_from_world;
 in vec3 in_p_world;
 in vec3 in_n_corner_world;
 in vec3 in_n_face_world;
 in vec3 in_p_centroid_world;
 in int in_object;
-#if WEIGHTED
+"""
+
+_VERTEX_LIT = _VERTEX_INPUTS + """#if WEIGHTED
 smooth out vec4 v_rgb_w;  // (rgb w, w): their perspective-correct ratio is screen-linear rgb
 #else
 {colour_qualifier} out vec3 v_rgb;
@@ -304,14 +307,7 @@ void main() {
 }
 """
 
-_VERTEX_PHONG = """
-uniform mat4 u_clip_from_world;
-in vec3 in_p_world;
-in vec3 in_n_corner_world;
-in vec3 in_n_face_world;
-in vec3 in_p_centroid_world;
-in int in_object;
-smooth out vec3 v_p_world;  // the exact surface point (perspective-correct)
+_VERTEX_PHONG = _VERTEX_INPUTS + """smooth out vec3 v_p_world;  // the exact surface point (perspective-correct)
 {qualifier} out vec3 v_n_world;
 flat out float v_side;
 // the material travels as flat varyings: constant over a triangle, no per-pixel fetch
