@@ -35,6 +35,8 @@ from .messages import show
 from .model import Camera, Light, Material, Scene, SceneObject, world_from_model
 from .spec import AmbientSpec, CameraSpec, DirectionalSpec, MaterialSpec, ObjectSpec, PointSpec, SceneSpec
 
+# --- building the plain data -------------------------------------------------------------------
+
 
 def _rgb(value) -> np.ndarray:
     out = np.empty(3, dtype=np.float64)
