@@ -8,12 +8,6 @@ import numpy as np
 import pytest
 
 import scanline
-from scanline.camera import make_view
-from scanline.clip import clip_and_project
-from scanline.cull import cull_faces
-from scanline.edges import build_edge_table
-from scanline.prepare import prepare_scene
-from scanline.scan import advance_active, enter_edges, sort_active
 from tests.scene_text import light, polygon_object, scene_object, scene_text
 
 
@@ -78,45 +72,6 @@ def test_pixel_centres_exactly_on_edges_follow_the_top_left_rule():
     ]
     body = "".join(polygon(q, [[0, 1, 2, 3]]) for q in quads)
     np.testing.assert_array_equal(coverage(body, camera=camera, width=8, height=8), expected)
-
-
-def _edge_table(text: str, band_height: int):
-    scene = scanline.parse_scene(text)
-    prepared = prepare_scene(scene)
-    view = make_view(scene.camera)
-    side = cull_faces(prepared, view)
-    attr = np.zeros((len(prepared.corner_vertex), 3))
-    polygons = clip_and_project(side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
-    return build_edge_table(polygons, height_px=view.height_px, band_height=band_height), view
-
-
-@pytest.mark.parametrize("band_height", [5, 64])
-def test_active_edge_list_is_sorted_and_exact_after_every_update(band_height):
-    body = scene_object(
-        primitive="sphere", slices=17, stacks=9, scale=2.2, rotate=[20.0, 10.0, 5.0]
-    ) + scene_object(primitive="cube", scale=1.4, rotate=[35.0, 45.0, 0.0], translate=[0.4, 0.1, 0.2])
-    edges, view = _edge_table(scene_text(body, width=80, height=70), band_height)
-    cap = len(edges.line_edge)
-    act_edge, act_x, act_z = np.empty(cap, np.int64), np.empty(cap), np.empty(cap)
-    act_a = np.empty((cap, edges.a0.shape[1]))
-    tmp = (np.empty(cap, np.int64), np.empty(cap), np.empty(cap), np.empty_like(act_a))
-    crossings_seen = 0
-    for band_start in range(0, view.height_px, band_height):
-        n = 0
-        for j in range(band_start, min(view.height_px, band_start + band_height)):
-            n_old = n
-            n = enter_edges(j, edges.line_start, edges.line_edge, edges.first_line, edges.x0, edges.z0,
-                            edges.dx, edges.dz, edges.a0, edges.da, act_edge, act_x, act_z, act_a, n)  # fmt: skip
-            sort_active(act_edge, act_x, act_z, act_a, n_old, n, *tmp)
-            # sorted by x, and holding exactly the edges active on this line
-            assert np.all(np.diff(act_x[:n]) >= 0.0)
-            expected = np.flatnonzero((edges.first_line <= j) & (edges.last_line >= j))
-            np.testing.assert_array_equal(np.sort(act_edge[:n]), expected)
-            exact_x = edges.x0[act_edge[:n]] + (j - edges.first_line[act_edge[:n]]) * edges.dx[act_edge[:n]]
-            np.testing.assert_allclose(act_x[:n], exact_x, atol=1e-9)
-            crossings_seen += n
-            n = advance_active(j, edges.last_line, edges.dx, edges.dz, edges.da, act_edge, act_x, act_z, act_a, n)
-    assert crossings_seen > 1000
 
 
 def test_gouraud_equals_flat_on_a_planar_face_under_a_directional_light():

@@ -27,14 +27,8 @@ from __future__ import annotations
 import numpy as np
 
 import scanline
-from scanline.camera import make_view
-from scanline.clip import clip_and_project
-from scanline.cull import cull_faces
-from scanline.edges import build_edge_table
-from scanline.illumination import build_light_table
-from scanline.pipeline import corner_attributes
-from scanline.prepare import prepare_scene
-from scanline.shade import shade_faces_and_corners
+from scanline.edges import EDGE_ATTR, EDGE_X, EDGE_Z, build_edge_table
+from scanline.pipeline import build_geometry
 
 LD = np.longdouble
 
@@ -83,23 +77,16 @@ intensity = 3.0
 
 
 def raster_stage(scene, options):
-    """Run the real stages before the edge table; return (prepared, view, polygons, n_attr)."""
-    prepared = prepare_scene(scene, shading=options.shading)
-    lights = build_light_table(scene, prepared, specular=scene.specular)
-    view = make_view(scene.camera, width_px=options.width_px, height_px=options.height_px)
-    side = cull_faces(prepared, view)
-    face_rgb, corner_rgb = shade_faces_and_corners(
-        side, prepared.face_object, prepared.object_shading, prepared.face_start,
-        prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
-        prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
-        view.perspective, lights,
-    )  # fmt: skip
-    n_attr = 0 if int(prepared.object_shading.max()) == 0 else 3
-    attr = corner_attributes(prepared, side, corner_rgb, n_attr)
-    polygons = clip_and_project(
-        side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view
-    )
-    return prepared, view, polygons, n_attr
+    """Run the real stages before the scan; return (prepared, view, polygons, columns).
+
+    ``columns``: the attribute columns of the technique's own slot (the Gouraud colour or the
+    Phong normal; empty for flat), in the order r, g, b or x, y, z.
+    """
+    g = build_geometry(scene, options)
+    slot = "rgb" if "gouraud" in g.plan.techniques else "normal"
+    first = g.plan.layout.column(slot)
+    columns = list(range(first, first + 3)) if first >= 0 else []
+    return g.prepared, g.view, g.polygons, columns
 
 
 def _affine_fit(xs, ys, values):
@@ -175,7 +162,7 @@ def kernel_errors(
         aovs=("depth", "normal", "face", "coverage"), threads=threads, band_height=band_height
     )
     frame = scanline.render(scene, options)
-    prepared, view, polygons, n_attr = raster_stage(scene, options)
+    prepared, view, polygons, columns = raster_stage(scene, options)
     jj, ii = np.mgrid[0:height, 0:width]
     px, py = ii.astype(LD) + LD(0.5), jj.astype(LD) + LD(0.5)
 
@@ -203,8 +190,8 @@ def kernel_errors(
         direction = np.stack([x_cam, y_cam, -np.ones_like(x_cam)], axis=-1) @ rotation.T
         t = ((tri[0] - eye) @ normal) / (direction @ normal)  # camera depth: direction.z_cam = -1
         exact_depth = np.where(inside, t, exact_depth)
-        for q in range(n_attr):
-            a, b, c = _affine_fit(xs, ys, polygons.attr[s:e, q])
+        for q, column in enumerate(columns):
+            a, b, c = _affine_fit(xs, ys, polygons.attr[s:e, column])
             exact_attr[..., q] = np.where(inside, a * px + b * py + c, exact_attr[..., q])
 
     covered = exact_cov == 1
@@ -273,7 +260,7 @@ def replica_errors(
     """
     scene = scanline.parse_scene(tall_scene_text(width, height, shading))
     options = scanline.RenderOptions(band_height=band_height)
-    _, _, polygons, n_attr = raster_stage(scene, options)
+    _, _, polygons, columns = raster_stage(scene, options)
     edges = build_edge_table(polygons, height_px=height, band_height=band_height)
     result = {"width": width, "height": height, "shading": shading, "band_height": band_height}
     crossings = {}  # (poly, line) -> list of float64 replica x
@@ -293,12 +280,12 @@ def replica_errors(
                 x_at = polygons.x_raster[t] + ((j0 + 0.5) - polygons.y_raster[t]) * (
                     polygons.x_raster[b] - polygons.x_raster[t]
                 ) / (polygons.y_raster[b] - polygons.y_raster[t])
-                if (j0, j1) == (first, last) and abs(x_at - edges.x0[k]) < 1e-6:
+                if (j0, j1) == (first, last) and abs(x_at - edges.start[k, EDGE_X]) < 1e-6:
                     exact = (t, b)
                     break
             assert exact is not None, "edge not found among its polygon's edges"
             t, b = exact
-            lines, x = _step(edges.x0[k], edges.dx[k], first, last, band_height, dtype)
+            lines, x = _step(edges.start[k, EDGE_X], edges.step[k, EDGE_X], first, last, band_height, dtype)
             y = lines.astype(LD) + LD(0.5)
             yt, yb = LD(polygons.y_raster[t]), LD(polygons.y_raster[b])
             u = (y - yt) / (yb - yt)
@@ -307,12 +294,13 @@ def replica_errors(
                 return LD(values[t]) + u * (LD(values[b]) - LD(values[t]))
 
             err_x = max(err_x, float(np.abs(x.astype(LD) - lerp(polygons.x_raster)).max()))
-            _, z = _step(edges.z0[k], edges.dz[k], first, last, band_height, dtype)
+            _, z = _step(edges.start[k, EDGE_Z], edges.step[k, EDGE_Z], first, last, band_height, dtype)
             z_exact = lerp(polygons.z_key)
             err_z = max(err_z, float((np.abs(z.astype(LD) - z_exact) / np.abs(z_exact)).max()))
-            for q in range(n_attr):
-                _, a = _step(edges.a0[k, q], edges.da[k, q], first, last, band_height, dtype)
-                a_exact = lerp(polygons.attr[:, q])
+            for column in columns:
+                q = EDGE_ATTR + column
+                _, a = _step(edges.start[k, q], edges.step[k, q], first, last, band_height, dtype)
+                a_exact = lerp(polygons.attr[:, column])
                 scale = max(float(np.abs(a_exact).max()), 1e-300)
                 err_a = max(err_a, float(np.abs(a.astype(LD) - a_exact).max()) / scale)
             if dtype is np.float64:
