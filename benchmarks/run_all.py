@@ -1,6 +1,6 @@
 """``make bench``: every benchmark suite, written to benchmarks/results/latest.{json,md} and plots.
 
-    python -m benchmarks.run_all [--quick] [--only thesis,peers,error,scaling,cold,features,memory]
+    python -m benchmarks.run_all [--quick] [--only thesis,peers,error,scaling,cold,features,memory,kernels]
 
 (from the repository root, where ``benchmarks`` is importable).
 
@@ -15,13 +15,13 @@ import argparse
 import time
 from pathlib import Path
 
-from benchmarks import suites, thesis_timing
+from benchmarks import kernel_rules, suites, thesis_timing
 from crosscheck.environment import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 
 RESULTS = ROOT / "benchmarks" / "results"
-SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory")
+SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels")
 
 
 def thesis(*, quick: bool) -> dict:
@@ -104,6 +104,15 @@ def markdown(result: dict) -> str:
             f"{m['width']} x {m['height']} {m['scene']}: peak RSS {m['peak_rss_mib']:.0f} MiB ({m['note']})",
             "",
         ]
+    if "kernels" in result:
+        k = result["kernels"]
+        out += ["## Kernel rules: scan-stage time ratios, pinned (benchmarks/kernel_rules.py)", "",
+                "| ratio | measured | pinned range | |", "|---|---|---|---|"]  # fmt: skip
+        for name, check in k["ratios"].items():
+            lo, hi = check["range"]
+            out.append(f"| {name} | {check['ratio']:.2f} | {lo:g}..{hi:g} | {'ok' if check['ok'] else 'OUT OF RANGE'} |")
+        times = ", ".join(f"{t} {ms:.3f} ms" for t, ms in k["scan_ms"].items())
+        out += ["", f"Median scan-stage times, {k['size_px']} x {k['size_px']} {k['scene']}: {times}.", ""]
     return "\n".join(out)
 
 
@@ -161,6 +170,7 @@ def main(argv=None) -> int:
     runners = {
         "thesis": thesis, "peers": suites.peers, "error": suites.time_vs_error, "scaling": suites.scaling,
         "cold": suites.cold_start, "features": suites.feature_cost, "memory": suites.memory,
+        "kernels": kernel_rules.kernel_ratios,
     }  # fmt: skip
     import numba
 
@@ -180,6 +190,10 @@ def main(argv=None) -> int:
         print(f"[bench] wrote {path}")
     print(markdown(result))
     print(f"[bench] wrote {RESULTS / 'latest.json'} and {RESULTS / 'latest.md'}")
+    broken = [name for name, check in result.get("kernels", {}).get("ratios", {}).items() if not check["ok"]]
+    if broken:
+        print(f"[bench] kernel rules broken: {', '.join(broken)} out of the pinned range (docs/design.md)")
+        return 1
     return 0
 
 

@@ -1,0 +1,95 @@
+"""The guard of the Numba rules (docs/design.md): the scan kernel's cost per technique, pinned.
+
+    python -m benchmarks.kernel_rules [--quick]
+
+An innocent-looking edit of a per-pixel loop (an array taken out of a record inside it, an
+array handed to a helper, an early exit in the wrong place) has cost this project 5-13x on
+one technique while leaving the others alone. Such a slip does not change a pixel, so no
+test sees it; it does change the *ratio* of the scan stage's time between techniques on the
+same frame, which machine speed and load mostly cancel out of. This benchmark renders the
+thesis' timing sphere (400 x 400, frame loop: prepared geometry and buffers reused) with flat,
+Gouraud and Phong shading interleaved, takes the median scan-stage time of each
+(``frame.timings_ms["scan"]``) and checks the ratios against the pinned ranges below, measured
+on this project's machine when the kernels took their records (see the closing note of the
+records issue). Exit status 1 when a ratio leaves its range; ``make bench`` records the
+figures in benchmarks/results/latest.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+
+import scanline
+from benchmarks.suites import TIMING_SPHERE
+from scanline.prepare import prepare_scene
+
+TECHNIQUES = ("flat", "gouraud", "phong")
+SIZE_PX = 400
+# ratio of median scan-stage times -> (lowest, highest) accepted. Measured on the project's
+# 2-core machine when the kernels took their records: Gouraud/flat 0.96, Phong/Gouraud 2.95
+# (flat 1.12, Gouraud 1.08, Phong 3.17 ms). Each range leaves about 2x either way for noise
+# and honest change; a broken pixel loop has cost 5x or more.
+PINNED = {
+    "gouraud/flat": (0.5, 2.0),
+    "phong/gouraud": (1.5, 6.0),
+}
+
+
+def scan_times_ms(*, rounds: int) -> dict[str, float]:
+    """Median scan-stage time of each technique, interleaved over ``rounds`` frames each."""
+    scene = scanline.load_scene(TIMING_SPHERE)
+    loops = {}
+    for technique in TECHNIQUES:
+        options = scanline.RenderOptions(width_px=SIZE_PX, height_px=SIZE_PX, shading=technique)
+        prepared = prepare_scene(scene, shading=technique)
+        frame = scanline.render(scene, options, prepared=prepared)
+        loops[technique] = (options, prepared, [frame])
+    for _ in range(3):  # warm: compiled kernels loaded, buffers touched
+        for options, prepared, frame in loops.values():
+            frame[0] = scanline.render(scene, options, prepared=prepared, out=frame[0])
+    times = {technique: [] for technique in TECHNIQUES}
+    for _ in range(rounds):
+        for technique, (options, prepared, frame) in loops.items():
+            frame[0] = scanline.render(scene, options, prepared=prepared, out=frame[0])
+            times[technique].append(frame[0].timings_ms["scan"])
+    return {technique: statistics.median(values) for technique, values in times.items()}
+
+
+def kernel_ratios(*, quick: bool) -> dict:
+    """The scan times, their ratios, and whether each lies in its pinned range."""
+    scan_ms = scan_times_ms(rounds=30 if quick else 120)
+    ratios = {
+        "gouraud/flat": scan_ms["gouraud"] / scan_ms["flat"],
+        "phong/gouraud": scan_ms["phong"] / scan_ms["gouraud"],
+    }
+    checks = {
+        name: {"ratio": value, "range": list(PINNED[name]), "ok": PINNED[name][0] <= value <= PINNED[name][1]}
+        for name, value in ratios.items()
+    }
+    return {"scene": "timing sphere", "size_px": SIZE_PX, "scan_ms": scan_ms, "ratios": checks}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.kernel_rules", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer rounds")
+    args = parser.parse_args(argv)
+    result = kernel_ratios(quick=args.quick)
+    for technique, ms in result["scan_ms"].items():
+        print(f"scan {technique:8s} {ms:7.3f} ms (median, {SIZE_PX} x {SIZE_PX})")
+    broken = []
+    for name, check in result["ratios"].items():
+        lo, hi = check["range"]
+        verdict = "ok" if check["ok"] else "OUT OF RANGE"
+        print(f"{name:14s} {check['ratio']:6.2f}  (pinned {lo:g}..{hi:g}) {verdict}")
+        if not check["ok"]:
+            broken.append(name)
+    if broken:
+        print(f"kernel rules: {', '.join(broken)} out of range: a per-pixel loop got slower (docs/design.md)")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
