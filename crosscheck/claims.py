@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scanline.primitives import PRIMITIVES
 from scanline.scene import Scene
 
 from .evaluate import TECHNIQUES, Evaluation, Row
@@ -34,8 +35,9 @@ MACH_TIE = 0.05
 LITTLE_RATIO = 1.5
 #: Claim 6: "much faster" = at least this many times faster than Mitsuba at equal error.
 MUCH_FASTER = 2.0
-CURVED = {"sphere", "cylinder", "cone"}
-PLANAR = {"cube", "plane"}
+#: Primitives whose polygons tessellate a curved surface, and those that are the exact shape.
+CURVED = {name for name, primitive in PRIMITIVES.items() if primitive.curved}
+PLANAR = {name for name, primitive in PRIMITIVES.items() if not primitive.curved}
 NOT_YET_TESTABLE = "not yet testable"
 
 Settle = Callable[[Evaluation, dict], "tuple[str, str] | None"]
