@@ -28,6 +28,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from scanline.scene import NO_CUTOFF
+
 VARIANT = "llvm_ad_rgb"
 # The plugin classes below derive from the classes of the active variant: set it first.
 mi.set_variant(VARIANT)
@@ -145,7 +147,7 @@ class ThesisLight(mi.Emitter):
     exponent : float
         Phong spot ``c`` in ``max(cos gamma, 0)^c`` (0: no Phong falloff).
     cos_cutoff : float
-        Cosine of Warn's cone half-angle; -2 means no cone.
+        Cosine of Warn's cone half-angle; ``scanline.scene.NO_CUTOFF`` (below -1) means no cone.
     flaps_min, flaps_max : (3,) float, world space
         Warn's flaps; the light does nothing outside ``flaps_min <= p <= flaps_max``.
     """
@@ -161,7 +163,7 @@ class ThesisLight(mi.Emitter):
         self.is_spot = bool(props.get("spot", False))  # trace-time: point and spot kernels
         self.axis = _opaque_vector(props, "axis", (0.0, 0.0, -1.0))
         self.exponent = _opaque_float(props, "exponent", 0.0)
-        self.cos_cutoff = _opaque_float(props, "cos_cutoff", -2.0)
+        self.cos_cutoff = _opaque_float(props, "cos_cutoff", NO_CUTOFF)
         self.flaps_min = _opaque_vector(props, "flaps_min", (-dr.inf, -dr.inf, -dr.inf))
         self.flaps_max = _opaque_vector(props, "flaps_max", (dr.inf, dr.inf, dr.inf))
         self.m_flags = mi.EmitterFlags.DeltaPosition
@@ -243,11 +245,16 @@ class ThesisLight(mi.Emitter):
 class ThesisDirect(mi.SamplingIntegrator):
     """``thesis_direct``: the thesis' local model at the first hit, every light, no shadows.
 
-    At the first intersection the shading frame is oriented towards the viewer when the
-    geometric normal faces away (two-sided shading of open objects; the ambient term likewise).
-    Every delta light (``thesis_light`` point/spot, Mitsuba's ``directional``) adds
-    ``bsdf.eval(wi, wo) * weight``; each shape's ``area`` emitter adds ``ka * Ia``. Escaping
-    rays return ``background``.
+    Back faces of *closed* objects (a ``thesis_bsdf`` without ``two_sided``) are culled, as
+    the scanline renderer culls them: a hit whose geometric normal faces away from the viewer
+    is passed through and the ray goes on, up to :data:`CULL_PASSES` times (a ray grazing a
+    rim, where float rounding lets it reach a cap's inside past the wall, needs one; a camera
+    inside nested closed objects one per object); a ray still on a culled face after them
+    shows the background. At the first surface seen, the shading frame is oriented towards
+    the viewer when the geometric normal faces away (two-sided shading of open objects; the
+    ambient term likewise). Every delta light (``thesis_light`` point/spot, Mitsuba's
+    ``directional``) adds ``bsdf.eval(wi, wo) * weight``; each shape's ``area`` emitter adds
+    ``ka * Ia``. Escaping rays return ``background``.
 
     Parameters (plugin properties)
     ------------------------------
@@ -259,9 +266,14 @@ class ThesisDirect(mi.SamplingIntegrator):
         self.background = _opaque_color(props, "background", 0.0)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
-        si = scene.ray_intersect(mi.Ray3f(ray), active)
-        hit = active & si.is_valid()
         to_viewer = -mi.Vector3f(ray.d)
+        si = scene.ray_intersect(mi.Ray3f(ray), active)
+        culled = _culled(si, ray, active)
+        for _ in range(CULL_PASSES):
+            behind = scene.ray_intersect(si.spawn_ray(mi.Vector3f(ray.d)), culled)
+            si = dr.select(culled, behind, si)
+            culled = _culled(si, ray, culled)
+        hit = active & si.is_valid() & ~culled
         # orient the shading frame towards the viewer (by the geometric normal, like the
         # scanline renderer's back-face test), then express the view direction in it
         facing = dr.select(dr.dot(si.n, to_viewer) >= 0.0, 1.0, -1.0)
@@ -288,6 +300,16 @@ class ThesisDirect(mi.SamplingIntegrator):
 
     def to_string(self):
         return "ThesisDirect[]"
+
+
+#: Culled back faces of closed objects one camera ray may pass through (see ThesisDirect).
+CULL_PASSES = 4
+
+
+def _culled(si, ray, active):
+    """Lanes whose hit is the back face of a closed object (its BSDF is not two-sided)."""
+    closed = ~mi.has_flag(si.bsdf(ray).flags(), mi.BSDFFlags.BackSide)
+    return active & si.is_valid() & closed & (dr.dot(si.n, mi.Vector3f(ray.d)) > 0.0)
 
 
 def register() -> None:

@@ -11,11 +11,15 @@ for one *reference kind*:
     pixel with the normal interpolated on the triangle, so the difference measures only how the
     scanline technique evaluates the model.
 ``true-surface``
-    The shape the mesh approximates: Mitsuba's analytic ``sphere`` for a sphere placed by a
-    similarity transform; a very fine tessellation (:data:`FINE`) of the primitive for other
-    curved primitives (cylinder, cone, a non-uniformly scaled sphere); the exact polygons with
-    face normals for polyhedra (cube, plane). Measures tessellation plus technique: what a
-    user sees. Objects read from mesh files have no known true surface.
+    The shape the mesh approximates, analytic where Mitsuba has the shape
+    (:func:`analytic_shapes`): ``sphere`` for a sphere placed by a similarity transform, an
+    open ``cylinder`` with two ``disk`` caps for a cylinder whose radial scale is uniform, a
+    ``rectangle`` for a plane; else a very fine tessellation (:data:`FINE`) of the primitive
+    (the cone, a non-uniformly scaled sphere or cylinder), or the exact polygons with face
+    normals (the cube: Mitsuba's own ``cube`` is a triangle mesh too). Analytic shapes share no
+    edges between facets, so no ray slips through (the fine 2048-side cylinder let rays
+    exactly on an edge between two quads through). Measures tessellation plus technique: what
+    a user sees. Objects read from mesh files have no known true surface.
 
 The illumination model is reproduced by the plugins of :mod:`crosscheck.plugins`; the
 integrator casts one ray per pixel through the pixel centre (``stratified`` sampler, no jitter,
@@ -50,10 +54,13 @@ Top-left fill rule on shared edges    Embree's watertight ray-triangle test: a s
 float64 arithmetic                    float32 throughout Dr.Jit: at most 2.4e-6 absolute on
                                       values up to 1.5 against a float64 oracle of the model
                                       (``test_crosscheck_plugins``).
-Back faces of *closed* objects are    Shaded two-sided (the ray cannot skip them): differs
-culled                                only where a ray first meets a closed object's back face
-                                      (camera inside it, or a closed mesh with holes); no
-                                      shipped scene has such a pixel.
+Back faces of *closed* objects are    Culled too: ``thesis_direct`` passes a ray through a
+culled                                closed object's back face (geometric normal away from
+                                      the viewer) and goes on, up to ``CULL_PASSES`` faces.
+                                      Matters where a ray first meets one: a camera inside the
+                                      object, a closed mesh with holes, or a ray grazing a rim
+                                      (``cylinder-point`` pixel (542, 803), 1.000004 x the
+                                      radius, reached the bottom cap's inside).
 Silhouette of a tessellated object    ``true-surface`` only: the analytic outline. Meant to be
                                       measured; it dominates whole-image PSNR against the true
                                       surface (about 30 dB), so the report adds a PSNR inside
@@ -70,15 +77,16 @@ import math
 
 import numpy as np
 
-from scanline import mesh as primitives
 from scanline.prepare import prepare_scene
-from scanline.scene import Scene, SceneObject
+from scanline.primitives import PRIMITIVES
+from scanline.scene import NO_CUTOFF, Scene, SceneObject
 from scanline.triangulate import triangulate
 
 from . import plugins
 
 REFERENCE_KINDS = ("same-mesh", "true-surface")
-#: Tessellation used as the true surface of curved primitives with no analytic Mitsuba shape.
+#: Tessellation used as the true surface of curved primitives with no analytic Mitsuba shape
+#: (the cone; a sphere or cylinder under a transform the analytic shape cannot express).
 FINE = {
     "sphere": {"slices": 1024, "stacks": 512},
     "cylinder": {"sides": 2048},
@@ -92,9 +100,9 @@ FAR_CLIP = 1.0e6
 REFERENCE_DESCRIPTIONS = {
     "same-mesh": "Mitsuba on the same polygons and vertex normals, one centred ray per pixel: "
     "measures only how the scanline technique evaluates the illumination model.",
-    "true-surface": "Mitsuba on the shape the mesh approximates (analytic sphere, very fine "
-    "tessellation of other curved primitives, exact polyhedra): tessellation plus technique, "
-    "what a user sees.",
+    "true-surface": "Mitsuba on the shape the mesh approximates (analytic sphere, cylinder with disk "
+    "caps and rectangle; a very fine tessellation of the cone; exact polyhedra): tessellation plus "
+    "technique, what a user sees.",
     "area-coverage": "Box-filtered supersampled reference for the antialiasing issue (not yet testable).",
 }
 
@@ -158,15 +166,6 @@ def sensor_dict(scene: Scene, *, width_px: int, height_px: int) -> dict:
 # --- lights ----------------------------------------------------------------------------------
 
 
-def ambient_intensity(scene: Scene) -> np.ndarray:
-    """``Ia``: the sum of the scene's ambient lights, (3,) linear RGB."""
-    total = np.zeros(3)
-    for light in scene.lights:
-        if light.kind == "ambient":
-            total += light.intensity
-    return total
-
-
 def light_dicts(scene: Scene) -> dict[str, dict]:
     """Every non-ambient light as a Mitsuba emitter dict (ambient goes on the shapes)."""
     out = {}
@@ -183,7 +182,6 @@ def light_dicts(scene: Scene) -> dict[str, dict]:
             }
             continue
         spot = light.kind == "spot"
-        cutoff = light.cutoff_deg if spot else None
         out[key] = {
             "type": "thesis_light",
             "position": [float(v) for v in light.position],
@@ -192,7 +190,7 @@ def light_dicts(scene: Scene) -> dict[str, dict]:
             "spot": spot,
             "axis": [float(v) for v in (light.direction if spot else (0.0, 0.0, -1.0))],
             "exponent": float(light.exponent) if spot else 0.0,
-            "cos_cutoff": math.cos(math.radians(cutoff)) if cutoff is not None else -2.0,
+            "cos_cutoff": light.cos_cutoff if spot else NO_CUTOFF,
             "flaps_min": [float(v) for v in light.flaps[:, 0]],
             "flaps_max": [float(v) for v in light.flaps[:, 1]],
         }
@@ -239,7 +237,7 @@ def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: boo
     """
     prepared = prepare_scene(scene, shading=shading)
     corners, triangle_face = fan_triangles(prepared) if convex else triangulate(prepared)
-    ia = ambient_intensity(scene)
+    ia = scene.ambient
     triangle_object = prepared.face_object[triangle_face]
     out = {}
     for index, obj in enumerate(scene.objects):
@@ -257,12 +255,17 @@ def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: boo
 def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
     """The shapes the meshes approximate (``true-surface``); see the module docstring.
 
+    Analytic Mitsuba shapes where the object's transform allows them (:func:`analytic_shapes`),
+    else a very fine tessellation (:data:`FINE`) of a curved primitive, else (cube) the
+    polygons themselves with their face normals. An object may give several shapes (a
+    cylinder: its wall and two caps), keyed ``object_NNN``, ``object_NNN_top``...
+
     Raises
     ------
     NoTrueSurface
         When an object is not a primitive (read from a mesh file or given inline).
     """
-    ia = ambient_intensity(scene)
+    ia = scene.ambient
     out: dict[str, object] = {}
     fine_objects = []
     for index, obj in enumerate(scene.objects):
@@ -270,17 +273,12 @@ def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
         if kind is None:
             raise NoTrueSurface(f"object {obj.name!r} is not a primitive: no known true surface")
         key = f"object_{index:03d}"
-        if kind == "sphere" and (radius := _similarity_scale(obj.world_from_model)) is not None:
-            centre = obj.world_from_model[:3, 3]
-            out[key] = {
-                "type": "sphere",
-                "center": [float(v) for v in centre],
-                "radius": 0.5 * radius,
-                "bsdf": bsdf_dict(obj, specular=specular),
-                "emitter": ambient_dict(obj, ia),
-            }
+        material = {"bsdf": bsdf_dict(obj, specular=specular), "emitter": ambient_dict(obj, ia)}
+        if (analytic := analytic_shapes(kind, obj.world_from_model)) is not None:
+            for part, shape in analytic.items():
+                out[key + part] = {**shape, **material}
         elif kind in FINE:
-            mesh = primitives.PRIMITIVES[kind](**FINE[kind])
+            mesh = PRIMITIVES[kind].build(**FINE[kind])
             fine_objects.append(
                 (index, dataclasses.replace(obj, mesh=mesh, shading="phong",
                                             crease_angle_deg=FINE_CREASE_DEG))
@@ -294,6 +292,75 @@ def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
             if (key := f"object_{local:03d}") in meshes:
                 out[f"object_{index:03d}"] = meshes[key]
     return out
+
+
+# Mitsuba's canonical shapes placed on ours (scanline/primitives.py): 4 x 4 model-from-local
+# matrices. Mitsuba's cylinder has radius 1 about the z axis from z = 0 to 1, its disk and
+# rectangle lie in z = 0 facing +z ([-1, 1]^2 for the rectangle); ours have radius 0.5 about
+# the y axis from y = -0.5 to 0.5, the plane is [-0.5, 0.5]^2 in y = 0 facing +y, and caps face
+# out. Local x -> model x, local y -> model -z, local z -> model y (right-handed; +z to +y).
+_Y_UP = np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -0.5, 0.0]])
+_Y_DOWN = np.array([[0.5, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.5, 0.0]])  # local z -> model -y
+
+
+def _placed(linear: np.ndarray, origin) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = linear
+    m[:3, 3] = origin
+    return m
+
+
+CYLINDER_WALL = _placed(_Y_UP, (0.0, -0.5, 0.0))
+CYLINDER_TOP = _placed(_Y_UP, (0.0, 0.5, 0.0))
+CYLINDER_BOTTOM = _placed(_Y_DOWN, (0.0, -0.5, 0.0))
+PLANE = _placed(_Y_UP, (0.0, 0.0, 0.0))
+
+
+def analytic_shapes(kind: str, world_from_model: np.ndarray) -> dict[str, dict] | None:
+    """Mitsuba's analytic shapes for a primitive under ``world_from_model``, or None.
+
+    - ``sphere`` under a similarity (rotation, uniform scale, translation): ``sphere``;
+    - ``cylinder`` whose radial scale is uniform and unsheared against its axis (what
+      Mitsuba's ``cylinder`` can express; it rebuilds its transform from the polar
+      decomposition), with a positive determinant: an open ``cylinder`` for the wall and two
+      ``disk`` caps facing out;
+    - ``plane``: a ``rectangle`` (any affine map: Mitsuba intersects it in object space).
+
+    Analytic shapes share no edges, so no ray can slip between two facets (the 2048-side fine
+    cylinder let rays through on exact edge directions), and their normals are exact.
+
+    Returns
+    -------
+    dict of str to dict or None
+        Shape dicts without material, keyed by a suffix of the object's key (``""`` for the
+        main shape, ``"_top"``, ``"_bottom"`` for caps); None: no analytic form here.
+    """
+    m = mi()
+    if kind == "sphere" and (scale := _similarity_scale(world_from_model)) is not None:
+        centre = world_from_model[:3, 3]
+        return {"": {"type": "sphere", "center": [float(v) for v in centre], "radius": 0.5 * scale}}
+    if kind == "cylinder" and _cylinder_compatible(world_from_model[:3, :3] @ _Y_UP):
+        return {
+            "": {"type": "cylinder", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_WALL)},
+            "_top": {"type": "disk", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_TOP)},
+            "_bottom": {"type": "disk", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_BOTTOM)},
+        }
+    if kind == "plane" and abs(np.linalg.det(world_from_model[:3, :3])) > 0.0:
+        return {"": {"type": "rectangle", "to_world": m.ScalarTransform4f(world_from_model @ PLANE)}}
+    return None
+
+
+def _cylinder_compatible(world_from_local: np.ndarray) -> bool:
+    """Columns x, y (radial) of equal length, all three orthogonal, determinant positive."""
+    gram = world_from_local.T @ world_from_local
+    r2 = 0.5 * (gram[0, 0] + gram[1, 1])
+    scale2 = max(r2, gram[2, 2])
+    off = gram - np.diag(np.diag(gram))
+    return (
+        np.linalg.det(world_from_local) > 0.0
+        and abs(gram[0, 0] - gram[1, 1]) <= 1e-9 * scale2
+        and bool(np.all(np.abs(off) <= 1e-9 * scale2))
+    )
 
 
 def fan_triangles(prepared) -> tuple[np.ndarray, np.ndarray]:

@@ -47,12 +47,16 @@ def test_true_surfaces(mitsuba):
     squashed = parse_scene(
         "[camera]\neye = [0, 0, 3]\nlook_at = [0, 0, 0]\n"
         '[[objects]]\nprimitive = "sphere"\nscale = [1.0, 0.5, 1.0]\n'
-        '[[objects]]\nprimitive = "cylinder"\n[[objects]]\nprimitive = "cube"\n'
+        '[[objects]]\nprimitive = "cylinder"\nscale = [1.0, 2.0, 0.5]\n[[objects]]\nprimitive = "cube"\n'
+        '[[objects]]\nprimitive = "cylinder"\nscale = [1.0, 2.0, 1.0]\n[[objects]]\nprimitive = "plane"\n'
     )
     shapes = tm.true_surface_shapes(squashed, specular="blinn")
     fine = [mitsuba.traverse(shapes[f"object_{i:03d}"])["faces"] for i in range(3)]
-    # the squashed sphere and the cylinder become very fine meshes; the cube stays 12 triangles
+    # the squashed sphere and the elliptic cylinder become very fine meshes; the cube stays 12 triangles
     assert len(fine[0]) // 3 > 100_000 and len(fine[1]) // 3 > 4000 and len(fine[2]) == 36
+    # a round cylinder is Mitsuba's analytic cylinder with two disk caps; the plane a rectangle
+    assert [shapes[f"object_003{part}"]["type"] for part in ("", "_top", "_bottom")] == ["cylinder", "disk", "disk"]
+    assert shapes["object_004"]["type"] == "rectangle"
     with_mesh = parse_scene(
         "[camera]\neye = [0, 0, 3]\nlook_at = [0, 0, 0]\n"
         "[[objects]]\npoints = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]\nfaces = [[0, 1, 2]]\n"
