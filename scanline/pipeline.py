@@ -104,6 +104,10 @@ class AttributeLayout:
     columns: tuple[tuple[str, int], ...] = ()
     width: int = 0
 
+    def __post_init__(self) -> None:
+        # the scan reads the Gouraud colour at a constant column (scan.RGB_COLUMN)
+        assert self.column("rgb") in (-1, 0), "the rgb slot must take the first attribute columns"
+
     @property
     def slots(self) -> tuple[str, ...]:
         return tuple(name for name, _ in self.columns)
@@ -396,8 +400,8 @@ def render(
     )  # fmt: skip
     params = ScanParams(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
-        rgb_column=plan.layout.edge_column("rgb"), normal_column=plan.layout.edge_column("normal"),
-        fragments_per_pixel=1, full_mask=1, background=scene.camera.background_linear,
+        normal_column=plan.layout.edge_column("normal"),
+        fragments_per_pixel=1, samples_per_pixel=1, background=scene.camera.background_linear,
     )  # fmt: skip
     scan(g.edges, surfaces, g.lights, g.view.as_array(), params, buffers)
     clock.lap("scan")

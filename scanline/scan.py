@@ -54,10 +54,12 @@ from .camera import (
     V_WIDTH,
     V_WORLD_FROM_CAMERA,
 )
-from .edges import EDGE_X, EDGE_Z, EdgeTable
+from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
 from .illumination import illuminate
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
+RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
+# (a constant: read at a runtime column, the colour costs 5% more per Gouraud frame)
 FLAT, GOURAUD, PHONG = 0, 1, 2  # object_shading codes (prepare.SHADING_CODES)
 
 
@@ -97,13 +99,15 @@ class ScanParams(NamedTuple):
     n_threads : int
     n_polys : int
         Raster polygons (at least 1: sizes the open-crossing table).
-    rgb_column, normal_column : int
-        Edge-row column of the Gouraud colour and of the interpolated normal (Phong objects,
-        and Gouraud objects when the normal AOV is asked for); -1 when not carried.
+    normal_column : int
+        Edge-row column of the interpolated normal (Phong objects, and Gouraud objects when
+        the normal AOV is asked for); -1 when not carried. (The Gouraud colour, when carried,
+        is always at ``RGB_COLUMN``.)
     fragments_per_pixel : int
         ``K``, the fragment buffer's depth: 1 for the opaque kernel.
-    full_mask : int
-        The coverage mask of a fragment covering the whole pixel (1: one sample per pixel).
+    samples_per_pixel : int
+        Coverage samples per pixel: 1 (the pixel centre) keeps no masks, every fragment covers
+        its whole pixel; up to 64 give each fragment a mask of that many bits.
     background : (3,) float64
         Linear RGB where nothing is seen.
     """
@@ -111,10 +115,9 @@ class ScanParams(NamedTuple):
     band_height: int
     n_threads: int
     n_polys: int
-    rgb_column: int
     normal_column: int
     fragments_per_pixel: int
-    full_mask: int
+    samples_per_pixel: int
     background: np.ndarray
 
 
@@ -170,12 +173,14 @@ class Fragments(NamedTuple):
 
     Attributes
     ----------
-    depth : (W, K) float64
-        Depth key of each fragment.
-    span : (W, K) int64
+    depth : (K, W) float64
+        Depth key of each fragment (fragment ``k`` of pixel ``i`` at ``[k, i]``: with K = 1
+        the buffer is one contiguous line, as fast as a plain line buffer).
+    span : (K, W) int64
         The span (of :class:`Spans`) it comes from.
-    mask : (W, K) uint64
-        Subpixel coverage, one bit per sample (``ScanParams.full_mask``: all of the pixel).
+    mask : (K, W) or (0, W) uint64
+        Subpixel coverage, one bit per sample; (0, W) with one sample per pixel: every
+        fragment covers its whole pixel.
     count : (W,) int64
         Fragments held per pixel (0: background).
     """
@@ -248,8 +253,9 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         np.empty(span_cap),
     )  # fmt: skip
     k = params.fragments_per_pixel
+    mask_rows = k if params.samples_per_pixel > 1 else 0
     fragments = Fragments(
-        np.empty((width, k)), np.empty((width, k), np.int64), np.empty((width, k), np.uint64),
+        np.empty((k, width)), np.empty((k, width), np.int64), np.empty((mask_rows, width), np.uint64),
         np.zeros(width, np.int64),
     )  # fmt: skip
     n_active = 0
@@ -261,7 +267,7 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         else:
             sort_active(active, n_old, n_active)  # 2.
             n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
-            resolve_visibility(j, spans, n_spans, surfaces.poly_face, params.full_mask, fragments, out.coverage)  # 4.
+            resolve_visibility(j, spans, n_spans, surfaces.poly_face, fragments, out.coverage)  # 4.
             shade_line(j, spans, fragments, surfaces, lights, view, params, out)  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
 
@@ -280,7 +286,10 @@ def enter_edges(j, edges, active, n_active):
         e = line_edge[k]
         steps = j - first_line[e]
         act_edge[n_active] = e
-        for q in range(n_columns):
+        # x and the depth key spelled out, the attributes in a loop (none in a flat scene)
+        act_row[n_active, EDGE_X] = start[e, EDGE_X] + steps * step[e, EDGE_X]
+        act_row[n_active, EDGE_Z] = start[e, EDGE_Z] + steps * step[e, EDGE_Z]
+        for q in range(EDGE_ATTR, n_columns):
             act_row[n_active, q] = start[e, q] + steps * step[e, q]
         n_active += 1
     return n_active
@@ -355,7 +364,9 @@ def pair_spans(edge_poly, active, n_active, open_slot, spans):
         open_slot[p] = a if o < 0 else -1
         if o >= 0:  # the span of polygon p between active slots o and a
             span_poly[n_spans] = p
-            for q in range(n_columns):
+            left[n_spans, EDGE_X], right[n_spans, EDGE_X] = act_row[o, EDGE_X], act_row[a, EDGE_X]
+            left[n_spans, EDGE_Z], right[n_spans, EDGE_Z] = act_row[o, EDGE_Z], act_row[a, EDGE_Z]
+            for q in range(EDGE_ATTR, n_columns):
                 left[n_spans, q] = act_row[o, q]
                 right[n_spans, q] = act_row[a, q]
             width_x = act_row[a, EDGE_X] - act_row[o, EDGE_X]
@@ -366,19 +377,21 @@ def pair_spans(edge_poly, active, n_active, open_slot, spans):
     return n_spans
 
 
-@nb.njit(cache=True, error_model="numpy")
-def resolve_visibility(j, spans, n_spans, poly_face, full_mask, fragments, out_coverage):
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def resolve_visibility(j, spans, n_spans, poly_face, fragments, out_coverage):
     """Resolve line ``j``'s spans into the fragment buffer: the opaque buffer (K = 1).
 
-    Each pixel keeps the nearest fragment, with a full coverage mask; a depth within
-    ``DEPTH_TIE`` of the held one goes to the lower face index. When ``out_coverage`` is not
-    empty it counts, per pixel centre, the spans covering it at any depth.
+    Each pixel keeps the nearest fragment, covering the whole pixel (with masks, all bits
+    set); a depth within ``DEPTH_TIE`` of the held one goes to the lower face index. When
+    ``out_coverage`` is not empty it counts, per pixel centre, the spans covering it at any
+    depth.
     """
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
     frag_depth, frag_span, frag_mask, frag_count = fragments.depth, fragments.span, fragments.mask, fragments.count
     width = frag_count.shape[0]
     want_coverage = out_coverage.shape[0] > 0
-    mask = np.uint64(full_mask)
+    want_mask = frag_mask.shape[0] > 0  # (no masks: one sample per pixel, all covered)
+    full = np.uint64(0xFFFFFFFFFFFFFFFF)
     frag_count[:] = 0
     for s in range(n_spans):
         xl, xr = left[s, EDGE_X], right[s, EDGE_X]
@@ -397,17 +410,20 @@ def resolve_visibility(j, spans, n_spans, poly_face, full_mask, fragments, out_c
             if not nearer:
                 # depths within DEPTH_TIE of each other are a tie: coplanar faces reach the
                 # same plane through different edges, a few ulps apart
-                held = frag_depth[i, 0]
+                held = frag_depth[0, i]
                 tie = DEPTH_TIE * abs(held)
-                nearer = z < held - tie or (z <= held + tie and face < poly_face[span_poly[frag_span[i, 0]]])
+                nearer = z < held - tie or (z <= held + tie and face < poly_face[span_poly[frag_span[0, i]]])
             if nearer:
-                frag_depth[i, 0] = z
-                frag_span[i, 0] = s
-                frag_mask[i, 0] = mask
+                frag_depth[0, i] = z
+                frag_span[0, i] = s
                 frag_count[i] = 1
+    if want_mask:  # one sample per pixel: every fragment held covers its whole pixel
+        for i in range(width):
+            if frag_count[i] > 0:
+                frag_mask[0, i] = full
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
     """Shade line ``j`` from its fragment buffer into the frame buffers, every pixel once.
 
@@ -428,7 +444,7 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
     want_depth = out_depth.shape[0] > 0
     want_normal = out_normal.shape[0] > 0
     want_ids = out_object.shape[0] > 0
-    rgb_col, normal_col = params.rgb_column, params.normal_column
+    normal_col = params.normal_column
     bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
     # the view as scalars, once: an array handed to an inlined helper inside the pixel loop
     # costs reference counting per pixel (10x on a Gouraud frame)
@@ -450,11 +466,11 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
     # counting of the kernel's arrays inside the loop)
     for i in range(width):
         if frag_count[i] > 0:
-            s = frag_span[i, 0]
+            s = frag_span[0, i]
             face = poly_face[span_poly[s]]
             obj = face_object[face]
             technique = object_shading[obj]
-            z_key = frag_depth[i, 0]
+            z_key = frag_depth[0, i]
             depth = -1.0 / z_key if perspective else z_key
             # where the pixel centre lies along its span: screen-space interpolation
             t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
@@ -464,7 +480,7 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
                 side = face_side[face]
                 nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
             elif technique == GOURAUD:
-                q = rgb_col
+                q = RGB_COLUMN
                 r = left[s, q] + t * (right[s, q] - left[s, q])
                 g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
                 b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
@@ -556,7 +572,9 @@ def advance_active(j, edges, active, n_active):
         e = act_edge[a]
         if last_line[e] > j:
             act_edge[kept] = e
-            for q in range(n_columns):
+            act_row[kept, EDGE_X] = act_row[a, EDGE_X] + step[e, EDGE_X]
+            act_row[kept, EDGE_Z] = act_row[a, EDGE_Z] + step[e, EDGE_Z]
+            for q in range(EDGE_ATTR, n_columns):
                 act_row[kept, q] = act_row[a, q] + step[e, q]
             kept += 1
     return kept

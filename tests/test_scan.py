@@ -20,6 +20,7 @@ from scanline.pipeline import RenderOptions, build_geometry
 from scanline.scan import (
     FLAT,
     GOURAUD,
+    RGB_COLUMN,
     ActiveEdges,
     Fragments,
     FrameBuffers,
@@ -54,9 +55,9 @@ def _spans(rows_left, rows_right, polys) -> Spans:
     return Spans(np.array(polys, np.int64), left, right, inv)
 
 
-def _fragments(width: int, k: int = 1) -> Fragments:
+def _fragments(width: int, k: int = 1, *, masks: bool = True) -> Fragments:
     return Fragments(
-        np.empty((width, k)), np.empty((width, k), np.int64), np.empty((width, k), np.uint64),
+        np.empty((k, width)), np.empty((k, width), np.int64), np.empty((k if masks else 0, width), np.uint64),
         np.zeros(width, np.int64),
     )  # fmt: skip
 
@@ -85,10 +86,10 @@ def _parallel_view(width: int, height: int) -> np.ndarray:
     return view
 
 
-def _params(*, rgb_column=-1, normal_column=-1, n_polys=4, n_threads=1, band_height=8) -> ScanParams:
+def _params(*, normal_column=-1, n_polys=4, n_threads=1, band_height=8, samples=1) -> ScanParams:
     return ScanParams(
-        band_height=band_height, n_threads=n_threads, n_polys=n_polys, rgb_column=rgb_column,
-        normal_column=normal_column, fragments_per_pixel=1, full_mask=1, background=BACKGROUND,
+        band_height=band_height, n_threads=n_threads, n_polys=n_polys,
+        normal_column=normal_column, fragments_per_pixel=1, samples_per_pixel=samples, background=BACKGROUND,
     )  # fmt: skip
 
 
@@ -205,12 +206,12 @@ def test_resolve_keeps_the_nearest_fragment_and_applies_the_fill_rule():
     spans = _spans([[1.0, 5.0], [3.5, 2.0]], [[6.0, 5.0], [9.0, 2.0]], [0, 1])
     fragments = _fragments(width)
     coverage = np.zeros((1, width), np.int32)
-    resolve_visibility(0, spans, 2, np.array([0, 1]), 1, fragments, coverage)
+    resolve_visibility(0, spans, 2, np.array([0, 1]), fragments, coverage)
     # pixel i is covered when x_l <= i + 0.5 < x_r
     np.testing.assert_array_equal(fragments.count, [0, 1, 1, 1, 1, 1, 1, 1, 1, 0])
-    np.testing.assert_array_equal(fragments.span[1:9, 0], [0, 0, 1, 1, 1, 1, 1, 1])
-    np.testing.assert_array_equal(fragments.depth[1:9, 0], [5.0, 5.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0])
-    np.testing.assert_array_equal(fragments.mask[1:9, 0], np.ones(8, np.uint64))
+    np.testing.assert_array_equal(fragments.span[0, 1:9], [0, 0, 1, 1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(fragments.depth[0, 1:9], [5.0, 5.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(fragments.mask[0, 1:9], np.full(8, 2**64 - 1, np.uint64))  # all samples
     np.testing.assert_array_equal(coverage[0], [0, 1, 1, 2, 2, 2, 1, 1, 1, 0])  # centre 3.5 is in span 1
 
 
@@ -220,17 +221,17 @@ def test_resolve_breaks_depth_ties_toward_the_lower_face_whatever_the_span_order
         z = 4.0
         spans = _spans([[0.0, z], [0.0, z * (1 + 1e-12)]], [[6.0, z], [6.0, z * (1 + 1e-12)]], polys)
         fragments = _fragments(width)
-        resolve_visibility(0, spans, 2, np.array(faces), 1, fragments, np.zeros((0, 0), np.int32))
+        resolve_visibility(0, spans, 2, np.array(faces), fragments, np.zeros((0, 0), np.int32))
         winner = int(np.flatnonzero(np.array(polys) == 0)[0])  # the span of polygon 0 (face 3)
-        np.testing.assert_array_equal(fragments.span[:, 0], np.full(width, winner))
+        np.testing.assert_array_equal(fragments.span[0], np.full(width, winner))
 
 
 def test_resolve_empties_the_buffer_of_the_previous_line():
-    fragments = _fragments(4)
+    fragments = _fragments(4, masks=False)  # the opaque kernel's buffer: no masks
     spans = _spans([[0.0, 1.0]], [[4.0, 1.0]], [0])
-    resolve_visibility(0, spans, 1, np.array([0]), 1, fragments, np.zeros((0, 0), np.int32))
+    resolve_visibility(0, spans, 1, np.array([0]), fragments, np.zeros((0, 0), np.int32))
     assert fragments.count.tolist() == [1, 1, 1, 1]
-    resolve_visibility(1, spans, 0, np.array([0]), 1, fragments, np.zeros((0, 0), np.int32))
+    resolve_visibility(1, spans, 0, np.array([0]), fragments, np.zeros((0, 0), np.int32))
     assert fragments.count.tolist() == [0, 0, 0, 0]
 
 
@@ -245,7 +246,7 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
         n_face=np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]), face_rgb=np.array([[0.25, 0.5, 0.75], [0, 0, 0]]),
         object_shading=np.array([FLAT, GOURAUD]),
     )  # fmt: skip
-    rgb, normal = EDGE_ATTR + 3, EDGE_ATTR  # the layout may put slots anywhere: read from params
+    rgb, normal = RGB_COLUMN, EDGE_ATTR + 3  # the normal may sit anywhere: read from params
     left = np.zeros((2, EDGE_ATTR + 6))
     right = np.zeros((2, EDGE_ATTR + 6))
     left[1, [EDGE_X, EDGE_Z]], right[1, [EDGE_X, EDGE_Z]] = [4.0, 0.5], [8.0, 0.5]
@@ -255,10 +256,10 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
     spans = Spans(np.array([0, 1]), left, right, np.array([1 / 3.0, 1 / 4.0]))
     fragments = _fragments(width)
     fragments.count[:] = [1, 1, 1, 0, 1, 1, 1, 1]
-    fragments.span[:, 0] = [0, 0, 0, 0, 1, 1, 1, 1]
-    fragments.depth[:, 0] = [0.25, 0.25, 0.25, 0, 0.5, 0.5, 0.5, 0.5]
+    fragments.span[0] = [0, 0, 0, 0, 1, 1, 1, 1]
+    fragments.depth[0] = [0.25, 0.25, 0.25, 0, 0.5, 0.5, 0.5, 0.5]
     out = _buffers(1, width)
-    params = _params(rgb_column=rgb, normal_column=normal, n_polys=2)
+    params = _params(normal_column=normal, n_polys=2)
     shade_line(0, spans, fragments, surfaces, _no_lights(2), _parallel_view(width, 1), params, out)
 
     np.testing.assert_array_equal(out.rgb[0, :3], np.float32([[0.25, 0.5, 0.75]] * 3))
