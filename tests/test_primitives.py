@@ -12,14 +12,9 @@ from scanline import mesh as mesh_module
 from scanline.primitives import PRIMITIVES, Primitive
 from scanline.scene import PRIMITIVE_KINDS, parse_scene
 from scanline.scene.spec import ObjectSpec
+from tests.scene_text import camera, scene_object
 
-SCENE = """
-[camera]
-eye = [0, 1, 6]
-look_at = [0, 0, 0]
-width = 8
-height = 8
-"""
+SCENE = camera(eye=[0, 1, 6], look_at=[0, 0, 0], width=8, height=8)
 
 
 def test_entries_are_keyed_by_their_names_in_the_scene_format_order():
@@ -54,7 +49,7 @@ def test_every_parameter_is_an_object_key_with_the_registry_default(name):
 
 
 def test_a_scene_object_gets_the_registry_defaults():
-    text = SCENE + "".join(f'[[objects]]\nprimitive = "{name}"\n' for name in PRIMITIVES)
+    text = SCENE + "".join(scene_object(primitive=name) for name in PRIMITIVES)
     scene = parse_scene(text)
     for o, (name, p) in zip(scene.objects, PRIMITIVES.items(), strict=True):
         assert o.primitive == {"kind": name, **p.parameters}
@@ -70,7 +65,7 @@ def test_the_scene_budget_counts_each_primitive_once(monkeypatch):
         return cube.counts(params)
 
     monkeypatch.setitem(PRIMITIVES, "cube", dataclasses.replace(cube, counts=counting))
-    parse_scene(SCENE + '[[objects]]\nprimitive = "cube"\n')
+    parse_scene(SCENE + scene_object(primitive="cube"))
     assert calls == [{}]
 
 

@@ -289,14 +289,19 @@ def _rectangle_edges(x0, x1, y0, y1, *, z_key, height) -> EdgeTable:
     )  # fmt: skip
 
 
+def _one_flat_face(rgb) -> Surfaces:
+    """One polygon, one flat face of object 0, facing the camera, of colour ``rgb``."""
+    return Surfaces(
+        poly_face=np.array([0]), face_object=np.array([0]), face_side=np.array([1], np.int8),
+        n_face=np.array([[0.0, 0.0, 1.0]]), face_rgb=np.array([rgb], float), object_shading=np.array([FLAT]),
+    )  # fmt: skip
+
+
 @pytest.mark.parametrize("n_threads", [1, 2])
 def test_scan_fills_a_hand_built_rectangle_by_the_fill_rule(n_threads):
     width, height = 12, 9
     edges = _rectangle_edges(2.5, 7.0, 1.5, 6.0, z_key=0.75, height=height)
-    surfaces = Surfaces(
-        poly_face=np.array([0]), face_object=np.array([0]), face_side=np.array([1], np.int8),
-        n_face=np.array([[0.0, 0.0, 1.0]]), face_rgb=np.array([[1.0, 0.5, 0.25]]), object_shading=np.array([FLAT]),
-    )  # fmt: skip
+    surfaces = _one_flat_face([1.0, 0.5, 0.25])
     out = _buffers(height, width)
     params = _params(n_polys=1, n_threads=n_threads, band_height=4)  # line 4 re-enters at a band start
     edges = edges._replace(line_start=np.array([0, 0, 2, 2, 2, 4, 4, 4, 4, 4]), line_edge=np.array([0, 1, 0, 1]))
@@ -313,10 +318,7 @@ def test_scan_fills_a_hand_built_rectangle_by_the_fill_rule(n_threads):
 def test_scan_without_aovs_writes_only_the_image():
     width, height = 6, 5
     edges = _rectangle_edges(0.0, 6.0, 0.0, 5.0, z_key=1.0, height=height)
-    surfaces = Surfaces(
-        poly_face=np.array([0]), face_object=np.array([0]), face_side=np.array([1], np.int8),
-        n_face=np.array([[0.0, 0.0, 1.0]]), face_rgb=np.array([[0.5, 0.5, 0.5]]), object_shading=np.array([FLAT]),
-    )  # fmt: skip
+    surfaces = _one_flat_face([0.5, 0.5, 0.5])
     out = _buffers(height, width, aovs=False)
     scan(edges, surfaces, _no_lights(1), _parallel_view(width, height), _params(n_polys=1), out)
     np.testing.assert_array_equal(out.rgb, np.full((height, width, 3), 0.5, np.float32))

@@ -11,33 +11,15 @@ import pytest
 
 from scanline.scene import parse_scene
 from scanline.scene.model import NO_CUTOFF, Camera, Light, Scene
+from tests.scene_text import camera, light
 
-SCENE = """
-[camera]
-eye = [0, 1, 6]
-look_at = [0, 0, 0]
-width = 8
-height = 8
-
-[[lights]]
-type = "ambient"
-intensity = [0.1, 0.2, 0.3]
-
-[[lights]]
-type = "spot"
-position = [0, 5, 0]
-direction = [0, -1, 0]
-cutoff = 30
-
-[[lights]]
-type = "spot"
-position = [0, 5, 0]
-direction = [0, -1, 0]
-
-[[lights]]
-type = "ambient"
-intensity = 0.7
-"""
+SCENE = (
+    camera(eye=[0, 1, 6], look_at=[0, 0, 0], width=8, height=8)
+    + light("ambient", intensity=[0.1, 0.2, 0.3])
+    + light("spot", position=[0, 5, 0], direction=[0, -1, 0], cutoff=30)
+    + light("spot", position=[0, 5, 0], direction=[0, -1, 0])
+    + light("ambient", intensity=0.7)
+)
 
 
 @pytest.mark.parametrize(

@@ -10,25 +10,13 @@ import numpy as np
 import pytest
 
 from scanline.scene import parse_scene
+from tests.scene_text import camera, light, scene_object
 
-SCENE = """
-[camera]
-eye = [0.0, 0.5, 3.0]
-look_at = [0.0, 0.0, 0.0]
-width = 40
-height = 30
-
-[[objects]]
-primitive = "sphere"
-slices = 12
-stacks = 8
-material = { kd = [0.7, 0.5, 0.3], ks = 0.4, n = 12 }
-
-[[lights]]
-type = "point"
-position = [2.0, 2.0, 2.0]
-intensity = 4.0
-"""
+SCENE = (
+    camera(eye=[0.0, 0.5, 3.0], look_at=[0.0, 0.0, 0.0], width=40, height=30)
+    + scene_object(primitive="sphere", slices=12, stacks=8, material={"kd": [0.7, 0.5, 0.3], "ks": 0.4, "n": 12})
+    + light("point", position=[2.0, 2.0, 2.0], intensity=4.0)
+)
 
 
 @pytest.fixture
