@@ -110,7 +110,7 @@ def stability_section(measured: dict) -> Section:
     stability, fuzz = measured.get("stability"), measured.get("fuzz")
     blocks: list = []
     if not stability:
-        blocks.append("No stability figures on disk: run `make stress` (or `python benchmarks/stability.py`).")
+        blocks.append("No stability figures on disk: run `make stress` (or `python -m benchmarks.stability`).")
     else:
         same = sum(1 for r in stability.get("determinism", []) if r["identical"])
         blocks += [

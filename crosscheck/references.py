@@ -105,12 +105,21 @@ def _feed(h, value) -> None:
         h.update(repr(value).encode())
 
 
+# every source file a reference image depends on beyond the scene's content: the converter,
+# the plugins, this module, and the scanline modules the converter builds meshes and lights from
+_CONVERTER_SOURCES = (
+    "crosscheck/to_mitsuba.py", "crosscheck/plugins.py", "crosscheck/references.py",
+    "scanline/primitives.py", "scanline/mesh.py", "scanline/prepare.py", "scanline/triangulate.py",
+    "scanline/scene/model.py",
+)  # fmt: skip
+
+
 def converter_digest() -> str:
-    """SHA-256 of the converter's source (``to_mitsuba.py``, ``plugins.py``, this module)."""
+    """SHA-256 of the converter's source and of the scanline modules it builds on."""
     h = hashlib.sha256()
-    here = Path(__file__).parent
-    for name in ("to_mitsuba.py", "plugins.py", "references.py"):
-        h.update((here / name).read_bytes())
+    root = Path(__file__).resolve().parent.parent
+    for name in _CONVERTER_SOURCES:
+        h.update((root / name).read_bytes())
     return h.hexdigest()
 
 

@@ -63,19 +63,3 @@ def mesh_from_faces(points, faces) -> Mesh:
         np.concatenate([np.asarray(f, dtype=np.int64) for f in faces]) if faces else np.zeros(0, dtype=np.int64)
     )
     return Mesh(points, face_start, face_vertices)
-
-
-_MOVED_TO_PRIMITIVES = ("sphere", "cylinder", "cone", "cube", "plane")
-
-
-def __getattr__(name: str):
-    # The builders live in scanline.primitives (the registry); these names keep old imports
-    # (``from scanline.mesh import cube``, ``mesh.PRIMITIVES[kind](**params)``) working.
-    # Imported here on first use: scanline.primitives imports this module.
-    from . import primitives
-
-    if name in _MOVED_TO_PRIMITIVES:
-        return getattr(primitives, name)
-    if name == "PRIMITIVES":
-        return {kind: p.build for kind, p in primitives.PRIMITIVES.items()}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

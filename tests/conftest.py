@@ -9,8 +9,6 @@ from typing import NoReturn
 import numpy as np
 import pytest
 
-from tests.scene_text import scene_text  # noqa: F401  (tests/test_triangulate.py imports it from here)
-
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -295,7 +295,7 @@ def test_llvmpipe_matches_the_scanline_renderer_on_triangles_under_every_light(
     # pixel agrees to float32 precision except samples within float32 of an edge or of a
     # hard light boundary (Warn cone, flaps): allowed on at most 0.2% of the pixels.
     import scanline
-    from scanline import mesh as primitives
+    from scanline import primitives
 
     _triangle_obj(tmp_path / "sphere.obj", primitives.sphere(24, 12))
     _triangle_obj(tmp_path / "floor.obj", primitives.plane(6))

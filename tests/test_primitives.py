@@ -5,10 +5,8 @@ from __future__ import annotations
 import dataclasses
 import inspect
 
-import numpy as np
 import pytest
 
-from scanline import mesh as mesh_module
 from scanline.primitives import PRIMITIVES, Primitive
 from scanline.scene import PRIMITIVE_KINDS, parse_scene
 from scanline.scene.spec import ObjectSpec
@@ -67,13 +65,3 @@ def test_the_scene_budget_counts_each_primitive_once(monkeypatch):
     monkeypatch.setitem(PRIMITIVES, "cube", dataclasses.replace(cube, counts=counting))
     parse_scene(SCENE + scene_object(primitive="cube"))
     assert calls == [{}]
-
-
-def test_the_old_builder_names_in_scanline_mesh_still_build_the_same():
-    assert mesh_module.cube is PRIMITIVES["cube"].build
-    for name, build in mesh_module.PRIMITIVES.items():
-        a, b = build(), PRIMITIVES[name].build()
-        np.testing.assert_array_equal(a.points, b.points)
-        np.testing.assert_array_equal(a.face_vertices, b.face_vertices)
-    with pytest.raises(AttributeError):
-        mesh_module.torus  # noqa: B018

@@ -8,7 +8,7 @@ import pytest
 import scanline
 from scanline.prepare import prepare_scene
 from scanline.triangulate import _convex_faces, triangulate
-from tests.conftest import scene_text
+from tests.scene_text import scene_text
 
 
 def _area(points: np.ndarray) -> float:
