@@ -1,0 +1,119 @@
+"""What the two command-line programs (``scanline``, ``crosscheck``) share: how they fail.
+
+One rule for both, written in README.md ("Exit status"):
+
+=====================================  ================================================  ======
+what happened                          what is printed (stderr)                          status
+=====================================  ================================================  ======
+success                                the command's own output                          0
+a usage mistake (argparse)             ``PROG: error: MESSAGE``                          2
+bad input (:class:`InputError`)        ``PROG: error: FILE: KEY: EXPECTED``              2
+an OS error (disk full, permission)    ``PROG: error: FILE: REASON``                     2
+out of memory                          ``PROG: error: out of memory (HINT)``             2
+standard output closed (``| head``)    nothing                                           141
+Ctrl-C                                 ``PROG: interrupted, nothing written``            130
+a bug                                  ``PROG: internal error: TYPE: MESSAGE``           1
+=====================================  ================================================  ======
+
+141 is ``128 + SIGPIPE``: what a shell reports for ``yes | head -1``'s ``yes``, killed by the
+signal that a write to a closed pipe raises. Python ignores SIGPIPE and raises
+:class:`BrokenPipeError` instead; :func:`run_command` turns it into the same status, without a
+traceback and without the "Exception ignored" line that the interpreter's final flush of
+standard output would otherwise print. With ``SCANLINE_DEBUG`` set in the environment a bug
+raises its traceback instead of the one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Iterable
+
+from .errors import InputError, one_line
+
+__all__ = ["EXIT_BROKEN_PIPE", "OneLineParser", "os_error_line", "print_warnings", "run_command"]
+
+EXIT_BROKEN_PIPE = 128 + 13  # 128 + SIGPIPE, as a shell reports a tool killed by a closed pipe
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line ``PROG: error: MESSAGE`` on stderr, exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
+        raise SystemExit(2)
+
+
+def os_error_line(error: OSError) -> str:
+    """``FILE: REASON`` for an OS error: the file it names and the OS's reason, never empty."""
+    reason = error.strerror or (os.strerror(error.errno) if error.errno else "") or str(error)
+    reason = reason or type(error).__name__
+    return f"{error.filename}: {reason}" if error.filename is not None else reason
+
+
+def print_warnings(prog: str, lines: Iterable[str]) -> None:
+    """Print each warning once, in order, as ``PROG: warning: LINE`` on stderr."""
+    for line in dict.fromkeys(lines):  # once each, first occurrence's order
+        sys.stderr.write(f"{prog}: warning: {one_line(line)}\n")
+
+
+def run_command(prog: str, work: Callable[[], int | None], *, memory_hint: str = "try a smaller resolution") -> int:
+    """Run ``work()`` and turn what it raises into one line on stderr and an exit status.
+
+    Parameters
+    ----------
+    prog : str
+        The program's name, the prefix of every line (``scanline``, ``crosscheck``).
+    work : callable
+        The command; its return value (``None`` meaning 0) is the exit status.
+    memory_hint : str
+        What the out-of-memory line suggests.
+
+    Returns
+    -------
+    int
+        The exit status (see the module docstring's table).
+    """
+    try:
+        status = work()
+        _flush_stdout()  # a closed pipe shows here, for output still buffered
+        return 0 if status is None else int(status)
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except InputError as error:
+        sys.stderr.write(f"{prog}: error: {error}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{prog}: interrupted, nothing written\n")
+        return 130
+    except MemoryError:
+        sys.stderr.write(f"{prog}: error: out of memory ({memory_hint})\n")
+        return 2
+    except OSError as error:  # the environment, not a bug: a full disk, a permission
+        sys.stderr.write(f"{prog}: error: {one_line(os_error_line(error))}\n")
+        return 2
+    except Exception as error:  # a bug: one line, unless asked for the traceback
+        if os.environ.get("SCANLINE_DEBUG"):
+            raise
+        sys.stderr.write(f"{prog}: internal error: {type(error).__name__}: {one_line(str(error))}\n")
+        return 1
+
+
+def _flush_stdout() -> None:
+    if sys.stdout is not None:
+        sys.stdout.flush()
+
+
+def _silence_stdout() -> None:
+    """Point standard output at /dev/null so the interpreter's last flush cannot fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (a test's capture): nothing will flush into the pipe
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
