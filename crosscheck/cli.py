@@ -5,8 +5,10 @@
     crosscheck compare TEST.exr REFERENCE.exr [--json]
 
 With no scene, ``report`` and ``refs`` take every scene in ``scenes/thesis`` and
-``scenes/technique``. ``report`` writes into ``reports/latest`` (``reports/quick`` with
-``--quick``) unless ``-o`` says otherwise, and prints the path of ``index.html``.
+``scenes/technique`` of the checkout the package lives in, whatever the working directory
+(an installed copy outside a checkout needs the scenes named). ``report`` writes into the
+checkout's ``reports/latest`` (``reports/quick`` with ``--quick``) unless ``-o`` says
+otherwise, and prints the path of ``index.html``.
 Bad input (a scene, an image, an option) ends with one line on stderr naming the file, the
 key and what was expected, exit status 2, and nothing written.
 """
@@ -20,6 +22,8 @@ import sys
 from pathlib import Path
 
 from scanline.errors import InputError
+
+from . import locations
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,9 +59,16 @@ def scene_paths(given: list[Path]) -> list[Path]:
     from .evaluate import discover_scenes
 
     if not given:
-        found = discover_scenes()
+        folder = locations.scenes_folder()
+        if folder is None:
+            raise InputError(
+                "<command line>", "scenes",
+                f"expected scene files or folders: none given, and the crosscheck package "
+                f"({locations.PACKAGE}) is not in a checkout of the project, which has scenes/",
+            )  # fmt: skip
+        found = discover_scenes(folder)
         if not found:
-            raise InputError("<command line>", "scenes", "no scene given and none in scenes/")
+            raise InputError("<command line>", "scenes", f"no scene given and none in {folder}/thesis or technique")
         return found
     out: list[Path] = []
     for path in given:
@@ -95,7 +106,7 @@ def cmd_report(args) -> int:
     from .claims import settle_claims
 
     paths = scene_paths(args.scenes)
-    out = _check_output_folder(args.output or Path("reports/quick" if args.quick else "reports/latest"))
+    out = _check_output_folder(args.output or locations.reports_folder() / ("quick" if args.quick else "latest"))
     _load_scenes(paths)
     cache = None
     if args.no_cache:
@@ -106,7 +117,7 @@ def cmd_report(args) -> int:
     written = report.write_report(ev, out)
     from .measured import load_measured
 
-    claims = settle_claims(ev, measured=load_measured(Path(".")))
+    claims = settle_claims(ev, measured=load_measured())
     for c in claims:
         if c["verdict"] != "not yet testable":
             print(f"claim {c['id']}: {c['verdict']}")

@@ -23,7 +23,7 @@ import numpy as np
 
 from scanline.scene import Scene, load_scene
 
-from . import figures, metrics
+from . import figures, locations, metrics
 from . import references as refs
 from . import to_mitsuba as tm
 
@@ -92,8 +92,15 @@ def json_number(v):
     return v
 
 
-def discover_scenes(root: Path = Path("scenes")) -> list[Path]:
-    """The thesis scenes, then the technique scenes (``scenes/thesis``, ``scenes/technique``)."""
+def discover_scenes(root: Path | None = None) -> list[Path]:
+    """The thesis scenes, then the technique scenes (``root/thesis``, ``root/technique``).
+
+    ``root`` is the checkout's ``scenes/`` by default (:func:`crosscheck.locations.scenes_folder`,
+    whatever the working directory); outside a checkout there is none and the list is empty.
+    """
+    root = locations.scenes_folder() if root is None else root
+    if root is None:
+        return []
     out: list[Path] = []
     for sub in ("thesis", "technique"):
         out += sorted((root / sub).glob("*.toml"))

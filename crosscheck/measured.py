@@ -1,7 +1,8 @@
 """Report sections built from measurements on disk: stability (issue 5) and benchmarks (issue 4).
 
 The crosscheck report renders scenes itself; the long measurements are made elsewhere and
-saved as JSON (``benchmarks/results/``): ``stability.json`` by ``benchmarks/stability.py``,
+saved as JSON in the checkout's ``benchmarks/results/`` (found from the package, not the
+working directory: :func:`crosscheck.locations.results_folder`): ``stability.json`` by ``benchmarks/stability.py``,
 ``fuzz.json`` by ``make stress``, ``latest.json`` and its plots by ``make bench``. This module
 reads whichever exist and turns them into :class:`~crosscheck.tables.Section` records (title,
 paragraphs, tables as column specs and rows, figures), which the Markdown writer and the HTML
@@ -14,15 +15,23 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from . import locations
 from .tables import Column, Figure, Heading, Section, Table, parse_markdown, section_markdown
 
 RESULTS = Path("benchmarks") / "results"
 
 
-def load_measured(root: Path = Path(".")) -> dict:
-    """Read the result files that exist under ``root/benchmarks/results``."""
-    folder = root / RESULTS
-    out: dict = {"folder": str(folder)}
+def load_measured(root: Path | None = None) -> dict:
+    """Read the result files that exist under ``root/benchmarks/results``.
+
+    ``root`` is the checkout the package lives in by default. Outside a checkout there is no
+    folder to read: ``folder`` is None and every section says so.
+    """
+    folder = locations.results_folder() if root is None else Path(root) / RESULTS
+    out: dict = {"folder": None if folder is None else str(folder)}
+    if folder is None:
+        out["plots"] = {}
+        return out
     for name in ("stability", "fuzz", "latest"):
         path = folder / f"{name}.json"
         if path.is_file():
@@ -32,6 +41,13 @@ def load_measured(root: Path = Path(".")) -> dict:
                 out[name] = None  # unreadable: reported as missing below
     out["plots"] = {p.stem: p for p in (folder / "scaling.png", folder / "pareto.png") if p.is_file()}
     return out
+
+
+#: What a section says when the package is installed outside a checkout of the project.
+OUTSIDE_CHECKOUT = (
+    "No measurements to read: the crosscheck package is not in a checkout of the project, so "
+    "there is no `benchmarks/results/` (run the report from a checkout, after `make bench` and `make stress`)."
+)
 
 
 def claim_7(measured: dict) -> dict | None:
@@ -109,7 +125,9 @@ def stability_section(measured: dict) -> Section:
     """Issue 5's figures: incremental drift, degenerate geometry, determinism, fuzzing."""
     stability, fuzz = measured.get("stability"), measured.get("fuzz")
     blocks: list = []
-    if not stability:
+    if measured.get("folder") is None:
+        blocks.append(OUTSIDE_CHECKOUT)
+    elif not stability:
         blocks.append("No stability figures on disk: run `make stress` (or `python -m benchmarks.stability`).")
     else:
         same = sum(1 for r in stability.get("determinism", []) if r["identical"])
@@ -125,7 +143,9 @@ def stability_section(measured: dict) -> Section:
             f"Determinism: {same} of {len(stability.get('determinism', []))} comparisons bit-identical.",
         ]
     blocks.append(Heading("Hostile input (fuzzing the scene and mesh loaders)"))
-    if not fuzz:
+    if measured.get("folder") is None:
+        pass  # said once above
+    elif not fuzz:
         blocks.append("No fuzz figures on disk: run `make stress`.")
     else:
         kinds = [{"kind": kind, **r} for kind, r in fuzz["kinds"].items()]
@@ -138,6 +158,8 @@ def stability_section(measured: dict) -> Section:
 def benchmarks_section(measured: dict) -> Section:
     """Issue 4's figures: ``latest.md`` of ``make bench`` as blocks, and its plots."""
     latest = measured.get("latest")
+    if measured.get("folder") is None:
+        return Section("Performance (issue 4)", [OUTSIDE_CHECKOUT])
     if not latest:
         return Section("Performance (issue 4)", ["No benchmark results on disk: run `make bench`."])
     md = Path(measured["folder"]) / "latest.md"

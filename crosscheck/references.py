@@ -6,7 +6,7 @@ kind, the technique (for ``same-mesh``, whose normals depend on it), the resolut
 Mitsuba and Dr.Jit versions, the variant, the samples per pixel, the seed, and the source of
 the converter and its plugins (so that a change of the translation invalidates the cache).
 
-An entry is two files in the cache folder, both written atomically:
+An entry is two files in the cache folder (:func:`cache_dir`), both written atomically:
 ``<key>.npy`` (the (H, W, 3) float32 linear image) and ``<key>.json`` (the key's fields, the
 image's SHA-256, the timings and the noise floor). An entry whose metadata does not parse,
 whose fields differ from the request (stale) or whose image does not match its checksum
@@ -26,7 +26,6 @@ import hashlib
 import io
 import json
 import math
-import os
 import time
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
@@ -36,13 +35,12 @@ import numpy as np
 from scanline.files import write_atomic
 from scanline.scene import Scene
 
-from . import metrics
+from . import locations, metrics
 from . import to_mitsuba as tm
 
 SPP = 1
 #: Warm renders timed per reference; the best is kept (other processes share the cores).
 WARM_REPEATS = 3
-DEFAULT_CACHE = Path(".cache") / "crosscheck" / "references"
 SCHEMA_VERSION = 1
 
 
@@ -64,8 +62,9 @@ class Reference:
 
 
 def cache_dir() -> Path:
-    """The cache folder: ``$CROSSCHECK_CACHE`` or ``.cache/crosscheck/references``."""
-    return Path(os.environ.get("CROSSCHECK_CACHE", DEFAULT_CACHE))
+    """The cache folder: ``$CROSSCHECK_CACHE``, else ``scanline-prosim/references`` in the
+    user's cache directory (:func:`crosscheck.locations.reference_cache`)."""
+    return locations.reference_cache()
 
 
 def scene_digest(scene: Scene) -> str:

@@ -97,7 +97,7 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     images = out_dir / "images"
     images.mkdir(parents=True, exist_ok=True)
     env = crosscheck_environment()
-    measured = load_measured(Path("."))
+    measured = load_measured()
     claims = settle_claims(ev, measured=measured)
     sections = measured_sections(measured)
     links: dict[int, dict[str, str]] = {}

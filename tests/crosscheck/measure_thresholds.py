@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from crosscheck import claims, evaluate, metrics  # noqa: E402
+from crosscheck import claims, evaluate, metrics, references  # noqa: E402
 from crosscheck import to_mitsuba as tm  # noqa: E402
 from scanline.scene import load_scene  # noqa: E402
 
@@ -57,7 +57,7 @@ def reason(scene, sid: str, technique: str, reference: str) -> str:
 
 
 def main() -> None:
-    cache = Path(".cache/crosscheck/references")
+    cache = references.cache_dir()  # the user's cache, as `crosscheck report` uses it
     print("# CI thresholds of the crosscheck: one entry per scene x technique x reference kind.")
     print("# Measured at the --quick resolution (longer side 128 px) by")
     print("# tests/crosscheck/measure_thresholds.py; bounds = measured less 0.3 dB PSNR, SSIM")
