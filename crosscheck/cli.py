@@ -1,6 +1,6 @@
 """The ``crosscheck`` command: Mitsuba references, the report, and image metrics.
 
-    crosscheck report [SCENE|FOLDER ...] [--quick] [-o DIR] [--no-cache]
+    crosscheck report [SCENE|FOLDER ...] [--quick] [-o DIR [--mkdir]] [--no-cache]
     crosscheck refs [SCENE|FOLDER ...] [--quick] [--no-cache]
     crosscheck compare TEST.exr REFERENCE.exr [--json]
 
@@ -9,8 +9,11 @@ With no scene, ``report`` and ``refs`` take every scene in ``scenes/thesis`` and
 (an installed copy outside a checkout needs the scenes named). ``report`` writes into the
 checkout's ``reports/latest`` (``reports/quick`` with ``--quick``) unless ``-o`` says
 otherwise, and prints the path of ``index.html``.
-Bad input (a scene, an image, an option) ends with one line on stderr naming the file, the
-key and what was expected, exit status 2, and nothing written.
+Failures follow the rule both commands share (:mod:`scanline.commands`): bad input (a scene,
+an image, an option, two scenes with one id) ends with one line ``crosscheck: error: ...`` on
+stderr naming the file, the key and what was expected, exit status 2, and nothing written; a
+closed standard output (``crosscheck compare a.png b.png | true``) ends quietly. ``-o DIR``
+is created inside an existing folder; a missing parent is refused unless ``--mkdir``.
 """
 
 from __future__ import annotations
@@ -18,29 +21,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
+from scanline.commands import OneLineParser, run_command
 from scanline.errors import InputError
 
 from . import locations
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage mistake is one line on stderr and exit status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(2)
-
-
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="crosscheck", description="Scanline renderer against Mitsuba 3")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="crosscheck", description="Scanline renderer against Mitsuba 3")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     report = commands.add_parser("report", help="render, compare and write the report")
     report.add_argument("scenes", nargs="*", type=Path, help="scene files or folders")
     report.add_argument("--quick", action="store_true", help="small images (what CI uses)")
-    report.add_argument("-o", "--output", type=Path, help="report folder")
+    report.add_argument("-o", "--output", type=Path, help="report folder (created inside an existing folder)")
+    report.add_argument("--mkdir", action="store_true", help="create the output's missing parent folders")
     report.add_argument("--no-cache", action="store_true", help="render references anew")
     report.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     refs = commands.add_parser("refs", help="render (or reuse) the Mitsuba references only")
@@ -84,12 +80,14 @@ def scene_paths(given: list[Path]) -> list[Path]:
     return out
 
 
-def _check_output_folder(path: Path) -> Path:
-    if path.exists() and not path.is_dir():
-        raise InputError("<command line>", "output", f"expected a folder, got the file {str(path)!r}")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not path.exists() and not parent.is_dir():
-        raise InputError("<command line>", "output", f"folder {str(parent)!r} does not exist")
+def _check_output_folder(path: Path, *, mkdir: bool) -> Path:
+    """The report folder ``path``: created by the report inside an existing folder, as an
+    image is; its missing parents are refused unless ``mkdir`` (``--mkdir``) allows them."""
+    existing = next((p for p in (path, *path.parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise InputError(existing, "", "expected a folder, got a file")
+    if not mkdir and existing not in (path, path.parent):
+        raise InputError(path.parent, "", "expected an existing folder (create it, or pass --mkdir)")
     return path
 
 
@@ -106,7 +104,9 @@ def cmd_report(args) -> int:
     from .claims import settle_claims
 
     paths = scene_paths(args.scenes)
-    out = _check_output_folder(args.output or locations.reports_folder() / ("quick" if args.quick else "latest"))
+    evaluate.scene_ids(paths)  # unique ids, before any work
+    default = locations.reports_folder() / ("quick" if args.quick else "latest")
+    out = _check_output_folder(args.output or default, mkdir=args.mkdir)
     _load_scenes(paths)
     cache = None
     if args.no_cache:
@@ -130,11 +130,11 @@ def cmd_refs(args) -> int:
 
     from . import references
     from . import to_mitsuba as tm
-    from .evaluate import TECHNIQUES, image_size, scene_id
+    from .evaluate import TECHNIQUES, image_size, scene_ids
 
-    paths = scene_paths(args.scenes)
-    _load_scenes(paths)
-    for path in paths:
+    ids = scene_ids(scene_paths(args.scenes))
+    _load_scenes(list(ids.values()))
+    for sid, path in ids.items():
         scene = load_scene(path)
         width, height = image_size(scene, quick=args.quick)
         jobs = [("true-surface", None)] + [("same-mesh", t) for t in TECHNIQUES]
@@ -145,11 +145,11 @@ def cmd_refs(args) -> int:
                     use_cache=not args.no_cache,
                 )  # fmt: skip
             except tm.NoTrueSurface as error:
-                print(f"{scene_id(path)} {kind}: skipped ({error})")
+                print(f"{sid} {kind}: skipped ({error})")
                 continue
             state = "cached" if ref.meta.get("cached") else "rendered"
             print(
-                f"{scene_id(path)} {kind}{' ' + technique if technique else ''} "
+                f"{sid} {kind}{' ' + technique if technique else ''} "
                 f"{width}x{height}: {state}, Mitsuba {ref.meta['mitsuba_ms']:.1f} ms "
                 f"({ref.meta['variant']}), key {ref.meta['key']}"
             )
@@ -187,17 +187,14 @@ def cmd_compare(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``crosscheck`` console script."""
-    args = _parser().parse_args(argv)
-    try:
-        command = {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare}[args.command]
-        return command(args)
-    except InputError as error:
-        sys.stderr.write(f"crosscheck: {error}\n")
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("crosscheck: interrupted\n")
-        return 130
+    """Entry point of the ``crosscheck`` console script: the exit status of
+    :func:`scanline.commands.run_command` (one line on stderr for any failure)."""
+
+    def work() -> int:
+        args = _parser().parse_args(argv)
+        return {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare}[args.command](args)
+
+    return run_command("crosscheck", work, memory_hint="try --quick")
 
 
 if __name__ == "__main__":

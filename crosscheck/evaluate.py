@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scanline.errors import InputError
 from scanline.scene import Scene, load_scene
 
 from . import figures, locations, metrics
@@ -112,6 +113,27 @@ def scene_id(path: Path) -> str:
     return f"{Path(path).parent.name}/{Path(path).stem}"
 
 
+def scene_ids(paths: list[Path]) -> dict[str, Path]:
+    """Each scene's :func:`scene_id` and its file, in order; ids must be unique.
+
+    The id names a scene's rows, its images and its anchors in the report, so two files with
+    one id (``a/s/x.toml`` and ``b/s/x.toml``) would overwrite each other: that is an
+    :class:`~scanline.errors.InputError`, never a silent choice. The same file named twice
+    counts once.
+    """
+    out: dict[str, Path] = {}
+    for path in paths:
+        sid = scene_id(path)
+        if sid in out and Path(out[sid]).resolve() != Path(path).resolve():
+            raise InputError(
+                path, "",
+                f"expected scenes with distinct ids (folder/name): {sid!r} is also the id of "
+                f"{out[sid]}; rename one, or report them separately",
+            )  # fmt: skip
+        out.setdefault(sid, path)
+    return out
+
+
 def image_size(scene: Scene, *, quick: bool) -> tuple[int, int]:
     """(width, height): the camera's, or at most :data:`QUICK_SIDE` on the longer side."""
     w, h = scene.camera.width_px, scene.camera.height_px
@@ -164,7 +186,7 @@ def evaluate(
     """
     from tqdm import tqdm
 
-    scenes = {scene_id(p): load_scene(p) for p in paths}
+    scenes = {sid: load_scene(p) for sid, p in scene_ids(paths).items()}
     rows: list[Row] = []
     raytraced: dict = {}
     repeats = 3 if quick else REPEATS

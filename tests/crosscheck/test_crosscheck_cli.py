@@ -1,5 +1,8 @@
-"""The ``crosscheck`` command: report, refs, compare; bad input is one line and exit 2; and
-under ``CI=true`` a machine without Mitsuba fails these tests instead of skipping them."""
+"""The ``crosscheck`` command: report, refs, compare; bad input is one line
+``crosscheck: error: ...`` and exit 2 (scanline/commands.py, the rule both commands share);
+a missing output folder is refused unless ``--mkdir``; scene ids are unique; a closed stdout
+ends quietly; and under ``CI=true`` a machine without Mitsuba fails these tests instead of
+skipping them."""
 
 from __future__ import annotations
 
@@ -25,9 +28,9 @@ def run(*args, env=None, cwd=ROOT):
 
 
 def test_report_writes_html_markdown_and_the_metrics_schema(mitsuba, tmp_path):
-    out = tmp_path / "report"
+    out = tmp_path / "new" / "report"  # --mkdir creates the missing parent
     scene = ROOT / "scenes/technique/cube-point.toml"
-    result = run("report", scene, "--quick", "-q", "-o", out)
+    result = run("report", scene, "--quick", "-q", "-o", out, "--mkdir")
     assert result.returncode == 0, result.stderr
     assert str(out / "index.html") in result.stdout
     data = json.loads((out / "metrics.json").read_text())
@@ -78,7 +81,65 @@ def test_bad_input_is_one_line_and_exit_2(args, needle, tmp_path):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], result.stderr
+    assert lines[0].startswith("crosscheck: error: ")
     assert "Traceback" not in result.stderr
+
+
+def test_a_missing_output_folder_is_refused_without_mkdir(tmp_path):
+    out = tmp_path / "missing" / "report"
+    result = run("report", ROOT / "scenes/technique/cube-point.toml", "--quick", "-o", out)
+    assert result.returncode == 2
+    assert result.stderr == (
+        f"crosscheck: error: {out.parent}: expected an existing folder (create it, or pass --mkdir)\n"
+    )
+    assert not out.parent.exists()
+
+
+def test_an_output_under_a_file_is_refused_even_with_mkdir(tmp_path):
+    (tmp_path / "file").write_text("x")
+    result = run("report", ROOT / "scenes/technique/cube-point.toml", "-o", tmp_path / "file" / "r", "--mkdir")
+    assert result.returncode == 2
+    assert result.stderr == f"crosscheck: error: {tmp_path / 'file'}: expected a folder, got a file\n"
+
+
+def test_two_scenes_with_one_id_are_an_error(tmp_path):
+    text = (ROOT / "scenes/technique/cube-point.toml").read_text()
+    first, second = tmp_path / "a" / "s" / "x.toml", tmp_path / "b" / "s" / "x.toml"
+    for path in (first, second):
+        path.parent.mkdir(parents=True)
+        path.write_text(text)
+    out = tmp_path / "report"
+    for command in (["report", "--quick", "-o", out], ["refs", "--quick"]):
+        result = run(*command, first, second)
+        assert result.returncode == 2
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"crosscheck: error: {second}: "), result.stderr
+        assert "'s/x'" in lines[0] and str(first) in lines[0]
+    assert not out.exists()
+
+
+def test_scene_ids_take_the_same_file_once():
+    from crosscheck.evaluate import scene_ids
+
+    spheres = ROOT / "scenes/thesis/spheres.toml"
+    assert scene_ids([spheres, ROOT / "scenes/thesis/../thesis/spheres.toml"]) == {"thesis/spheres": spheres}
+
+
+def test_a_closed_stdout_pipe_ends_quietly(tmp_path):
+    """``crosscheck compare a.png a.png | true``: the work is done, the reader left; no
+    traceback, no "internal error", the status a shell gives a tool killed by SIGPIPE."""
+    import scanline
+
+    scanline.write_image(tmp_path / "a.png", np.full((8, 8, 3), 0.25, np.float32))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "crosscheck.cli", "compare", tmp_path / "a.png", tmp_path / "a.png"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+    )  # fmt: skip
+    process.stdout.close()  # the reader is gone before the first line is written
+    stderr = process.stderr.read().decode()
+    process.stderr.close()
+    assert process.wait(timeout=600) == 141, stderr
+    assert stderr == ""
 
 
 def test_bad_scene_key_is_named_and_nothing_is_written(tmp_path):
