@@ -36,13 +36,22 @@ class Mesh:
 
     @property
     def edge_count(self) -> int:
-        """Distinct undirected edges (an edge shared by two faces counts once)."""
+        """Distinct undirected edges (an edge shared by two faces counts once).
+
+        Each corner's edge to the next corner is packed into one int64 key,
+        ``min * P + max`` (P points), and the distinct keys are counted on a sorted 1-D array:
+        O(C log C) on machine integers, not :func:`numpy.unique` on rows.
+        """
         a = self.face_vertices
+        if len(a) == 0:
+            return 0
         starts, ends = self.face_start[:-1], self.face_start[1:]
         nxt = np.arange(1, len(a) + 1)
         nxt[ends - 1] = starts  # each face closes on its first corner
-        pairs = np.sort(np.stack([a, a[nxt]], axis=1), axis=1)
-        return len(np.unique(pairs, axis=0))
+        b = a[nxt]
+        keys = np.minimum(a, b) * np.int64(max(len(self.points), 1)) + np.maximum(a, b)  # P <= 2^31: no overflow
+        keys.sort()
+        return int(np.count_nonzero(keys[1:] != keys[:-1])) + 1
 
     def faces(self) -> list[np.ndarray]:
         return [self.face_vertices[s:e] for s, e in zip(self.face_start[:-1], self.face_start[1:], strict=True)]

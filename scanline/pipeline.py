@@ -410,7 +410,8 @@ def render(
     aovs = {name: getattr(buffers, name) for name in ("depth", "normal", "object", "coverage") if name in want}
     if "face" in want:
         face = buffers.face
-        aovs["face"] = np.where(face >= 0, prepared.face_local[np.maximum(face, 0)], -1).astype(np.int32)
+        local = prepared.face_local if len(prepared.face_local) else np.full(1, -1)  # no faces: -1 everywhere
+        aovs["face"] = np.where(face >= 0, local[np.maximum(face, 0)], -1).astype(np.int32)
     reuse = {name: getattr(buffers, name) for name in ("rgb", "depth", "normal", "object", "face")}
     return Frame(rgb=buffers.rgb, aovs=aovs, plan=plan, timings_ms=clock.total(), buffers=reuse)
 

@@ -48,7 +48,9 @@ CASES = [
     ("up parallel to the view", GOOD.replace("eye = [0, 0, 4]", "eye = [0, 4, 0]"), [], "camera.up: expected up not parallel"),
     ("bad toml", GOOD.replace("width = 16", "width = = 16"), [], "expected valid TOML"),
     ("not utf-8", None, [], "expected a UTF-8 TOML file"),
-    ("a folder", None, [], "scene file not found"),
+    ("a folder", None, [], "scene file is not a regular file (a directory)"),
+    ("a FIFO", None, [], "scene file is not a regular file (a FIFO)"),
+    ("empty inline mesh", GOOD.replace("points = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]\nfaces = [[0, 1, 2, 3]]", "points = []\nfaces = []"), [], "objects[0].faces: expected at least one face"),
     ("no such file", None, [], "scene file not found"),
     ("absurd width option", GOOD, ["--width", "100000"], "--width"),
 ]  # fmt: skip
@@ -64,6 +66,8 @@ def _scene_path(case: str, text: str | None, folder: Path) -> Path:
         path.write_bytes(GOOD.replace("[camera]", "# caf\xe9\n[camera]").encode("latin-1"))
     elif case == "a folder":
         path.mkdir()
+    elif case == "a FIFO":
+        os.mkfifo(path)  # opening it would block: refused from os.stat
     elif case == "no such file":
         pass
     else:

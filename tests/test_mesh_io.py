@@ -6,6 +6,7 @@ Every malformed file must end in an InputError naming the file and where in it t
 
 from __future__ import annotations
 
+import os
 import struct
 import time
 from pathlib import Path
@@ -14,7 +15,9 @@ import numpy as np
 import pytest
 
 from scanline.errors import InputError
-from scanline.mesh_io import MeshBudget, read_mesh
+from scanline.mesh import Mesh, mesh_from_faces
+from scanline.mesh_io import MeshBudget, read_bounded, read_mesh
+from scanline.mesh_io.bounds import NotRegularFileError
 from scanline.primitives import cube
 
 DATA = Path(__file__).parent / "data"
@@ -363,5 +366,48 @@ def test_missing_unreadable_and_wrong_suffix(tmp_path):
     assert "mesh file not found" in error_of(tmp_path / "none.ply").expected
     folder = tmp_path / "folder.obj"
     folder.mkdir()
-    assert "cannot read mesh file" in error_of(folder).expected
+    assert error_of(folder).expected == "mesh file is not a regular file (a directory)"
     assert "ending in .obj or .ply" in error_of(write(tmp_path, "m.stl", b"solid")).expected
+
+
+def test_fifo_and_device_are_not_regular_files(tmp_path):
+    # issue 16 item 8: refused from os.stat, never opened (opening a FIFO blocks)
+    os.mkfifo(tmp_path / "fifo.ply")
+    (tmp_path / "null.obj").symlink_to(os.devnull)
+    assert error_of(tmp_path / "fifo.ply").expected == "mesh file is not a regular file (a FIFO)"
+    assert error_of(tmp_path / "null.obj").expected == "mesh file is not a regular file (a character device)"
+
+
+def test_read_bounded_refuses_what_is_not_a_regular_file_once_opened(tmp_path):
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(NotRegularFileError, match="a FIFO"):
+        read_bounded(tmp_path / "fifo", 100)  # opened without blocking, then refused
+
+
+def _edge_count_by_rows(mesh: Mesh) -> int:
+    """The oracle: every corner's edge to the next corner, as sorted rows, made unique."""
+    edges = {tuple(sorted((int(f[c]), int(f[(c + 1) % len(f)])))) for f in mesh.faces() for c in range(len(f))}
+    return len(edges)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_edge_count_agrees_with_the_oracle(seed):
+    rng = np.random.default_rng(seed)
+    points = rng.random((30, 3))
+    faces = [list(rng.choice(30, size=rng.integers(3, 7), replace=bool(seed % 2))) for _ in range(200)]
+    mesh = mesh_from_faces(points, faces)
+    assert mesh.edge_count == _edge_count_by_rows(mesh)
+    assert cube().edge_count == 12 and mesh_from_faces(PYRAMID_POINTS, PYRAMID_FACES).edge_count == 8
+    assert mesh_from_faces(np.zeros((0, 3)), []).edge_count == 0
+
+
+def test_edge_count_of_a_million_faces_is_cheap(monkeypatch):
+    # issue 16 item 10: np.unique on (C, 2) rows took 3-4 s here; packed int64 keys are sorted instead
+    monkeypatch.setattr(np, "unique", lambda *a, **k: pytest.fail("edge_count sorts rows with np.unique"))
+    n = 708  # 708 x 708 quads split in two: about 10^6 triangles
+    i = (np.arange(n)[None, :] + (n + 1) * np.arange(n)[:, None]).ravel()
+    triangles = np.concatenate([np.stack([i, i + 1, i + n + 2], 1), np.stack([i, i + n + 2, i + n + 1], 1)])
+    mesh = Mesh(np.zeros(((n + 1) ** 2, 3)), np.arange(0, 3 * len(triangles) + 1, 3), triangles.ravel())
+    start = time.perf_counter()
+    assert mesh.edge_count == 2 * n * (n + 1) + n * n  # horizontal, vertical and diagonal edges
+    assert time.perf_counter() - start < 2.0  # about 0.15 s; a safety margin for a loaded machine

@@ -285,7 +285,7 @@ def test_mesh_errors_name_the_mesh_file_and_where_in_it(tmp_path):
         ("a\\u0000b.obj", "expected a file path"),
         ("x" * 5000 + ".obj", "expected a string of at most 4096 characters"),
         ("x" * 300 + ".obj", "expected an existing mesh file"),  # a name too long for the OS
-        ("../data", "expected an existing mesh file, not a folder"),
+        ("../data", "data is not a regular file (a directory)"),
         ("cube.stl", "expected an existing mesh file"),
         ("../test_scene.py", "expected a mesh file ending in .obj or .ply"),
     ],
@@ -476,13 +476,37 @@ def test_load_scene_file_errors(tmp_path):
         return caught.value.expected
 
     assert error(tmp_path / "none.toml") == "scene file not found"
-    assert error(tmp_path) == "scene file not found"  # a folder
+    assert error(tmp_path) == "scene file is not a regular file (a directory)"
     (tmp_path / "latin1.toml").write_bytes(BASE.replace("ball", "bal\xe9").encode("latin-1"))
     assert error(tmp_path / "latin1.toml").startswith("expected a UTF-8 TOML file (invalid byte")
     (tmp_path / "big.toml").write_bytes(b"#" * (MAX_SCENE_BYTES + 1))
     assert error(tmp_path / "big.toml") == f"expected a scene file of at most {MAX_SCENE_BYTES} bytes"
     (tmp_path / "nul.toml").write_bytes(b"[camera]\0")
     assert error(tmp_path / "nul.toml").startswith("expected valid TOML")
+
+
+def test_special_files_are_not_regular_files_and_are_never_opened(tmp_path):
+    # issue 16 item 8: a FIFO (opening it would block), a device, a link to either
+    os.mkfifo(tmp_path / "fifo.toml")
+    os.mkfifo(tmp_path / "fifo.obj")
+    (tmp_path / "null.toml").symlink_to(os.devnull)
+    (tmp_path / "null.ply").symlink_to(os.devnull)
+    for name, kind in (("fifo.toml", "a FIFO"), ("null.toml", "a character device")):
+        with pytest.raises(InputError) as caught:
+            load_scene(tmp_path / name)
+        assert caught.value.expected == f"scene file is not a regular file ({kind})"
+    for mesh, kind in (("fifo.obj", "a FIFO"), ("null.ply", "a character device")):
+        path = tmp_path / "m.toml"
+        path.write_text(BASE.replace('primitive = "sphere"', f'mesh = "{mesh}"'))
+        with pytest.raises(InputError) as caught:
+            load_scene(path)
+        assert caught.value.expected == f"expected an existing mesh file, {tmp_path / mesh} is not a regular file ({kind})"
+
+
+def test_empty_inline_mesh_is_refused():
+    # issue 16 item 4: an object that renders nothing is a mistake
+    error = rejected(BASE.replace('primitive = "sphere"', "points = []\nfaces = []"))
+    assert str(error) == "s.toml: objects[0].faces: expected at least one face"
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")

@@ -20,13 +20,21 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..mesh import Mesh
-from .bounds import MAX_COORDINATE, MAX_MESH_BYTES, MAX_TEXT_MESH_BYTES, MeshBudget, read_bounded, unlimited
+from .bounds import (
+    MAX_COORDINATE,
+    MAX_MESH_BYTES,
+    MAX_TEXT_MESH_BYTES,
+    MeshBudget,
+    read_bounded,
+    regular_file_problem,
+    unlimited,
+)
 from .obj import parse_obj
 from .ply import parse_ply
 
 __all__ = [
     "MAX_COORDINATE", "MAX_MESH_BYTES", "MAX_TEXT_MESH_BYTES", "MeshBudget", "read_bounded", "read_mesh",
-    "unlimited",
+    "regular_file_problem", "unlimited",
 ]  # fmt: skip
 
 
@@ -52,6 +60,9 @@ def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
     if suffix not in (".obj", ".ply"):
         raise InputError(path, "", "expected a mesh file ending in .obj or .ply")
     limit = MAX_TEXT_MESH_BYTES if suffix == ".obj" else MAX_MESH_BYTES
+    problem = regular_file_problem(path)  # before opening: a FIFO would block
+    if problem:
+        raise InputError(path, "", f"mesh file {problem}")
     try:
         data = read_bounded(path, limit)
     except FileNotFoundError:

@@ -7,7 +7,9 @@ coordinates must be finite and within :data:`MAX_COORDINATE` (:func:`first_bad_p
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,15 +61,52 @@ def unlimited() -> MeshBudget:
     return MeshBudget(faces=2**62, vertices=2**62, corners=2**62)
 
 
+_FILE_KINDS = (
+    (stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+)  # fmt: skip
+
+
+def _not_regular(mode: int) -> str:
+    kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a file")
+    return f"is not a regular file ({kind})"
+
+
+def regular_file_problem(path: Path) -> str | None:
+    """Why ``path`` is not a file to read, or None: ``"not found"``, ``"is not a regular file (a FIFO)"``.
+
+    Links are followed (a link to a device is a device). Only :func:`os.stat` is called: opening
+    a FIFO to look at it would block until a writer comes. A path that cannot even be looked at
+    (a folder without search permission) gives None, and opening it then says why.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError, ValueError):  # ValueError: a NUL in the name
+        return "not found"
+    except OSError as error:
+        return "not found" if error.errno == errno.ENAMETOOLONG else None
+    return None if stat.S_ISREG(mode) else _not_regular(mode)
+
+
+class NotRegularFileError(OSError):
+    """Raised by :func:`read_bounded` for a path that is not a regular file once opened."""
+
+
 def read_bounded(path: Path, limit: int) -> bytes | None:
-    """The bytes of a file, or None if it holds more than ``limit``; never reads past it.
+    """The bytes of a regular file, or None if it holds more than ``limit``; never reads past it.
 
     The size the file system reports is checked first (a sparse 4 GiB file is refused
     without reading it), but not trusted: ``/proc`` files report 0 and a file may grow while
-    it is read, so the data is read in chunks up to the limit.
+    it is read, so the data is read in chunks up to the limit. The file is opened without
+    blocking and refused (:class:`NotRegularFileError`) unless it is a regular file, so a
+    FIFO or a device swapped in after a check cannot hang or flood the reader.
     """
-    with path.open("rb") as stream:
-        size = os.fstat(stream.fileno()).st_size
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)  # a FIFO opens at once
+    with os.fdopen(fd, "rb") as stream:
+        status = os.fstat(fd)
+        if not stat.S_ISREG(status.st_mode):
+            raise NotRegularFileError(errno.EINVAL, _not_regular(status.st_mode), str(path))
+        size = status.st_size
         if size > limit:
             return None
         chunks = [stream.read(size + 1)]  # one read for an honest file

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from ..errors import InputError
 from ..mesh import Mesh, mesh_from_faces
-from ..mesh_io import MAX_MESH_BYTES, MeshBudget, read_bounded, read_mesh
+from ..mesh_io import MAX_MESH_BYTES, MeshBudget, read_bounded, read_mesh, regular_file_problem
 from ..primitives import PRIMITIVES
 from .errors import input_error
 from .limits import (
@@ -68,14 +68,9 @@ def _material(spec: MaterialSpec, name: str = "") -> Material:
 
 def _mesh_file(spec: ObjectSpec, base: Path, source: Path, key: str, budget: MeshBudget) -> Mesh:
     path = base / spec.mesh
-    try:
-        found = path.is_file()
-        folder = not found and path.is_dir()
-    except (OSError, ValueError):  # a name too long for the file system
-        found = folder = False
-    if not found:
-        what = "not a folder" if folder else f"{path} not found"
-        raise InputError(source, f"{key}.mesh", f"expected an existing mesh file, {what}")
+    problem = regular_file_problem(path)  # os.stat only: opening a FIFO would block
+    if problem:
+        raise InputError(source, f"{key}.mesh", f"expected an existing mesh file, {path} {problem}")
     if path.suffix.lower() not in (".obj", ".ply"):
         raise InputError(
             source,
@@ -203,14 +198,13 @@ def load_scene(path: str | Path) -> Scene:
         On any mistake, naming the file, the key path and what was expected.
     """
     path = Path(path)
+    problem = regular_file_problem(path)  # os.stat only: opening a FIFO would block
+    if problem:
+        raise InputError(path, "", f"scene file {problem}")
     try:
-        if not path.is_file():
-            raise InputError(path, "", "scene file not found")
         raw = read_bounded(path, MAX_SCENE_BYTES)
     except OSError as error:
         raise InputError(path, "", f"cannot read scene file ({error.strerror or error})") from None
-    except ValueError:  # an embedded NUL in the name
-        raise InputError(path, "", "scene file not found") from None
     if raw is None:
         raise InputError(path, "", f"expected a scene file of at most {MAX_SCENE_BYTES} bytes")
     try:

@@ -166,6 +166,8 @@ class ObjectSpec(_Strict):
                 what = f'primitive "{self.primitive}"' if self.primitive else "a non-primitive"
                 raise KeyedError((key,), f"unknown key for {what} ({key} belongs to {' and '.join(owners)})")
         if self.points is not None:
+            if not self.faces:  # an empty inline mesh renders nothing: a mistake, not a scene
+                raise KeyedError(("faces",), "expected at least one face")
             for f, face in enumerate(self.faces):
                 if len(face) < 3:
                     raise KeyedError(
