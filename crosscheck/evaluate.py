@@ -6,6 +6,10 @@
 timing studies (:mod:`crosscheck.studies`) it gives the :class:`Evaluation` that the claims
 (:mod:`crosscheck.claims`) and the report (:mod:`crosscheck.report`) read.
 
+Where coplanar faces of different materials overlap, the reference's choice between them is
+arbitrary (:mod:`crosscheck.ties`): the scene gets a note and each of its rows a note with
+the PSNR without those pixels.
+
 Metrics ``psnr_db``, ``ssim``, ``flip_ldr``, ``max_abs`` and ``frac_over_1_255`` are LDR
 (sRGB-encoded, clipped). Times are milliseconds of wall clock: ``scanline_ms`` the best of
 several warm renders (Numba kernels compiled), ``mitsuba_ms`` Mitsuba's scene load plus its
@@ -24,7 +28,7 @@ import numpy as np
 from scanline.errors import InputError
 from scanline.scene import Scene, load_scene
 
-from . import figures, locations, metrics
+from . import figures, locations, metrics, ties
 from . import references as refs
 from . import to_mitsuba as tm
 
@@ -58,6 +62,7 @@ class Row:
     laplacian_error: float = math.nan
     interior_max_abs: float = math.nan
     noise_floor: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()  # what the scores cannot show (ties.py), beside the row
     variant: str = ""
     cached: bool = False
     triptych_png: bytes = b""
@@ -194,12 +199,17 @@ def evaluate(
     bar = tqdm(work, desc="crosscheck", unit="render", disable=not progress, file=sys.stderr)
     true_refs: dict[str, refs.Reference | None] = {}
     same_phong: dict[str, refs.Reference] = {}
+    tied: dict[str, ties.Ties] = {}
     notes = []
     for sid, technique in bar:
         bar.set_postfix_str(f"{sid} {technique}")
         scene = scenes[sid]
         width, height = image_size(scene, quick=quick)
         frame, scanline_ms = render_scanline(scene, technique=technique, width=width, height=height, repeats=repeats)
+        if sid not in tied:
+            tied[sid] = ties.coplanar_ties(scene, width=width, height=height)
+            if tie_note := ties.scene_note(tied[sid]):
+                notes.append(f"{sid}: {tie_note}")
         if sid not in true_refs:
             try:
                 true_refs[sid] = refs.get_reference(
@@ -218,7 +228,7 @@ def evaluate(
         for kind, ref in (("same-mesh", same), ("true-surface", true_refs[sid])):
             if ref is None:
                 continue
-            rows.append(_row(sid, scene, technique, kind, frame, ref, scanline_ms))
+            rows.append(_row(sid, scene, technique, kind, frame, ref, scanline_ms, tied[sid]))
     for sid, same in same_phong.items():
         true = true_refs.get(sid)
         if true is not None:
@@ -254,7 +264,8 @@ def compare_one(
         scene, reference=reference, technique=technique, width_px=width, height_px=height,
         cache=cache,
     )  # fmt: skip
-    return _row(scene_name, scene, technique, reference, frame, ref, scanline_ms)
+    tied = ties.coplanar_ties(scene, width=width, height=height)
+    return _row(scene_name, scene, technique, reference, frame, ref, scanline_ms, tied)
 
 
 def interior_mask(scene: Scene, frame, reference_rgb: np.ndarray) -> np.ndarray:
@@ -269,9 +280,13 @@ def interior_mask(scene: Scene, frame, reference_rgb: np.ndarray) -> np.ndarray:
     return metrics.erode(covered, pixels=1) & metrics.erode(hit, pixels=1)
 
 
-def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: float) -> Row:
+def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: float, tied: ties.Ties) -> Row:
     rgb = frame.rgb
     m = metrics.compare(rgb, ref.rgb)
+    notes = ()
+    if ties.worth_a_note(tied):
+        untied_psnr, _ = metrics.masked_psnr(rgb, ref.rgb, ~tied.mask)
+        notes = (ties.row_note(tied, untied_psnr),)
     inside = interior_mask(scene, frame, ref.rgb)
     inside_psnr, inside_max = metrics.masked_psnr(rgb, ref.rgb, inside)
     h, w = rgb.shape[:2]
@@ -282,7 +297,7 @@ def _row(sid, scene, technique, kind, frame, ref: refs.Reference, scanline_ms: f
         mitsuba_ms=float(ref.meta["mitsuba_ms"]), psnr_linear_db=m.psnr_linear_db,
         interior_psnr_db=inside_psnr, interior_max_abs=inside_max, flip_hdr=m.flip_hdr,
         laplacian_error=metrics.laplacian_error(rgb, ref.rgb, inside),
-        noise_floor=ref.meta.get("noise_floor", {}), variant=ref.meta.get("variant", ""),
+        noise_floor=ref.meta.get("noise_floor", {}), notes=notes, variant=ref.meta.get("variant", ""),
         cached=bool(ref.meta.get("cached")),
         triptych_png=figures.triptych(rgb, ref.rgb),
         heat_max=figures.heat_scale(metrics.difference_map(rgb, ref.rgb)),

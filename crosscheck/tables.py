@@ -235,6 +235,7 @@ RESULT_COLUMNS = (
     Column("scanline ms", lambda r: fmt(r.scanline_ms, 1)),
     Column("Mitsuba ms", lambda r: fmt(r.mitsuba_ms, 1)),
     Column("variant", lambda r: r.variant),
+    Column("notes", lambda r: "; ".join(r.notes)),
 )
 
 ENVIRONMENT_COLUMNS = (
