@@ -29,7 +29,10 @@ class PreparedScene:
     face_start : (F + 1,) int64
         Face ``f`` has corners ``face_start[f]:face_start[f + 1]``.
     corner_vertex : (C,) int64
-        Index into ``p_world`` of every corner.
+        Index into ``p_world`` of every corner, each face wound counter-clockwise seen from
+        outside in world space: an object whose transform mirrors (negative determinant) has
+        each face's corners reversed, first corner kept (:func:`reversed_corner_order`), so
+        its normals point outwards. Faces and their vertices keep their mesh order.
     face_object : (F,) int32
         Object index of every face (scene order).
     face_local : (F,) int32
@@ -73,6 +76,9 @@ class PreparedScene:
 def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
     """Transform every object to world space and compute its face and corner normals.
 
+    A mirroring transform (``det(world_from_model[:3, :3]) < 0``) reverses each face's corner
+    order, so that a mirrored object is wound, culled and lit as the object it now is.
+
     Parameters
     ----------
     scene : Scene
@@ -86,7 +92,11 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         mesh = obj.mesh
         m = obj.world_from_model
         points.append(mesh.points @ m[:3, :3].T + m[:3, 3])
-        corners.append(mesh.face_vertices + vertex_base)
+        face_vertices = mesh.face_vertices
+        if np.linalg.det(m[:3, :3]) < 0.0:
+            # a mirroring transform turns counter-clockwise faces clockwise: wind them back
+            face_vertices = face_vertices[reversed_corner_order(mesh.face_start)]
+        corners.append(face_vertices + vertex_base)
         starts.append(mesh.face_start[1:] + corner_base)
         face_object.append(np.full(mesh.face_count, index, np.int32))
         face_local.append(np.arange(mesh.face_count, dtype=np.int32))
@@ -123,6 +133,29 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         object_lo_world=np.array([pts.min(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
         object_hi_world=np.array([pts.max(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
     )
+
+
+def reversed_corner_order(face_start: np.ndarray) -> np.ndarray:
+    """Corner indices that wind every face the other way, keeping its first corner first.
+
+    Face ``f`` with corners ``s, s+1, ..., e-1`` becomes ``s, e-1, e-2, ..., s+1``: the same
+    polygon traversed backwards, so its Newell normal turns round; a triangle fan from the
+    first corner stays a fan from the same vertex.
+
+    Parameters
+    ----------
+    face_start : (F + 1,) int64
+
+    Returns
+    -------
+    (C,) int64
+        A permutation of ``0..C-1`` (C = ``face_start[-1]``), to index the corner arrays with.
+    """
+    counts = np.diff(face_start)
+    start = np.repeat(face_start[:-1], counts)
+    end = np.repeat(face_start[1:], counts)
+    corner = np.arange(face_start[-1], dtype=np.int64)
+    return np.where(corner == start, corner, start + end - corner)
 
 
 @nb.njit(cache=True, error_model="numpy")
