@@ -123,12 +123,19 @@ def cylinder(sides: int = 20) -> Mesh:
 
 
 def cone(sides: int = 20) -> Mesh:
-    """Cone with apex at y = 0.5 and a base of radius 0.5 at y = -0.5."""
+    """Cone with apex at y = 0.5 and a base of radius 0.5 at y = -0.5: ``sides`` triangles and the base.
+
+    Every side has its own apex point (``sides`` copies of ``(0, 0.5, 0)``): the true cone has
+    no normal at its apex, and one point shared by all the sides would give each side's apex
+    corner a crease average of its neighbours, tilted towards +y (Phong ``y`` 0.485-0.497 at
+    mid-height against the true 0.447). On its own, the apex corner takes its side's face
+    normal, the true normal of the side's middle ruling to ``(pi / sides)^2``.
+    """
     phi = np.arange(sides) * (2.0 * np.pi / sides)
     base = np.stack([0.5 * np.cos(phi), np.full(sides, -0.5), -0.5 * np.sin(phi)], axis=1)
-    points = np.vstack([base, [[0.0, 0.5, 0.0]]])
+    points = np.vstack([base, np.tile([0.0, 0.5, 0.0], (sides, 1))])
     s = np.arange(sides)
-    wall = _uniform_mesh(points, np.stack([s, (s + 1) % sides, np.full(sides, sides)], axis=1))
+    wall = _uniform_mesh(points, np.stack([s, (s + 1) % sides, sides + s], axis=1))
     return _concatenate(wall, _uniform_mesh(points, s[::-1][None, :]))
 
 
@@ -173,7 +180,7 @@ def _cylinder_counts(params: dict) -> tuple[int, int, int]:
 
 def _cone_counts(params: dict) -> tuple[int, int, int]:
     n = params["sides"]
-    return n + 1, n + 1, 4 * n  # n wall triangles and one n-gon base
+    return 2 * n, n + 1, 4 * n  # n base points and n apex copies; n wall triangles and one n-gon base
 
 
 def _cube_counts(params: dict) -> tuple[int, int, int]:
