@@ -14,9 +14,11 @@ for one *reference kind*:
     The shape the mesh approximates, analytic where Mitsuba has the shape
     (:func:`analytic_shapes`): ``sphere`` for a sphere placed by a similarity transform, an
     open ``cylinder`` with two ``disk`` caps for a cylinder whose radial scale is uniform, a
-    ``rectangle`` for a plane; else a very fine tessellation (:data:`FINE`) of the primitive
-    (the cone, a non-uniformly scaled sphere or cylinder), or the exact polygons with face
-    normals (the cube: Mitsuba's own ``cube`` is a triangle mesh too). Analytic shapes share no
+    ``rectangle`` for a plane (mirrored or not: placed so that their normals point out); else a
+    very fine tessellation (:data:`FINE`) of the primitive (the cone, a non-uniformly scaled
+    sphere or cylinder), or the exact polygons with face normals (the cube: Mitsuba's own
+    ``cube`` is a triangle mesh too); both of these come from ``prepare_scene``, which rewinds
+    the faces of a mirrored object so that they face out. Analytic shapes share no
     edges between facets, so no ray slips through (the fine 2048-side cylinder let rays
     exactly on an edge between two quads through). Measures tessellation plus technique: what
     a user sees. Objects read from mesh files have no known true surface.
@@ -310,6 +312,11 @@ def _placed(linear: np.ndarray, origin) -> np.ndarray:
     return m
 
 
+#: Local x -> -x: a point symmetry of every shape above (the rectangle [-1, 1]^2, the disk, the
+#: cylinder about z). Mitsuba orients these shapes by the handedness of their to_world, so a
+#: mirroring placement would turn them inside out; folding local x as well gives the same point
+#: set under a positive determinant, with normals outward (as ``prepare_scene`` rewinds faces).
+LOCAL_X_MIRROR = np.diag([-1.0, 1.0, 1.0, 1.0])
 CYLINDER_WALL = _placed(_Y_UP, (0.0, -0.5, 0.0))
 CYLINDER_TOP = _placed(_Y_UP, (0.0, 0.5, 0.0))
 CYLINDER_BOTTOM = _placed(_Y_DOWN, (0.0, -0.5, 0.0))
@@ -322,9 +329,12 @@ def analytic_shapes(kind: str, world_from_model: np.ndarray) -> dict[str, dict] 
     - ``sphere`` under a similarity (rotation, uniform scale, translation): ``sphere``;
     - ``cylinder`` whose radial scale is uniform and unsheared against its axis (what
       Mitsuba's ``cylinder`` can express; it rebuilds its transform from the polar
-      decomposition), with a positive determinant: an open ``cylinder`` for the wall and two
-      ``disk`` caps facing out;
+      decomposition): an open ``cylinder`` for the wall and two ``disk`` caps facing out;
     - ``plane``: a ``rectangle`` (any affine map: Mitsuba intersects it in object space).
+
+    A mirroring ``world_from_model`` (negative determinant) places the cylinder, disks and
+    rectangle through :data:`LOCAL_X_MIRROR`, so that their normals point out of the mirrored
+    object as the scanline renderer's do.
 
     Analytic shapes share no edges, so no ray can slip between two facets (the 2048-side fine
     cylinder let rays through on exact edge directions), and their normals are exact.
@@ -339,14 +349,20 @@ def analytic_shapes(kind: str, world_from_model: np.ndarray) -> dict[str, dict] 
     if kind == "sphere" and (scale := _similarity_scale(world_from_model)) is not None:
         centre = world_from_model[:3, 3]
         return {"": {"type": "sphere", "center": [float(v) for v in centre], "radius": 0.5 * scale}}
-    if kind == "cylinder" and _cylinder_compatible(world_from_model[:3, :3] @ _Y_UP):
+    det = np.linalg.det(world_from_model[:3, :3])
+    unmirror = LOCAL_X_MIRROR if det < 0.0 else np.eye(4)
+
+    def to_world(model_from_local: np.ndarray):
+        return m.ScalarTransform4f(world_from_model @ model_from_local @ unmirror)
+
+    if kind == "cylinder" and _cylinder_compatible(world_from_model[:3, :3] @ _Y_UP @ unmirror[:3, :3]):
         return {
-            "": {"type": "cylinder", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_WALL)},
-            "_top": {"type": "disk", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_TOP)},
-            "_bottom": {"type": "disk", "to_world": m.ScalarTransform4f(world_from_model @ CYLINDER_BOTTOM)},
+            "": {"type": "cylinder", "to_world": to_world(CYLINDER_WALL)},
+            "_top": {"type": "disk", "to_world": to_world(CYLINDER_TOP)},
+            "_bottom": {"type": "disk", "to_world": to_world(CYLINDER_BOTTOM)},
         }
-    if kind == "plane" and abs(np.linalg.det(world_from_model[:3, :3])) > 0.0:
-        return {"": {"type": "rectangle", "to_world": m.ScalarTransform4f(world_from_model @ PLANE)}}
+    if kind == "plane" and abs(det) > 0.0:
+        return {"": {"type": "rectangle", "to_world": to_world(PLANE)}}
     return None
 
 

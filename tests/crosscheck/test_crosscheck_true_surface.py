@@ -144,16 +144,20 @@ def _surface_samples(kind, rng):
     )
 
 
+@pytest.mark.parametrize("mirrored", [False, True], ids=["proper", "mirrored"])
 @pytest.mark.parametrize("kind", ["cylinder", "plane"])
-def test_analytic_shapes_are_placed_as_the_primitives_are_built(mitsuba, kind):
-    """Under a rotated, translated, scaled transform, a ray fired along the outward normal at a
-    point of the primitive's true surface hits that very point with that normal, and one at a
-    point just beyond the primitive's extent misses."""
+def test_analytic_shapes_are_placed_as_the_primitives_are_built(mitsuba, kind, mirrored):
+    """Under a rotated, translated, scaled transform, mirroring or not, a ray fired along the
+    outward normal at a point of the primitive's true surface hits that very point with that
+    normal, and one at a point just beyond the primitive's extent misses."""
     from crosscheck import to_mitsuba as tm
     from scanline.scene.model import world_from_model
 
-    scale = [1.5, 2.5, 1.5] if kind == "cylinder" else [1.5, 1.0, 3.0]
-    w = world_from_model(np.array(scale), np.array([20.0, -35.0, 10.0]), np.array([0.3, -0.2, 0.7]))
+    scale = np.array([1.5, 2.5, 1.5] if kind == "cylinder" else [1.5, 1.0, 3.0])
+    if mirrored:
+        scale[0] = -scale[0]
+    w = world_from_model(scale, np.array([20.0, -35.0, 10.0]), np.array([0.3, -0.2, 0.7]))
+    assert (np.linalg.det(w[:3, :3]) < 0) == mirrored
     shapes = tm.analytic_shapes(kind, w)
     assert shapes is not None
     scene = mitsuba.load_dict({"type": "scene", **{f"shape{k}": v for k, v in shapes.items()}})
@@ -180,3 +184,5 @@ def test_a_cylinder_scaled_unevenly_across_its_axis_keeps_the_fine_mesh(mitsuba)
 
     assert tm.analytic_shapes("cylinder", world_from_model(np.array([1.0, 1.0, 2.0]), np.zeros(3), np.zeros(3))) is None
     assert tm.analytic_shapes("cylinder", world_from_model(np.array([2.0, 1.0, 2.0]), np.zeros(3), np.zeros(3)))
+    # mirrored but round: still analytic (placed through a fold of its own symmetry)
+    assert tm.analytic_shapes("cylinder", world_from_model(np.array([-2.0, 1.0, 2.0]), np.zeros(3), np.zeros(3)))
