@@ -20,8 +20,11 @@ PARALLEL_MIN_ITEMS = 16384
 CHUNK = 4096
 
 
-def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
+def cull_faces(prepared: PreparedScene, view: View, *, two_sided: np.ndarray | None = None) -> np.ndarray:
     """Which side of every face is seen.
+
+    ``two_sided`` (O,) bool marks closed objects whose back faces are kept all the same, as
+    those of open objects are: transparent objects, whose far side shows through.
 
     Returns
     -------
@@ -30,9 +33,10 @@ def cull_faces(prepared: PreparedScene, view: View) -> np.ndarray:
         0 dropped.
     """
     side = np.empty(prepared.face_count, np.int8)
+    culled = prepared.object_closed if two_sided is None else prepared.object_closed & ~two_sided
     args = (
         prepared.n_face_world, prepared.p_centroid_world, prepared.face_object,
-        prepared.object_closed, view.eye_world, view.forward_world, view.perspective, side,
+        culled, view.eye_world, view.forward_world, view.perspective, side,
     )
     if prepared.face_count < PARALLEL_MIN_ITEMS:
         _cull_range(0, prepared.face_count, *args)

@@ -41,7 +41,11 @@ LIGHT_COLUMNS = 21
 # One row per object (LightTable.materials), float64, at these column offsets.
 M_KA, M_KD, M_KS = 0, 3, 6  # RGB, 3 numbers each
 M_N = 9  # highlight exponent
-MATERIAL_COLUMNS = 10
+M_KT_MIN, M_KT_MAX = 10, 13  # RGB: kt at the silhouette and facing the camera (both kt when linear)
+M_KT_POWER = 16  # Kay-Greenberg's exponent p
+M_TRANSPARENCY = 17  # OPAQUE, LINEAR or KAY_GREENBERG
+MATERIAL_COLUMNS = 18
+OPAQUE, LINEAR, KAY_GREENBERG = 0, 1, 2  # how a material passes light: not at all, kt, kt by slant
 
 
 class LightTable(NamedTuple):
@@ -70,8 +74,11 @@ class LightTable(NamedTuple):
     specular_phong: bool
 
 
-def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -> LightTable:
-    """Pack the scene's lights and materials, and decide which light reaches which object."""
+def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str, transparency: bool = True) -> LightTable:
+    """Pack the scene's lights and materials, and decide which light reaches which object.
+
+    ``transparency=False`` packs every material as opaque (``M_TRANSPARENCY`` = ``OPAQUE``).
+    """
     direct = [light for light in scene.lights if light.kind != "ambient"]
     codes = {"point": POINT, "directional": DIRECTIONAL, "spot": SPOT}
     rows = np.zeros((len(direct), LIGHT_COLUMNS))
@@ -106,6 +113,10 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str) -
         m = obj.material
         materials[o, M_KA : M_KA + 3], materials[o, M_KD : M_KD + 3] = m.ka, m.kd
         materials[o, M_KS : M_KS + 3], materials[o, M_N] = m.ks, m.n
+        materials[o, M_KT_MIN : M_KT_MIN + 3], materials[o, M_KT_MAX : M_KT_MAX + 3] = m.kt_range
+        materials[o, M_KT_POWER] = m.kt_power
+        if transparency and m.transparent:
+            materials[o, M_TRANSPARENCY] = KAY_GREENBERG if m.transparency == "kay-greenberg" else LINEAR
     return LightTable(
         rows=rows,
         materials=materials,

@@ -23,7 +23,7 @@ from .cull import cull_faces
 from .edges import EDGE_ATTR, EdgeTable, build_edge_table
 from .errors import InputError
 from .frame import AOV_NAMES, Frame
-from .illumination import LightTable, build_light_table
+from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, build_light_table
 from .prepare import SHADING_CODES, PreparedScene, prepare_scene
 from .scan import FrameBuffers, ScanParams, Surfaces, scan
 from .scene.limits import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
@@ -54,6 +54,8 @@ class RenderOptions:
     band_height : int or None
         Scanlines per band (from the image height alone when None, so that the thread count
         never changes a pixel).
+    transparency : {"on", "off"}
+        ``"off"`` renders transparent materials as opaque (for comparison and timing).
     """
 
     width_px: int | None = None
@@ -63,9 +65,18 @@ class RenderOptions:
     aovs: tuple[str, ...] = ()
     threads: int | None = None
     band_height: int | None = None
+    transparency: str = "on"
 
     def __post_init__(self) -> None:
         where = "<options>"
+        for name in ("width_px", "height_px", "threads", "band_height"):
+            value = getattr(self, name)  # bool is an int to Python, not to a user
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int | np.integer)):
+                raise InputError(where, name, f"expected an integer, got {value!r}")
+        if isinstance(self.aovs, str):  # "depth" or "depth,normal": one name, or a comma list
+            object.__setattr__(self, "aovs", tuple(a.strip() for a in self.aovs.split(",") if a.strip()))
+        elif not isinstance(self.aovs, tuple):
+            object.__setattr__(self, "aovs", tuple(self.aovs))
         for name in ("width_px", "height_px"):
             value = getattr(self, name)
             if value is not None and not (1 <= value <= MAX_SIDE_PX):
@@ -81,6 +92,8 @@ class RenderOptions:
             raise InputError(where, "threads", f"expected at least 1, got {self.threads}")
         if self.band_height is not None and self.band_height < 1:
             raise InputError(where, "band_height", f"expected at least 1, got {self.band_height}")
+        if self.transparency not in ("on", "off"):
+            raise InputError(where, "transparency", f"expected on or off, got {self.transparency!r}")
 
 
 @dataclass(frozen=True)
@@ -130,8 +143,11 @@ class RenderPlan:
     ----------
     kernel : str
         The scan kernel: ``"opaque"`` (a fragment buffer of one fragment per pixel with a
-        full coverage mask). Later kernels deepen the buffer (transparency), give fragments
-        subpixel masks (antialiasing) and shadow state (shadow volumes).
+        full coverage mask) or ``"layers"`` (the nearest opaque fragment and the transparent
+        layers in front of it, composited). Later kernels give fragments subpixel masks
+        (antialiasing) and shadow state (shadow volumes).
+    transparent_objects : tuple of int
+        The objects whose faces are transparent layers (empty in the opaque kernel).
     layout : AttributeLayout
         What each polygon vertex carries into the scan, interpolated in screen space.
     techniques : tuple of str
@@ -145,6 +161,7 @@ class RenderPlan:
     width_px: int
     height_px: int
     kernel: str
+    transparent_objects: tuple[int, ...]
     layout: AttributeLayout
     techniques: tuple[str, ...]
     lights_per_object: tuple[int, ...]
@@ -178,7 +195,11 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
     techniques = tuple(sorted({names[int(c)] for c in prepared.object_shading}, key=SHADING_TECHNIQUES.index))
     reasons = []
     columns: list[tuple[str, int]] = []
-    gouraud_normal = "gouraud" in techniques and "normal" in options.aovs
+    how = lights.materials[:, M_TRANSPARENCY]
+    layered = tuple(int(o) for o in np.flatnonzero(how != OPAQUE))
+    gouraud_code = SHADING_CODES["gouraud"]
+    slanted_gouraud = any(how[o] == KAY_GREENBERG and prepared.object_shading[o] == gouraud_code for o in layered)
+    gouraud_normal = "gouraud" in techniques and ("normal" in options.aovs or slanted_gouraud)
     if "gouraud" in techniques:
         columns.append(("rgb", 0))
         reasons.append("gouraud objects: the corner colours (rgb) are interpolated along edges and spans")
@@ -188,7 +209,8 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         if "phong" in techniques:
             reasons.append("phong objects: the corner normals are interpolated and the model runs per pixel")
         if gouraud_normal:
-            reasons.append("normal AOV with gouraud objects: their corner normals are interpolated too")
+            why = "normal AOV" if "normal" in options.aovs else "kay-greenberg transparency"
+            reasons.append(f"{why} with gouraud objects: their corner normals are interpolated too")
     if not columns:
         reasons.append("only flat objects: no attribute is interpolated along edges or spans")
     if "phong" not in techniques:
@@ -201,12 +223,17 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
             reasons.append(
                 f"object {scene.objects[o].name!r}: {direct - count} of {direct} lights cannot reach it (skipped)"
             )
-    see_through = [obj.name for obj in scene.objects if np.any(np.asarray(obj.material.kt) > 0)]
-    if see_through:
+    see_through = [obj.name for obj in scene.objects if obj.material.transparent]
+    if layered:
+        names_list = ", ".join(repr(scene.objects[o].name) for o in layered)
         reasons.append(
-            f"kt > 0 on {', '.join(repr(n) for n in see_through)}: transparency is not built yet, rendered opaque"
+            f"transparent objects {names_list}: layers kernel (per pixel the nearest opaque fragment and the "
+            "transparent layers in front of it, composited; back faces of these objects are layers, not culled)"
         )
-    reasons.append("opaque kernel: one fragment per pixel with a full coverage mask (no layers, no subpixels)")
+    else:
+        if see_through:
+            reasons.append(f"transparency off: {', '.join(repr(n) for n in see_through)} rendered opaque")
+        reasons.append("opaque kernel: one fragment per pixel with a full coverage mask (no layers, no subpixels)")
     threads = options.threads or nb.config.NUMBA_NUM_THREADS
     if options.threads is None and width * height < PARALLEL_MIN_PIXELS:
         threads = 1
@@ -216,7 +243,8 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
     return RenderPlan(
         width_px=width,
         height_px=height,
-        kernel="opaque",
+        kernel="layers" if layered else "opaque",
+        transparent_objects=layered,
         layout=AttributeLayout(tuple(columns), width=max((c + 3 for _, c in columns), default=0)),
         techniques=techniques,
         lights_per_object=per_object,
@@ -293,6 +321,13 @@ def _frame_buffers(out: Frame | None, plan: RenderPlan) -> FrameBuffers:
     return FrameBuffers(**{k: np.empty(shape, dtypes[k]) for k, shape in shapes.items()}, coverage=coverage)
 
 
+def _object_mask(prepared: PreparedScene, objects: tuple[int, ...]) -> np.ndarray:
+    """(O,) bool: True for the objects listed."""
+    mask = np.zeros(len(prepared.object_shading), bool)
+    mask[list(objects)] = True
+    return mask
+
+
 @dataclass(frozen=True)
 class Geometry:
     """What the stages before the scan produce (plain data, see :func:`build_geometry`)."""
@@ -325,13 +360,15 @@ def build_geometry(
     if prepared is None:
         prepared = prepare_scene(scene, shading=options.shading)
     clock.lap("prepare")
-    lights = build_light_table(scene, prepared, specular=options.specular or scene.specular)
+    lights = build_light_table(
+        scene, prepared, specular=options.specular or scene.specular, transparency=options.transparency == "on"
+    )
     plan = make_plan(scene, prepared, options, lights)
     view = make_view(scene.camera, width_px=plan.width_px, height_px=plan.height_px)
     clock.lap("plan")
 
     # cull: back faces of closed objects
-    face_side = cull_faces(prepared, view)
+    face_side = cull_faces(prepared, view, two_sided=_object_mask(prepared, plan.transparent_objects))
     clock.lap("cull")
 
     # shade what is evaluated before the scan: flat faces, Gouraud corners
@@ -397,11 +434,12 @@ def render(
     surfaces = Surfaces(
         poly_face=g.polygons.poly_face, face_object=prepared.face_object, face_side=g.face_side,
         n_face=prepared.n_face_world, face_rgb=g.face_rgb, object_shading=prepared.object_shading,
+        object_layered=_object_mask(prepared, plan.transparent_objects),
     )  # fmt: skip
     params = ScanParams(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
-        normal_column=plan.layout.edge_column("normal"),
-        fragments_per_pixel=1, samples_per_pixel=1, background=scene.camera.background_linear,
+        normal_column=plan.layout.edge_column("normal"), fragments_per_pixel=1,
+        layered=bool(plan.transparent_objects), samples_per_pixel=1, background=scene.camera.background_linear,
     )  # fmt: skip
     scan(g.edges, surfaces, g.lights, g.view.as_array(), params, buffers)
     clock.lap("scan")

@@ -55,7 +55,7 @@ from .camera import (
     V_WORLD_FROM_CAMERA,
 )
 from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
-from .illumination import illuminate
+from .illumination import KAY_GREENBERG, M_KT_MAX, M_KT_MIN, M_KT_POWER, M_TRANSPARENCY, illuminate, power
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
@@ -79,6 +79,9 @@ class Surfaces(NamedTuple):
         Flat colours, linear RGB (empty when no object is flat).
     object_shading : (O,) int64
         FLAT, GOURAUD or PHONG.
+    object_layered : (O,) bool
+        True where the object's faces are transparent layers (the ``"layers"`` kernel); all
+        False in the opaque kernel.
     """
 
     poly_face: np.ndarray
@@ -87,6 +90,7 @@ class Surfaces(NamedTuple):
     n_face: np.ndarray
     face_rgb: np.ndarray
     object_shading: np.ndarray
+    object_layered: np.ndarray
 
 
 class ScanParams(NamedTuple):
@@ -104,7 +108,9 @@ class ScanParams(NamedTuple):
         the normal AOV is asked for); -1 when not carried. (The Gouraud colour, when carried,
         is always at ``RGB_COLUMN``.)
     fragments_per_pixel : int
-        ``K``, the fragment buffer's depth: 1 for the opaque kernel.
+        ``K``, the depth of the fragment buffer's base (opaque) layer: 1.
+    layered : bool
+        Whether transparent layers are kept in front of the base (the ``"layers"`` kernel).
     samples_per_pixel : int
         Coverage samples per pixel: 1 (the pixel centre) keeps no masks, every fragment covers
         its whole pixel; up to 64 give each fragment a mask of that many bits.
@@ -117,6 +123,7 @@ class ScanParams(NamedTuple):
     n_polys: int
     normal_column: int
     fragments_per_pixel: int
+    layered: bool
     samples_per_pixel: int
     background: np.ndarray
 
@@ -160,35 +167,53 @@ class ActiveEdges(NamedTuple):
 
 
 class Spans(NamedTuple):
-    """The spans of one scanline: polygon, left and right edge rows, 1 / width (0 if empty)."""
+    """The spans of one scanline: polygon, left and right edge rows, 1 / width (0 if empty).
+
+    ``layer`` (S,) int64 and ``layer_key`` (S,) float64 are the layered kernel's scratch: the
+    transparent spans of the line and their depth keys at mid-span (zero-length otherwise).
+    """
 
     poly: np.ndarray
     left: np.ndarray
     right: np.ndarray
     inv_width: np.ndarray
+    layer: np.ndarray
+    layer_key: np.ndarray
 
 
 class Fragments(NamedTuple):
-    """The line's visibility record: up to ``K`` fragments per pixel.
+    """The line's visibility record: per pixel a base fragment and the layers in front of it.
 
     Attributes
     ----------
     depth : (K, W) float64
-        Depth key of each fragment (fragment ``k`` of pixel ``i`` at ``[k, i]``: with K = 1
-        the buffer is one contiguous line, as fast as a plain line buffer).
+        Depth key of the base (nearest opaque) fragment (fragment ``k`` of pixel ``i`` at
+        ``[k, i]``: with K = 1 the buffer is one contiguous line, as fast as a plain line
+        buffer).
     span : (K, W) int64
         The span (of :class:`Spans`) it comes from.
     mask : (K, W) or (0, W) uint64
         Subpixel coverage, one bit per sample; (0, W) with one sample per pixel: every
         fragment covers its whole pixel.
     count : (W,) int64
-        Fragments held per pixel (0: background).
+        Base fragments held per pixel (0: nothing opaque, the background is the base).
+    layer_head : (W,) or (0,) int64
+        The layered kernel: per pixel the nearest transparent layer in front of the base, an
+        index into the pool (-1: none); zero-length in the opaque kernel.
+    layer_depth, layer_span, layer_next : (P,) float64, int64, int64
+        The band's pool of layers: depth key, span, and the next layer behind (-1: the
+        last), so each pixel's layers form a list sorted nearest first. Grown when a line
+        needs more; zero-length in the opaque kernel.
     """
 
     depth: np.ndarray
     span: np.ndarray
     mask: np.ndarray
     count: np.ndarray
+    layer_head: np.ndarray
+    layer_depth: np.ndarray
+    layer_span: np.ndarray
+    layer_next: np.ndarray
 
 
 def scan(edges: EdgeTable, surfaces: Surfaces, lights, view: np.ndarray, params: ScanParams, out: FrameBuffers):
@@ -248,15 +273,18 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
     )  # fmt: skip
     span_cap = capacity // 2 + 1
+    layer_cap = span_cap if params.layered else 0
     spans = Spans(
         np.empty(span_cap, np.int64), np.empty((span_cap, n_columns)), np.empty((span_cap, n_columns)),
-        np.empty(span_cap),
+        np.empty(span_cap), np.empty(layer_cap, np.int64), np.empty(layer_cap),
     )  # fmt: skip
     k = params.fragments_per_pixel
     mask_rows = k if params.samples_per_pixel > 1 else 0
+    pool = 4 * width if params.layered else 0  # grown by the first line that needs more
     fragments = Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((mask_rows, width), np.uint64),
-        np.zeros(width, np.int64),
+        np.zeros(width, np.int64), np.full(width if params.layered else 0, -1, np.int64),
+        np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64),
     )  # fmt: skip
     n_active = 0
     for j in range(line_begin, line_end):
@@ -267,7 +295,14 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         else:
             sort_active(active, n_old, n_active)  # 2.
             n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
-            resolve_visibility(j, spans, n_spans, surfaces.poly_face, fragments, out.coverage)  # 4.
+            needed = resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4.
+            if needed < 0:  # the layer pool is too small for this line: grow it, resolve again
+                size = max(-needed, 2 * len(fragments.layer_depth))
+                fragments = Fragments(
+                    fragments.depth, fragments.span, fragments.mask, fragments.count, fragments.layer_head,
+                    np.empty(size), np.empty(size, np.int64), np.empty(size, np.int64),
+                )  # fmt: skip
+                resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)
             shade_line(j, spans, fragments, surfaces, lights, view, params, out)  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
 
@@ -378,19 +413,41 @@ def pair_spans(edge_poly, active, n_active, open_slot, spans):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def resolve_visibility(j, spans, n_spans, poly_face, fragments, out_coverage):
-    """Resolve line ``j``'s spans into the fragment buffer: the opaque buffer (K = 1).
+def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
+    """Resolve line ``j``'s spans into the fragment buffer.
 
-    Each pixel keeps the nearest fragment, covering the whole pixel (with masks, all bits
-    set); a depth within ``DEPTH_TIE`` of the held one goes to the lower face index. When
+    Each pixel keeps as its base the nearest opaque fragment, covering the whole pixel (with
+    masks, all bits set); a depth within ``DEPTH_TIE`` of the held one goes to the lower face
+    index. In the layered kernel the spans of transparent objects then become layers, each
+    pixel's list sorted nearest first and cut at its base: only what can be seen is kept. When
     ``out_coverage`` is not empty it counts, per pixel centre, the spans covering it at any
     depth.
+
+    Returns the number of pool entries used, or ``-N`` when the layer pool is smaller than the
+    ``N`` entries this line may need (nothing is written then: grow the pool and call again).
     """
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
     frag_depth, frag_span, frag_mask, frag_count = fragments.depth, fragments.span, fragments.mask, fragments.count
+    poly_face, face_object, object_layered = surfaces.poly_face, surfaces.face_object, surfaces.object_layered
     width = frag_count.shape[0]
     want_coverage = out_coverage.shape[0] > 0
     want_mask = frag_mask.shape[0] > 0  # (no masks: one sample per pixel, all covered)
+    layered = fragments.layer_head.shape[0] > 0
+    if layered:
+        # the transparent spans, and an upper bound of the pool entries they need
+        layer, layer_key = spans.layer, spans.layer_key
+        n_layers = 0
+        needed = 0
+        for s in range(n_spans):
+            if object_layered[face_object[poly_face[span_poly[s]]]]:
+                i0 = max(math.ceil(left[s, EDGE_X] - 0.5), 0)
+                i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
+                needed += max(i1 - i0, 0)
+                layer[n_layers] = s
+                layer_key[n_layers] = 0.5 * (left[s, EDGE_Z] + right[s, EDGE_Z])
+                n_layers += 1
+        if needed > fragments.layer_depth.shape[0]:
+            return -needed
     full = np.uint64(0xFFFFFFFFFFFFFFFF)
     frag_count[:] = 0
     for s in range(n_spans):
@@ -404,6 +461,8 @@ def resolve_visibility(j, spans, n_spans, poly_face, fragments, out_coverage):
         if want_coverage:
             for i in range(i0, i1):
                 out_coverage[j, i] += 1
+        if layered and object_layered[face_object[face]]:
+            i1 = i0  # a layer: placed once every base is known
         for i in range(i0, i1):
             z = zl + (i + 0.5 - xl) * dzdx
             nearer = frag_count[i] == 0
@@ -421,6 +480,66 @@ def resolve_visibility(j, spans, n_spans, poly_face, fragments, out_coverage):
         for i in range(width):
             if frag_count[i] > 0:
                 frag_mask[0, i] = full
+    if not layered:
+        return 0
+    return _place_layers(spans, n_layers, poly_face, fragments)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _place_layers(spans, n_layers, poly_face, fragments):
+    """The transparent spans into each pixel's layer list, in front of its base; returns the
+    pool entries used.
+
+    Spans go in from the farthest to the nearest (by their mid-span depth), so a layer usually
+    lands at the head of its pixel's list (nearest first) in one step: the cost grows with the
+    layers, not with their square, unless the layers cross each other in depth.
+    """
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
+    head, pool_depth, pool_span, pool_next = (
+        fragments.layer_head, fragments.layer_depth, fragments.layer_span, fragments.layer_next,
+    )  # fmt: skip
+    width = frag_count.shape[0]
+    head[:] = -1
+    used = 0
+    order = np.argsort(spans.layer_key[:n_layers], kind="mergesort")
+    for rank in range(n_layers - 1, -1, -1):  # farthest first
+        s = spans.layer[order[rank]]
+        xl, xr = left[s, EDGE_X], right[s, EDGE_X]
+        i0 = max(math.ceil(xl - 0.5), 0)
+        i1 = min(math.ceil(xr - 0.5), width)
+        zl = left[s, EDGE_Z]
+        dzdx = (right[s, EDGE_Z] - zl) * inv_width[s]
+        face = poly_face[span_poly[s]]
+        for i in range(i0, i1):
+            z = zl + (i + 0.5 - xl) * dzdx
+            visible = frag_count[i] == 0
+            if not visible:  # in front of the base, ties to the lower face (as between bases)
+                held = frag_depth[0, i]
+                tie = DEPTH_TIE * abs(held)
+                visible = z < held - tie or (z <= held + tie and face < poly_face[span_poly[frag_span[0, i]]])
+            if visible:
+                # walk past the layers nearer than this one (usually none)
+                before = -1
+                node = head[i]
+                walking = node >= 0
+                while walking:
+                    held = pool_depth[node]
+                    tie = DEPTH_TIE * abs(held)
+                    ahead = held < z - tie or (held <= z + tie and poly_face[span_poly[pool_span[node]]] < face)
+                    if ahead:
+                        before = node
+                        node = pool_next[node]
+                        walking = node >= 0
+                    else:
+                        walking = False
+                pool_depth[used], pool_span[used], pool_next[used] = z, s, node
+                if before < 0:
+                    head[i] = used
+                else:
+                    pool_next[before] = used
+                used += 1
+    return used
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -462,76 +581,125 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
     c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
     c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
 
+    layer_head, layer_depth = fragments.layer_head, fragments.layer_depth
+    layer_span, layer_next = fragments.layer_span, fragments.layer_next
+    layered = layer_head.shape[0] > 0
+
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
     for i in range(width):
-        if frag_count[i] > 0:
-            s = frag_span[0, i]
-            face = poly_face[span_poly[s]]
-            obj = face_object[face]
-            technique = object_shading[obj]
-            z_key = frag_depth[0, i]
-            depth = -1.0 / z_key if perspective else z_key
-            # where the pixel centre lies along its span: screen-space interpolation
-            t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
-            nx = ny = nz = 0.0
-            if technique == FLAT:
-                r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
-                side = face_side[face]
-                nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-            elif technique == GOURAUD:
-                q = RGB_COLUMN
-                r = left[s, q] + t * (right[s, q] - left[s, q])
-                g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                if normal_col >= 0:
+        layer = layer_head[i] if layered else -1
+        has_base = frag_count[i] > 0
+        if has_base or layer >= 0:
+            # the pixel's fragments nearest first, the layers then the base, composited front to
+            # back: I = sum_n T_n (1 - kt_n) R_n + T_base R_base, T_n the product of the kt in
+            # front of layer n (the thesis' back-to-front I_n = (1 - kt_n) R_n + kt_n I_(n-1)).
+            # Without layers this is the base alone: 0 + 1 * R, exactly R.
+            acc_r = acc_g = acc_b = 0.0
+            through_r = through_g = through_b = 1.0
+            nearest = True
+            more = True
+            while more:
+                is_layer = layer >= 0
+                if is_layer:
+                    s, z_key = layer_span[layer], layer_depth[layer]
+                else:
+                    s, z_key = frag_span[0, i], frag_depth[0, i]
+                face = poly_face[span_poly[s]]
+                obj = face_object[face]
+                technique = object_shading[obj]
+                depth = -1.0 / z_key if perspective else z_key
+                # where the pixel centre lies along its span: screen-space interpolation
+                t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
+                nx = ny = nz = 0.0
+                if technique == FLAT:
+                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                    side = face_side[face]
+                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+                elif technique == GOURAUD:
+                    q = RGB_COLUMN
+                    r = left[s, q] + t * (right[s, q] - left[s, q])
+                    g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if normal_col >= 0:
+                        q = normal_col
+                        nx = left[s, q] + t * (right[s, q] - left[s, q])
+                        ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                        nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                else:
                     q = normal_col
                     nx = left[s, q] + t * (right[s, q] - left[s, q])
                     ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
                     nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-            else:
-                q = normal_col
-                nx = left[s, q] + t * (right[s, q] - left[s, q])
-                ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                length2 = nx * nx + ny * ny + nz * nz
-                if length2 > 0.0:
-                    inv = 1.0 / math.sqrt(length2)
-                    nx, ny, nz = nx * inv, ny * inv, nz * inv
-                # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
-                rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
-                ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
-                if perspective:
-                    # world ray direction; the viewer lies straight back along it
-                    dx = w00 * rx + w01 * ry - w02
-                    dy = w10 * rx + w11 * ry - w12
-                    dz = w20 * rx + w21 * ry - w22
-                    px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
-                    inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
-                    vx, vy, vz = dx * inv, dy * inv, dz * inv
+                    length2 = nx * nx + ny * ny + nz * nz
+                    if length2 > 0.0:
+                        inv = 1.0 / math.sqrt(length2)
+                        nx, ny, nz = nx * inv, ny * inv, nz * inv
+                    # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
+                    rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
+                    ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
+                    if perspective:
+                        # world ray direction; the viewer lies straight back along it
+                        dx = w00 * rx + w01 * ry - w02
+                        dy = w10 * rx + w11 * ry - w12
+                        dz = w20 * rx + w21 * ry - w22
+                        px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
+                        inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
+                        vx, vy, vz = dx * inv, dy * inv, dz * inv
+                    else:
+                        px = w00 * rx + w01 * ry - w02 * depth + w03
+                        py = w10 * rx + w11 * ry - w12 * depth + w13
+                        pz = w20 * rx + w21 * ry - w22 * depth + w23
+                        vx, vy, vz = -fx, -fy, -fz
+                    r, g, b = illuminate(
+                        px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
+                        object_lights, light_index, specular_phong,
+                    )  # fmt: skip
+                if nearest:  # the AOVs are the nearest surface's
+                    nearest = False
+                    if want_depth:
+                        out_depth[j, i] = depth
+                    if want_ids:
+                        out_object[j, i] = obj
+                        out_face[j, i] = face
+                    if want_normal:
+                        # the shading normal in camera space
+                        vnx = c00 * nx + c01 * ny + c02 * nz
+                        vny = c10 * nx + c11 * ny + c12 * nz
+                        vnz = c20 * nx + c21 * ny + c22 * nz
+                        length2 = vnx * vnx + vny * vny + vnz * vnz
+                        inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
+                        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = (
+                            vnx * inv, vny * inv, vnz * inv,
+                        )  # fmt: skip
+                if is_layer:
+                    kr, kg, kb = materials[obj, M_KT_MAX], materials[obj, M_KT_MAX + 1], materials[obj, M_KT_MAX + 2]
+                    if materials[obj, M_TRANSPARENCY] == KAY_GREENBERG:
+                        # Kay-Greenberg: kt from the slant of the unit shading normal to the view axis
+                        length2 = nx * nx + ny * ny + nz * nz
+                        cos_view = abs(c20 * nx + c21 * ny + c22 * nz)
+                        cos_view = min(cos_view / math.sqrt(length2), 1.0) if length2 > 0.0 else 0.0
+                        slant = 1.0 - power(1.0 - cos_view, materials[obj, M_KT_POWER])
+                        m = M_KT_MIN
+                        k0, k1, k2 = materials[obj, m], materials[obj, m + 1], materials[obj, m + 2]
+                        kr, kg, kb = (kr - k0) * slant + k0, (kg - k1) * slant + k1, (kb - k2) * slant + k2
+                    acc_r += through_r * (1.0 - kr) * r
+                    acc_g += through_g * (1.0 - kg) * g
+                    acc_b += through_b * (1.0 - kb) * b
+                    through_r, through_g, through_b = through_r * kr, through_g * kg, through_b * kb
+                    layer = layer_next[layer]
+                    if layer < 0 and not has_base:
+                        # behind the last layer lies the background
+                        acc_r += through_r * bg_r
+                        acc_g += through_g * bg_g
+                        acc_b += through_b * bg_b
+                        more = False
                 else:
-                    px = w00 * rx + w01 * ry - w02 * depth + w03
-                    py = w10 * rx + w11 * ry - w12 * depth + w13
-                    pz = w20 * rx + w21 * ry - w22 * depth + w23
-                    vx, vy, vz = -fx, -fy, -fz
-                r, g, b = illuminate(
-                    px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
-                    object_lights, light_index, specular_phong,
-                )  # fmt: skip
-            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = r, g, b
-            if want_depth:
-                out_depth[j, i] = depth
-            if want_ids:
-                out_object[j, i] = obj
-                out_face[j, i] = face
-            if want_normal:
-                # the shading normal in camera space
-                vnx = c00 * nx + c01 * ny + c02 * nz
-                vny = c10 * nx + c11 * ny + c12 * nz
-                vnz = c20 * nx + c21 * ny + c22 * nz
-                length2 = vnx * vnx + vny * vny + vnz * vnz
-                inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
-                out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = vnx * inv, vny * inv, vnz * inv
+                    acc_r += through_r * r
+                    acc_g += through_g * g
+                    acc_b += through_b * b
+                    more = False
+            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = acc_r, acc_g, acc_b
         else:
             # nothing seen: background colour, depth 0, normal 0, ids -1
             out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = bg_r, bg_g, bg_b

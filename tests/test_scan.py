@@ -52,13 +52,28 @@ def _spans(rows_left, rows_right, polys) -> Spans:
     left, right = np.array(rows_left, float), np.array(rows_right, float)
     width = right[:, EDGE_X] - left[:, EDGE_X]
     inv = np.where(width > 0, 1.0 / np.where(width > 0, width, 1.0), 0.0)
-    return Spans(np.array(polys, np.int64), left, right, inv)
+    n = len(polys)
+    return Spans(np.array(polys, np.int64), left, right, inv, np.empty(n, np.int64), np.empty(n))
 
 
-def _fragments(width: int, k: int = 1, *, masks: bool = True) -> Fragments:
+def _fragments(width: int, k: int = 1, *, masks: bool = True, pool: int = 0) -> Fragments:
+    """A line's buffer; ``pool`` > 0 makes it the layered kernel's, with that many layers."""
     return Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((k if masks else 0, width), np.uint64),
-        np.zeros(width, np.int64),
+        np.zeros(width, np.int64), np.full(width if pool else 0, -1, np.int64),
+        np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64),
+    )  # fmt: skip
+
+
+def _faces(poly_face, layered=()) -> Surfaces:
+    """The surfaces resolve_visibility reads: polygon p is face poly_face[p] of object p."""
+    n = max(poly_face) + 1
+    object_layered = np.zeros(n, bool)
+    object_layered[list(layered)] = True
+    return Surfaces(
+        poly_face=np.array(poly_face), face_object=np.arange(n), face_side=np.ones(n, np.int8),
+        n_face=np.zeros((n, 3)), face_rgb=np.zeros((n, 3)), object_shading=np.zeros(n, np.int64),
+        object_layered=object_layered,
     )  # fmt: skip
 
 
@@ -86,10 +101,10 @@ def _parallel_view(width: int, height: int) -> np.ndarray:
     return view
 
 
-def _params(*, normal_column=-1, n_polys=4, n_threads=1, band_height=8, samples=1) -> ScanParams:
+def _params(*, normal_column=-1, n_polys=4, n_threads=1, band_height=8, samples=1, layered=False) -> ScanParams:
     return ScanParams(
-        band_height=band_height, n_threads=n_threads, n_polys=n_polys,
-        normal_column=normal_column, fragments_per_pixel=1, samples_per_pixel=samples, background=BACKGROUND,
+        band_height=band_height, n_threads=n_threads, n_polys=n_polys, normal_column=normal_column,
+        fragments_per_pixel=1, layered=layered, samples_per_pixel=samples, background=BACKGROUND,
     )  # fmt: skip
 
 
@@ -185,7 +200,9 @@ def test_pair_spans_pairs_crossings_even_odd_per_polygon():
     for a, (e, x) in enumerate(order):
         active.edge[a] = e
         active.row[a] = [x, 10.0 * x, x * x]
-    spans = Spans(np.empty(4, np.int64), np.empty((4, 3)), np.empty((4, 3)), np.empty(4))
+    spans = Spans(
+        np.empty(4, np.int64), np.empty((4, 3)), np.empty((4, 3)), np.empty(4), np.empty(0, np.int64), np.empty(0)
+    )
     open_slot = np.full(2, -1, np.int64)
     n = pair_spans(edge_poly, active, 6, open_slot, spans)
     assert n == 3
@@ -206,7 +223,7 @@ def test_resolve_keeps_the_nearest_fragment_and_applies_the_fill_rule():
     spans = _spans([[1.0, 5.0], [3.5, 2.0]], [[6.0, 5.0], [9.0, 2.0]], [0, 1])
     fragments = _fragments(width)
     coverage = np.zeros((1, width), np.int32)
-    resolve_visibility(0, spans, 2, np.array([0, 1]), fragments, coverage)
+    resolve_visibility(0, spans, 2, _faces([0, 1]), fragments, coverage)
     # pixel i is covered when x_l <= i + 0.5 < x_r
     np.testing.assert_array_equal(fragments.count, [0, 1, 1, 1, 1, 1, 1, 1, 1, 0])
     np.testing.assert_array_equal(fragments.span[0, 1:9], [0, 0, 1, 1, 1, 1, 1, 1])
@@ -221,7 +238,7 @@ def test_resolve_breaks_depth_ties_toward_the_lower_face_whatever_the_span_order
         z = 4.0
         spans = _spans([[0.0, z], [0.0, z * (1 + 1e-12)]], [[6.0, z], [6.0, z * (1 + 1e-12)]], polys)
         fragments = _fragments(width)
-        resolve_visibility(0, spans, 2, np.array(faces), fragments, np.zeros((0, 0), np.int32))
+        resolve_visibility(0, spans, 2, _faces(faces), fragments, np.zeros((0, 0), np.int32))
         winner = int(np.flatnonzero(np.array(polys) == 0)[0])  # the span of polygon 0 (face 3)
         np.testing.assert_array_equal(fragments.span[0], np.full(width, winner))
 
@@ -229,9 +246,9 @@ def test_resolve_breaks_depth_ties_toward_the_lower_face_whatever_the_span_order
 def test_resolve_empties_the_buffer_of_the_previous_line():
     fragments = _fragments(4, masks=False)  # the opaque kernel's buffer: no masks
     spans = _spans([[0.0, 1.0]], [[4.0, 1.0]], [0])
-    resolve_visibility(0, spans, 1, np.array([0]), fragments, np.zeros((0, 0), np.int32))
+    resolve_visibility(0, spans, 1, _faces([0]), fragments, np.zeros((0, 0), np.int32))
     assert fragments.count.tolist() == [1, 1, 1, 1]
-    resolve_visibility(1, spans, 0, np.array([0]), fragments, np.zeros((0, 0), np.int32))
+    resolve_visibility(1, spans, 0, _faces([0]), fragments, np.zeros((0, 0), np.int32))
     assert fragments.count.tolist() == [0, 0, 0, 0]
 
 
@@ -244,7 +261,7 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
     surfaces = Surfaces(
         poly_face=np.array([0, 1]), face_object=np.array([0, 1]), face_side=np.array([1, -1], np.int8),
         n_face=np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]), face_rgb=np.array([[0.25, 0.5, 0.75], [0, 0, 0]]),
-        object_shading=np.array([FLAT, GOURAUD]),
+        object_shading=np.array([FLAT, GOURAUD]), object_layered=np.zeros(2, bool),
     )  # fmt: skip
     rgb, normal = RGB_COLUMN, EDGE_ATTR + 3  # the normal may sit anywhere: read from params
     left = np.zeros((2, EDGE_ATTR + 6))
@@ -253,7 +270,7 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
     left[1, rgb : rgb + 3], right[1, rgb : rgb + 3] = [0.0, 1.0, 0.5], [1.0, 0.0, 0.5]
     left[1, normal : normal + 3], right[1, normal : normal + 3] = [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]
     left[0, [EDGE_X, EDGE_Z]], right[0, [EDGE_X, EDGE_Z]] = [0.0, 0.25], [3.0, 0.25]
-    spans = Spans(np.array([0, 1]), left, right, np.array([1 / 3.0, 1 / 4.0]))
+    spans = Spans(np.array([0, 1]), left, right, np.array([1 / 3.0, 1 / 4.0]), np.empty(0, np.int64), np.empty(0))
     fragments = _fragments(width)
     fragments.count[:] = [1, 1, 1, 0, 1, 1, 1, 1]
     fragments.span[0] = [0, 0, 0, 0, 1, 1, 1, 1]
@@ -294,6 +311,7 @@ def _one_flat_face(rgb) -> Surfaces:
     return Surfaces(
         poly_face=np.array([0]), face_object=np.array([0]), face_side=np.array([1], np.int8),
         n_face=np.array([[0.0, 0.0, 1.0]]), face_rgb=np.array([rgb], float), object_shading=np.array([FLAT]),
+        object_layered=np.zeros(1, bool),
     )  # fmt: skip
 
 

@@ -194,7 +194,7 @@ def test_thesis_primitive_counts():
     assert sphere(38, 20).face_count == 760  # scene 1 of the thesis
     assert (cylinder(20).face_count, len(cylinder(20).points)) == (22, 40)  # scenes 2-5
     assert (cube().face_count, len(cube().points)) == (6, 8)
-    assert (cone(20).face_count, len(cone(20).points)) == (21, 21)
+    assert (cone(20).face_count, len(cone(20).points)) == (21, 40)  # an apex point per side
     assert (plane(4).face_count, len(plane(4).points)) == (16, 25)
 
 
@@ -319,7 +319,7 @@ MISTAKES = [
     # (what it is, old text, new text, key path, part of the message)
     ("unknown top-level key", "[camera]", "colour = 1\n[camera]", "colour", "unknown key (expected one of: camera, materials, objects, lights, render)"),
     ("unknown camera key", "width = 64", "widht = 64", "camera.widht", "unknown key (expected one of: eye, look_at,"),
-    ("unknown material key", KD, "kd = 0.5, kx = 1", "objects[2].material.kx", "unknown key (expected one of: ka, kd, ks, n, kt)"),
+    ("unknown material key", KD, "kd = 0.5, kx = 1", "objects[2].material.kx", "unknown key (expected one of: ka, kd, ks, n, kt, transparency, kt_min, kt_max, kt_power)"),
     ("unknown light key", AMBIENT, AMBIENT + "\nposition = [0, 0, 0]", "lights[0].position", "unknown key (expected one of: type, intensity)"),
     ("unknown flap axis", "flaps = { x = [-1, 1] }", "flaps = { w = [-1, 1] }", "lights[3].flaps.w", "unknown key (expected one of: x, y, z)"),
     ("unknown rotate axis", "rotate = {y = 30, x = 10}", "rotate = {y = 30, w = 10}", "objects[1].rotate.w", 'unknown key (expected one of "x", "y" or "z")'),

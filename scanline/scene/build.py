@@ -60,9 +60,10 @@ def _camera(spec: CameraSpec) -> Camera:
 
 
 def _material(spec: MaterialSpec, name: str = "") -> Material:
+    optional = {key: _rgb(getattr(spec, key)) for key in ("kt_min", "kt_max") if getattr(spec, key) is not None}
     return Material(
         ka=_rgb(spec.ka), kd=_rgb(spec.kd), ks=_rgb(spec.ks), n=float(spec.n), kt=_rgb(spec.kt),
-        name=name,
+        name=name, transparency=spec.transparency, kt_power=float(spec.kt_power or 2.0), **optional,
     )  # fmt: skip
 
 

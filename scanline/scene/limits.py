@@ -25,6 +25,7 @@ MAX_STRING = 4096
 
 SHADING_TECHNIQUES = ("flat", "gouraud", "phong")
 SPECULAR_MODELS = ("blinn", "phong")
+TRANSPARENCY_MODELS = ("linear", "kay-greenberg")  # a material's kt: constant, or by the normal's slant
 PRIMITIVE_KINDS = tuple(PRIMITIVES)  # the registry's order: sphere, cylinder, cone, cube, plane
 LIGHT_KINDS = ("ambient", "point", "directional", "spot")
 PROJECTIONS = ("perspective", "parallel")

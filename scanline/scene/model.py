@@ -55,7 +55,13 @@ class Camera:
 
 @dataclass(frozen=True)
 class Material:
-    """Surface coefficients, each (3,) float64 linear RGB, and the highlight exponent ``n``."""
+    """Surface coefficients, each (3,) float64 linear RGB, and the highlight exponent ``n``.
+
+    ``kt`` is the transmittance (the fraction of what lies behind that passes). With
+    ``transparency = "kay-greenberg"`` it varies with the slant of the shading normal, from
+    ``kt_min`` at the silhouette to ``kt_max`` facing the camera, with exponent ``kt_power``;
+    with ``"linear"`` it is ``kt`` everywhere (``kt_min = kt_max = kt``).
+    """
 
     ka: np.ndarray
     kd: np.ndarray
@@ -63,6 +69,26 @@ class Material:
     n: float
     kt: np.ndarray
     name: str = ""
+    transparency: str = "linear"
+    kt_min: np.ndarray | None = None
+    kt_max: np.ndarray | None = None
+    kt_power: float = 2.0
+
+    @property
+    def transparent(self) -> bool:
+        """Whether any light passes through anywhere on the surface."""
+        if self.transparency == "kay-greenberg":
+            return bool(np.any(self.kt_range[1] > 0.0))
+        return bool(np.any(self.kt > 0.0))
+
+    @property
+    def kt_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(kt_min, kt_max)``, each (3,) float64: the extremes of kt on the surface."""
+        if self.transparency != "kay-greenberg":
+            return self.kt, self.kt
+        lo = self.kt_min if self.kt_min is not None else np.zeros(3)
+        hi = self.kt_max if self.kt_max is not None else self.kt
+        return lo, hi
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from .limits import (
     PROJECTIONS,
     SHADING_TECHNIQUES,
     SPECULAR_MODELS,
+    TRANSPARENCY_MODELS,
     check_image_size,
 )
 from .messages import KeyedError, show, show_number
@@ -100,6 +101,29 @@ class MaterialSpec(_Strict):
     ks: Rgb = Field(0.0, description="Specular reflectance, linear RGB.")
     n: Real(0.0, 1e6) = Field(10.0, description="Highlight exponent.")
     kt: Transmittance = Field(0.0, description="Transmittance: the fraction passed from behind.")
+    transparency: Literal[TRANSPARENCY_MODELS] = Field(
+        "linear",
+        description='"linear": kt is constant; "kay-greenberg": kt = (kt_max - kt_min) * (1 - (1 - |Nz|)^kt_power)'
+        " + kt_min, Nz the camera-space z of the unit shading normal (Kay and Greenberg 1979).",
+    )
+    kt_min: Transmittance | None = Field(None, description="Kay-Greenberg: kt at the rim (default 0).")
+    kt_max: Transmittance | None = Field(None, description="Kay-Greenberg: kt facing the eye (default kt).")
+    kt_power: Real(0.0, 1e6, lo_open=True) | None = Field(None, description="Kay-Greenberg: exponent p (default 2).")
+
+    @model_validator(mode="after")
+    def _check(self) -> MaterialSpec:
+        if self.transparency != "kay-greenberg":
+            for key in ("kt_min", "kt_max", "kt_power"):
+                if getattr(self, key) is not None:
+                    raise KeyedError((key,), 'only read with transparency = "kay-greenberg"')
+            return self
+        lo = np.broadcast_to(np.asarray(self.kt_min if self.kt_min is not None else 0.0, float), 3)
+        hi = np.broadcast_to(np.asarray(self.kt_max if self.kt_max is not None else self.kt, float), 3)
+        if np.any(lo > hi):
+            key = "kt_min" if self.kt_min is not None else "kt_max"
+            got = f"kt_min {show(lo.tolist())} and kt_max {show(hi.tolist())}"
+            raise KeyedError((key,), f"expected kt_min <= kt_max, got {got}")
+        return self
 
 
 MaterialRef = Either(

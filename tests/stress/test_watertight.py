@@ -11,10 +11,12 @@ CONVENTIONS.md (a sample on a left or top edge is inside), face by face; a valid
 sums to exactly 1 inside and 0 outside. The renderer's ``coverage`` AOV (spans covering each
 pixel centre, at any depth) must equal it everywhere: a crack shows as 0, a double hit as 2.
 
-Render modes: the suite is parametrised over :data:`RENDER_MODES`. Only the current opaque,
-one-sample-per-pixel kernel exists; when antialiasing (per-subsample coverage) and transparency
-(a double hit would show as a seam in the layer list) arrive, each adds an entry there with
-its own way to read the coverage of a sample, and every strategy runs through it unchanged.
+Render modes: the suite is parametrised over :data:`RENDER_MODES`. The opaque kernel reads the
+coverage AOV (spans per pixel centre); the layers kernel renders the mesh transparent
+(``kt = 1/2``, colour 1, on a black background) and reads the coverage back from the image, so
+a pixel the layer list holds twice (a seam: ``0.75`` instead of ``0.5``) or never counts as
+such. When antialiasing arrives it adds an entry with its own way to read a sample's coverage,
+and every strategy runs through it unchanged.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ height = {SIZE}
 RENDER_MODES = [
     pytest.param({"band_height": 5, "threads": 2}, id="opaque-1x1-bands5"),
     pytest.param({"threads": 1}, id="opaque-1x1-default-bands"),
+    pytest.param({"band_height": 5, "threads": 2, "layers": True}, id="layers-1x1-bands5"),
 ]
 
 
@@ -235,7 +238,14 @@ MESHES = {"fan": triangle_fan(), "grid": quad_grid(), "triangulation": triangula
 
 
 def render_coverage(points, faces, options):
-    """Render the mesh (flat, open, z varying per vertex) and return its coverage AOV."""
+    """Render the mesh (flat, open, z varying per vertex) and return its per-pixel coverage.
+
+    ``options["layers"]``: render it transparent and count the layers from the image instead
+    of the coverage AOV (see the module docstring).
+    """
+    options = dict(options)
+    layers = options.pop("layers", False)
+    material = '\nmaterial = { ka = 1.0, kd = 0.0, ks = 0.0, kt = 0.5 }\n[[lights]]\ntype = "ambient"\n' if layers else ""
     half = SIZE // 2
     world = [(float(x) - half, half - float(y), 0.125 * (k % 5)) for k, (x, y) in enumerate(points)]
     text = (
@@ -245,6 +255,7 @@ def render_coverage(points, faces, options):
         + "]\nfaces = ["
         + ", ".join("[" + ", ".join(map(str, f)) + "]" for f in faces)
         + ']\ntype = "open"\nshading = "flat"\n'
+        + material
     )
     # the mapping must be exact, or the comparison would test rounding, not the fill rule
     for (x, y), (wx, wy, _) in zip(points, world, strict=True):
@@ -252,7 +263,12 @@ def render_coverage(points, faces, options):
     scene = scanline.parse_scene(text)
     frame = scanline.render(scene, scanline.RenderOptions(aovs=("coverage",), **options))
     assert_finite(frame)
-    return frame.aovs["coverage"]
+    if not layers:
+        return frame.aovs["coverage"]
+    assert frame.plan.kernel == "layers"
+    # n layers of kt = 1/2 over black: 1 - 2^-n (exact in float32 for the few n that occur)
+    left = 1.0 - frame.rgb[..., 0].astype(np.float64)
+    return np.rint(-np.log2(np.maximum(left, 2.0**-30))).astype(np.int64)
 
 
 @pytest.mark.parametrize("options", RENDER_MODES)
