@@ -1,34 +1,32 @@
 """The ``scanline`` command: render a scene file, or describe what a render would do.
 
-    scanline render SCENE -o OUT.png|OUT.exr [--width W] [--height H] [--shading S]
-                    [--specular M] [--aov depth,normal,object,face] [--threads N] [--explain]
+    scanline render SCENE -o OUT.png|OUT.exr [--mkdir] [--width W] [--height H] [--shading S]
+                    [--specular M] [--aov depth,normal,object,face,coverage] [--threads N] [--explain]
     scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...]
 
-Bad input (a scene file, a mesh file or an option) ends with one line on stderr naming the
-file, the key and what was expected, exit status 2, and nothing written.
+Bad input (a scene file, a mesh file, an option, an output folder that does not exist) ends
+with one line on stderr, ``scanline: error: FILE: KEY: what was expected``, exit status 2, and
+nothing written; the other exits are in :mod:`scanline.commands`. Warnings about a legal scene
+(:func:`scanline.scene_warnings.scene_warnings`) are printed once each on stderr as
+``scanline: warning: ...``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
+from .commands import OneLineParser, output_folder, print_warnings, run_command
 from .errors import InputError
+from .frame import AOV_NAMES
 
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage mistake is one line on stderr and exit status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(2)
+PROG = "scanline"
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="scanline", description="Scanline Z-buffer renderer (Scanline-ProSIm)")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog=PROG, description="Scanline Z-buffer renderer (Scanline-ProSIm)")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     def common(sub: argparse.ArgumentParser) -> None:
         sub.add_argument("scene", type=Path, help="scene file (TOML, see docs/scene-format.md)")
@@ -36,14 +34,15 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--height", type=int, help="image height in pixels (default: the scene's)")
         sub.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="shade every object so")
         sub.add_argument("--specular", choices=("blinn", "phong"), help="specular model")
-        sub.add_argument("--aov", default="", help="comma-separated: depth,normal,object,face")
+        sub.add_argument("--aov", default="", help=f"comma-separated, EXR only: {','.join(AOV_NAMES)}")
         sub.add_argument("--threads", type=int, help="threads for the kernels (default: all cores)")
 
     render = commands.add_parser("render", help="render a scene to an EXR or PNG file")
     common(render)
     render.add_argument("-o", "--output", type=Path, required=True, help="output .exr or .png")
+    render.add_argument("--mkdir", action="store_true", help="create the output's folder if it does not exist")
     render.add_argument("--explain", action="store_true", help="print the render plan and why")
-    render.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    render.add_argument("-q", "--quiet", action="store_true", help="print nothing on success (warnings still)")
     info = commands.add_parser("info", help="objects, faces, edges, lights, and the render plan")
     common(info)
     return parser
@@ -52,61 +51,75 @@ def _parser() -> argparse.ArgumentParser:
 def _options(args):
     from .pipeline import RenderOptions
 
-    aovs = tuple(a.strip() for a in args.aov.split(",") if a.strip())
     try:
         return RenderOptions(
             width_px=args.width, height_px=args.height, shading=args.shading,
-            specular=args.specular, aovs=aovs, threads=args.threads,
+            specular=args.specular, aovs=args.aov, threads=args.threads,
         )  # fmt: skip
     except InputError as error:
         raise InputError("<command line>", "--" + error.key.replace("_px", ""), error.expected) from None
 
 
+def _load(args):
+    """The scene, its warnings printed; a notice first when the kernels are about to be compiled."""
+    from .scene import load_scene
+    from .scene_warnings import scene_warnings
+    from .startup import FIRST_COMPILE_S, kernel_cache_empty
+
+    scene = load_scene(args.scene)
+    print_warnings(PROG, scene_warnings(scene))
+    if kernel_cache_empty():
+        sys.stderr.write(
+            f"{PROG}: compiling the renderer's kernels into Numba's cache: this first run takes about "
+            f"{FIRST_COMPILE_S} s, later runs load them in under a second\n"
+        )
+        sys.stderr.flush()
+    return scene
+
+
 def _render(args) -> None:
     from .image_io import check_output_path, write_image
     from .pipeline import render
-    from .scene import load_scene
+    from .startup import kernel_time, now_ms, process_age_ms
 
     options = _options(args)
     output = check_output_path(args.output)
+    output_folder(output.parent, mkdir=args.mkdir, key="--output")
     if output.suffix.lower() == ".png" and options.aovs:
         raise InputError("<command line>", "--aov", "AOVs need an .exr output (PNG holds RGB only)")
-    scene = load_scene(args.scene)
-    frame = render(scene, options)
+    scene = _load(args)
+    before_render_ms = process_age_ms()
+    with kernel_time() as kernels_ms:
+        frame = render(scene, options)
+    start = now_ms()
     write_image(output, frame)
+    write_ms = now_ms() - start
     if args.explain:
         print(frame.plan.explain())
     if not args.quiet:
-        print(f"{output}: {frame.width_px} x {frame.height_px}, {frame.timings_ms['total']:.1f} ms")
+        render_ms = max(frame.timings_ms["total"] - kernels_ms[0], 0.0)
+        startup = f"kernels loaded in {kernels_ms[0]:.0f} ms"
+        if before_render_ms is not None:
+            total = before_render_ms + kernels_ms[0]
+            startup = f"start-up {total:.0f} ms: imports and scene {before_render_ms:.0f} ms, {startup}"
+        print(
+            f"{output}: {frame.width_px} x {frame.height_px}, render {render_ms:.1f} ms, written in {write_ms:.0f} ms "
+            f"({startup})"
+        )
 
 
 def _info(args) -> None:
     from .pipeline import describe
-    from .scene import load_scene
 
-    scene = load_scene(args.scene)
-    print(describe(scene, _options(args)))
+    options = _options(args)
+    scene = _load(args)
+    print(describe(scene, options))
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``scanline`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
-    try:
-        {"render": _render, "info": _info}[args.command](args)
-    except InputError as error:
-        sys.stderr.write(f"scanline: error: {error}\n")
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("scanline: interrupted, nothing written\n")
-        return 130
-    except MemoryError:
-        sys.stderr.write("scanline: error: out of memory (try a smaller resolution)\n")
-        return 2
-    except Exception as error:  # a bug: one line, unless asked for the traceback
-        if os.environ.get("SCANLINE_DEBUG"):
-            raise
-        sys.stderr.write(f"scanline: internal error: {type(error).__name__}: {error}\n")
-        return 1
-    return 0
+    return run_command(PROG, lambda: {"render": _render, "info": _info}[args.command](args))
 
 
 if __name__ == "__main__":

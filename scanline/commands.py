@@ -29,12 +29,17 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Iterable
+from pathlib import Path
 
 from .errors import InputError, one_line
 
-__all__ = ["EXIT_BROKEN_PIPE", "OneLineParser", "os_error_line", "print_warnings", "run_command"]
+__all__ = [
+    "EXIT_BROKEN_PIPE", "MISSING_FOLDER", "OneLineParser", "os_error_line", "output_folder", "print_warnings",
+    "run_command",
+]  # fmt: skip
 
 EXIT_BROKEN_PIPE = 128 + 13  # 128 + SIGPIPE, as a shell reports a tool killed by a closed pipe
+MISSING_FOLDER = "expected an existing folder (create it, or pass --mkdir)"
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -43,6 +48,26 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
         raise SystemExit(2)
+
+
+def output_folder(folder: str | Path, *, mkdir: bool, key: str = "--output") -> Path:
+    """The folder an output goes into: it must exist, unless ``mkdir`` (then it is created later).
+
+    The rule of both commands (README, "Output folders"): a missing output folder is refused
+    with ``FOLDER: KEY: expected an existing folder (create it, or pass --mkdir)``, so that a
+    typo never creates a tree of folders; ``--mkdir`` creates it (with its parents).
+
+    Raises
+    ------
+    InputError
+        The folder does not exist and ``mkdir`` is false, or it is not a folder.
+    """
+    folder = Path(folder) if str(folder) else Path(".")
+    if folder.is_dir():
+        return folder
+    if folder.exists() or not mkdir:
+        raise InputError(folder, key, MISSING_FOLDER if not folder.exists() else "expected a folder, got a file")
+    return folder
 
 
 def os_error_line(error: OSError) -> str:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import scanline
 from tests.conftest import ROOT
@@ -98,3 +101,87 @@ def test_render_into_a_reused_frame_equals_a_fresh_render():
     np.testing.assert_array_equal(again.rgb, first.rgb)
     for name in options.aovs:
         np.testing.assert_array_equal(again.aovs[name], first.aovs[name])
+
+
+# --- issue 16: exits, output folders, printed times, warnings ---------------------------------
+
+CAMERA_ONLY = "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\nwidth = 24\nheight = 16\n"
+NO_LIGHT = CAMERA_ONLY + '[[objects]]\nprimitive = "cube"\n'
+
+
+def test_face_aov_of_a_scene_without_faces_is_minus_one(tmp_path):
+    (tmp_path / "camera.toml").write_text(CAMERA_ONLY)
+    result = run("render", tmp_path / "camera.toml", "-o", tmp_path / "a.exr", "--aov", "face,object")
+    assert result.returncode == 0, result.stderr
+    image, names = scanline.read_image(tmp_path / "a.exr")
+    assert sorted(names[3:]) == ["face.id", "object.id"] and np.all(image[..., 3:] == -1)
+
+
+@pytest.mark.parametrize("arguments", [["info", SPHERES], ["render", SPHERES, "-o", "{out}", "--explain"]])
+def test_a_closed_stdout_pipe_exits_quietly_with_141(tmp_path, arguments):
+    # as `scanline info SCENE | true`: the reader is gone before anything is written
+    arguments = [str(a).replace("{out}", str(tmp_path / "a.png")) for a in arguments]
+    child = subprocess.Popen(
+        [sys.executable, "-m", "scanline", *arguments, "--width", "32", "--height", "32"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    child.stdout.close()
+    with child.stderr:
+        stderr = child.stderr.read().decode()
+    assert child.wait(timeout=300) == 141, stderr  # 128 + SIGPIPE, as the shell reports `yes | true`
+    assert stderr == ""
+
+
+def test_a_missing_output_folder_is_refused_and_mkdir_creates_it(tmp_path):
+    out = tmp_path / "no" / "dir" / "x.png"
+    result = run("render", SPHERES, "-o", out, "--width", 16, "--height", 16)
+    assert result.returncode == 2
+    message = f"{out.parent}: --output: expected an existing folder (create it, or pass --mkdir)"
+    assert result.stderr == f"scanline: error: {message}\n"
+    assert not (tmp_path / "no").exists()
+    result = run("render", SPHERES, "-o", out, "--width", 16, "--height", 16, "--mkdir")
+    assert result.returncode == 0, result.stderr
+    assert out.is_file()
+
+
+def test_render_prints_its_own_time_and_the_start_up_apart(tmp_path):
+    result = run("render", SPHERES, "-o", tmp_path / "a.png", "--width", 40, "--height", 40)
+    assert result.returncode == 0, result.stderr
+    line = result.stdout.strip()
+    assert re.fullmatch(
+        rf"{re.escape(str(tmp_path / 'a.png'))}: 40 x 40, render [\d.]+ ms, written in \d+ ms "
+        r"\(start-up \d+ ms: imports and scene \d+ ms, kernels loaded in \d+ ms\)",
+        line,
+    ), line
+    assert "compiling" not in result.stderr  # a warm cache says nothing
+
+
+def test_an_empty_kernel_cache_is_detected(tmp_path):
+    code = "from scanline.startup import kernel_cache_empty; print(kernel_cache_empty())"
+    for cache, expected in ((None, "False"), (tmp_path, "True")):
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+        env.update({"NUMBA_CACHE_DIR": str(cache)} if cache else {})
+        result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
+        assert result.stdout.strip() == expected, result.stderr
+
+
+def test_the_compile_notice_is_printed_once_when_the_cache_is_empty(tmp_path, capsys, monkeypatch):
+    from scanline import cli, startup
+
+    monkeypatch.setattr(startup, "kernel_cache_empty", lambda: True)
+    assert cli.main(["info", str(SPHERES)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("scanline: compiling the renderer's kernels") == 1 and "about 40 s" in err
+
+
+def test_a_scene_without_direct_light_warns_once(tmp_path):
+    (tmp_path / "dark.toml").write_text(NO_LIGHT)
+    for arguments in (["info", tmp_path / "dark.toml"], ["render", tmp_path / "dark.toml", "-o", tmp_path / "a.png"]):
+        result = run(*arguments)
+        assert result.returncode == 0, result.stderr
+        assert result.stderr == "scanline: warning: no direct light: only ambient light reaches the objects\n"
+
+
+def test_aov_help_lists_every_aov():
+    result = run("render", "--help")
+    assert "depth,normal,object,face,coverage" in result.stdout

@@ -61,7 +61,7 @@ def _run_and_kill(output: Path, sig: int, trigger: str):
     """Start a render, send ``sig`` when ``trigger`` fires; return (status, fired)."""
     command = [
         sys.executable, "-m", "scanline", "render", str(SCENE), "-o", str(output),
-        "--width", str(WIDTH), "--height", str(HEIGHT), "--aov", AOV, "-q",
+        "--width", str(WIDTH), "--height", str(HEIGHT), "--aov", AOV, "-q", "--mkdir",
     ]  # fmt: skip
     child = subprocess.Popen(
         command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
