@@ -61,20 +61,21 @@ def _options(args):
 
 
 def _load(args):
-    """The scene, its warnings printed; a notice first when the kernels are about to be compiled."""
+    """The scene and whether the kernels are about to be compiled (warnings and notice printed)."""
     from .scene import load_scene
     from .scene_warnings import scene_warnings
     from .startup import FIRST_COMPILE_S, kernel_cache_empty
 
     scene = load_scene(args.scene)
     print_warnings(PROG, scene_warnings(scene))
-    if kernel_cache_empty():
+    compiling = kernel_cache_empty()
+    if compiling:
         sys.stderr.write(
             f"{PROG}: compiling the renderer's kernels into Numba's cache: this first run takes about "
             f"{FIRST_COMPILE_S} s, later runs load them in under a second\n"
         )
         sys.stderr.flush()
-    return scene
+    return scene, compiling
 
 
 def _render(args) -> None:
@@ -87,7 +88,7 @@ def _render(args) -> None:
     output_folder(output.parent, mkdir=args.mkdir, key="--output")
     if output.suffix.lower() == ".png" and options.aovs:
         raise InputError("<command line>", "--aov", "AOVs need an .exr output (PNG holds RGB only)")
-    scene = _load(args)
+    scene, compiling = _load(args)
     before_render_ms = process_age_ms()
     with kernel_time() as kernels_ms:
         frame = render(scene, options)
@@ -98,7 +99,7 @@ def _render(args) -> None:
         print(frame.plan.explain())
     if not args.quiet:
         render_ms = max(frame.timings_ms["total"] - kernels_ms[0], 0.0)
-        startup = f"kernels loaded in {kernels_ms[0]:.0f} ms"
+        startup = f"kernels {'compiled' if compiling else 'loaded'} in {kernels_ms[0]:.0f} ms"
         if before_render_ms is not None:
             total = before_render_ms + kernels_ms[0]
             startup = f"start-up {total:.0f} ms: imports and scene {before_render_ms:.0f} ms, {startup}"
@@ -112,7 +113,7 @@ def _info(args) -> None:
     from .pipeline import describe
 
     options = _options(args)
-    scene = _load(args)
+    scene, _ = _load(args)
     print(describe(scene, options))
 
 

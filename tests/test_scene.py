@@ -562,15 +562,31 @@ def test_the_documentation_has_an_example_per_feature():
         assert feature in examples, feature
 
 
+DOC_EXAMPLES = Path(__file__).parent.parent / "docs" / "examples"  # the meshes the examples name
+
+
 @pytest.mark.parametrize("index", range(len(_doc_examples())))
-def test_each_documentation_example_loads(tmp_path, index):
-    example = _doc_examples()[index]
-    for mesh in re.findall(r'mesh = "([^"]+)"', example):
-        target = tmp_path / mesh
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(DATA / ("cube.obj" if mesh.endswith(".obj") else "cube-le.ply"), target)
-    path = tmp_path / "example.toml"
-    path.write_text(example, encoding="utf-8")
-    scene = load_scene(path)
+def test_each_documentation_example_loads(index):
+    scene = parse_scene(_doc_examples()[index], source="example.toml", base=DOC_EXAMPLES)
     assert scene.camera.width_px >= 1
     assert scene.objects, "every example shows at least one object"
+
+
+@pytest.mark.parametrize("index", range(len(_doc_examples())))
+def test_each_documentation_example_renders_something_lit(index):
+    # issue 16 item 12: seven examples had no light and rendered black
+    from scanline import RenderOptions, render
+    from scanline.scene_warnings import scene_warnings
+
+    scene = parse_scene(_doc_examples()[index], source="example.toml", base=DOC_EXAMPLES)
+    assert scene_warnings(scene) == ()
+    rgb = render(scene, RenderOptions(width_px=96, height_px=72)).rgb
+    lit = np.abs(rgb - scene.camera.background_linear).max(axis=-1) > 0.05  # differs from the background
+    assert lit.mean() > 0.02, f"{lit.mean():.1%} of the pixels show an object"
+    assert np.percentile(rgb[lit].max(axis=-1), 90) > 0.2, "the objects are dark"
+
+
+def test_the_mesh_example_is_a_file_of_the_repository():
+    example = next(e for e in _doc_examples() if "meshes/torus.ply" in e)
+    assert (DOC_EXAMPLES / "mesh.toml").read_text(encoding="utf-8").split("\n", 1)[1] == example
+    load_scene(DOC_EXAMPLES / "mesh.toml")
