@@ -439,7 +439,8 @@ def render(
     params = ScanParams(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
         normal_column=plan.layout.edge_column("normal"), fragments_per_pixel=1,
-        layered=bool(plan.transparent_objects), samples_per_pixel=1, background=scene.camera.background_linear,
+        layer_pool=4 * plan.width_px if plan.transparent_objects else None, samples_per_pixel=1,
+        background=scene.camera.background_linear,
     )  # fmt: skip
     scan(g.edges, surfaces, g.lights, g.view.as_array(), params, buffers)
     clock.lap("scan")

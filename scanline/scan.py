@@ -42,6 +42,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from .camera import (
     V_CAMERA_FROM_WORLD,
@@ -109,8 +111,10 @@ class ScanParams(NamedTuple):
         is always at ``RGB_COLUMN``.)
     fragments_per_pixel : int
         ``K``, the depth of the fragment buffer's base (opaque) layer: 1.
-    layered : bool
-        Whether transparent layers are kept in front of the base (the ``"layers"`` kernel).
+    layer_pool : int or None
+        The layers kernel: the pool entries each band starts with (grown when a line needs
+        more). None: the opaque kernel, compiled without any layer code (its type, not its
+        value, selects the kernel: see :func:`new_layers`).
     samples_per_pixel : int
         Coverage samples per pixel: 1 (the pixel centre) keeps no masks, every fragment covers
         its whole pixel; up to 64 give each fragment a mask of that many bits.
@@ -123,7 +127,7 @@ class ScanParams(NamedTuple):
     n_polys: int
     normal_column: int
     fragments_per_pixel: int
-    layered: bool
+    layer_pool: int | None
     samples_per_pixel: int
     background: np.ndarray
 
@@ -197,23 +201,50 @@ class Fragments(NamedTuple):
         fragment covers its whole pixel.
     count : (W,) int64
         Base fragments held per pixel (0: nothing opaque, the background is the base).
-    layer_head : (W,) or (0,) int64
-        The layered kernel: per pixel the nearest transparent layer in front of the base, an
-        index into the pool (-1: none); zero-length in the opaque kernel.
-    layer_depth, layer_span, layer_next : (P,) float64, int64, int64
-        The band's pool of layers: depth key, span, and the next layer behind (-1: the
-        last), so each pixel's layers form a list sorted nearest first. Grown when a line
-        needs more; zero-length in the opaque kernel.
     """
 
     depth: np.ndarray
     span: np.ndarray
     mask: np.ndarray
     count: np.ndarray
-    layer_head: np.ndarray
-    layer_depth: np.ndarray
-    layer_span: np.ndarray
-    layer_next: np.ndarray
+
+
+class Layers(NamedTuple):
+    """The layers kernel's part of the visibility record: transparent layers in front of the
+    base, per pixel a list sorted nearest first, drawn from the band's pool.
+
+    Attributes
+    ----------
+    head : (W,) int64
+        Per pixel the nearest layer, an index into the pool (-1: none).
+    depth, span, next : (P,) float64, int64, int64
+        The pool: depth key, span (of :class:`Spans`), and the next layer behind (-1: the
+        last).
+    """
+
+    head: np.ndarray
+    depth: np.ndarray
+    span: np.ndarray
+    next: np.ndarray
+
+
+def new_layers(width, pool, old=None):
+    """A band's :class:`Layers` of ``pool`` entries (None when ``pool`` is None: the opaque
+    kernel). Numba picks the implementation by the type of ``pool``, so the opaque kernel's
+    functions receive None and compile without the layer code."""
+    raise NotImplementedError  # only called from compiled code: see _new_layers
+
+
+@overload(new_layers, jit_options={"cache": True})
+def _new_layers(width, pool, old=None):
+    if isinstance(pool, types.NoneType):
+        return lambda width, pool, old=None: None
+
+    def make(width, pool, old=None):
+        head = np.full(width, -1, np.int64) if old is None else old.head
+        return Layers(head, np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64))
+
+    return make
 
 
 def scan(edges: EdgeTable, surfaces: Surfaces, lights, view: np.ndarray, params: ScanParams, out: FrameBuffers):
@@ -273,19 +304,18 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
     )  # fmt: skip
     span_cap = capacity // 2 + 1
-    layer_cap = span_cap if params.layered else 0
+    layer_cap = span_cap if params.layer_pool is not None else 0
     spans = Spans(
         np.empty(span_cap, np.int64), np.empty((span_cap, n_columns)), np.empty((span_cap, n_columns)),
         np.empty(span_cap), np.empty(layer_cap, np.int64), np.empty(layer_cap),
     )  # fmt: skip
     k = params.fragments_per_pixel
     mask_rows = k if params.samples_per_pixel > 1 else 0
-    pool = 4 * width if params.layered else 0  # grown by the first line that needs more
     fragments = Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((mask_rows, width), np.uint64),
-        np.zeros(width, np.int64), np.full(width if params.layered else 0, -1, np.int64),
-        np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64),
+        np.zeros(width, np.int64),
     )  # fmt: skip
+    layers = new_layers(width, params.layer_pool)
     n_active = 0
     for j in range(line_begin, line_end):
         n_old = n_active
@@ -295,15 +325,11 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         else:
             sort_active(active, n_old, n_active)  # 2.
             n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
-            needed = resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4.
-            if needed < 0:  # the layer pool is too small for this line: grow it, resolve again
-                size = max(-needed, 2 * len(fragments.layer_depth))
-                fragments = Fragments(
-                    fragments.depth, fragments.span, fragments.mask, fragments.count, fragments.layer_head,
-                    np.empty(size), np.empty(size, np.int64), np.empty(size, np.int64),
-                )  # fmt: skip
-                resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)
-            shade_line(j, spans, fragments, surfaces, lights, view, params, out)  # 5.
+            resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4. the bases
+            n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
+            layers = _grown(width, layers, needed)
+            place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
+            shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
 
 
@@ -412,19 +438,26 @@ def pair_spans(edge_poly, active, n_active, open_slot, spans):
     return n_spans
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _grown(width, layers, needed):
+    """``layers``, or new ones with a pool of at least ``needed`` entries when it has fewer
+    (twice the old size at least, so a band regrows a few times at most)."""
+    if layers is None:
+        return layers
+    if needed <= layers.depth.shape[0]:
+        return layers
+    return new_layers(width, max(needed, 2 * layers.depth.shape[0]), layers)
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
-    """Resolve line ``j``'s spans into the fragment buffer.
+    """Resolve line ``j``'s opaque spans into the fragment buffer's base.
 
-    Each pixel keeps as its base the nearest opaque fragment, covering the whole pixel (with
-    masks, all bits set); a depth within ``DEPTH_TIE`` of the held one goes to the lower face
-    index. In the layered kernel the spans of transparent objects then become layers, each
-    pixel's list sorted nearest first and cut at its base: only what can be seen is kept. When
-    ``out_coverage`` is not empty it counts, per pixel centre, the spans covering it at any
-    depth.
-
-    Returns the number of pool entries used, or ``-N`` when the layer pool is smaller than the
-    ``N`` entries this line may need (nothing is written then: grow the pool and call again).
+    Each pixel keeps the nearest opaque fragment, covering the whole pixel (with masks, all
+    bits set); a depth within ``DEPTH_TIE`` of the held one goes to the lower face index. The
+    spans of transparent objects (``surfaces.object_layered``) are left to
+    :func:`place_layers`, which needs every base first. When ``out_coverage`` is not empty it
+    counts, per pixel centre, the spans covering it at any depth.
     """
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
     frag_depth, frag_span, frag_mask, frag_count = fragments.depth, fragments.span, fragments.mask, fragments.count
@@ -432,22 +465,6 @@ def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
     width = frag_count.shape[0]
     want_coverage = out_coverage.shape[0] > 0
     want_mask = frag_mask.shape[0] > 0  # (no masks: one sample per pixel, all covered)
-    layered = fragments.layer_head.shape[0] > 0
-    if layered:
-        # the transparent spans, and an upper bound of the pool entries they need
-        layer, layer_key = spans.layer, spans.layer_key
-        n_layers = 0
-        needed = 0
-        for s in range(n_spans):
-            if object_layered[face_object[poly_face[span_poly[s]]]]:
-                i0 = max(math.ceil(left[s, EDGE_X] - 0.5), 0)
-                i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
-                needed += max(i1 - i0, 0)
-                layer[n_layers] = s
-                layer_key[n_layers] = 0.5 * (left[s, EDGE_Z] + right[s, EDGE_Z])
-                n_layers += 1
-        if needed > fragments.layer_depth.shape[0]:
-            return -needed
     full = np.uint64(0xFFFFFFFFFFFFFFFF)
     frag_count[:] = 0
     for s in range(n_spans):
@@ -461,8 +478,8 @@ def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
         if want_coverage:
             for i in range(i0, i1):
                 out_coverage[j, i] += 1
-        if layered and object_layered[face_object[face]]:
-            i1 = i0  # a layer: placed once every base is known
+        if object_layered[face_object[face]]:
+            i1 = i0  # a transparent layer: placed once every base is known
         for i in range(i0, i1):
             z = zl + (i + 0.5 - xl) * dzdx
             nearer = frag_count[i] == 0
@@ -480,25 +497,45 @@ def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
         for i in range(width):
             if frag_count[i] > 0:
                 frag_mask[0, i] = full
-    if not layered:
-        return 0
-    return _place_layers(spans, n_layers, poly_face, fragments)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _place_layers(spans, n_layers, poly_face, fragments):
-    """The transparent spans into each pixel's layer list, in front of its base; returns the
-    pool entries used.
+def layer_spans(spans, n_spans, surfaces, width, layers):
+    """List the line's transparent spans (``spans.layer``, with their mid-span depth keys) and
+    return how many there are and the pool entries they may need: ``(count, entries)``.
+    ``(0, 0)`` in the opaque kernel (``layers`` None)."""
+    if layers is None:
+        return 0, 0
+    span_poly, left, right = spans.poly, spans.left, spans.right
+    poly_face, face_object, object_layered = surfaces.poly_face, surfaces.face_object, surfaces.object_layered
+    n_layers = 0
+    needed = 0
+    for s in range(n_spans):
+        if object_layered[face_object[poly_face[span_poly[s]]]]:
+            i0 = max(math.ceil(left[s, EDGE_X] - 0.5), 0)
+            i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
+            needed += max(i1 - i0, 0)
+            spans.layer[n_layers] = s
+            spans.layer_key[n_layers] = 0.5 * (left[s, EDGE_Z] + right[s, EDGE_Z])
+            n_layers += 1
+    return n_layers, needed
+
+
+@nb.njit(cache=True, error_model="numpy")
+def place_layers(spans, n_layers, poly_face, fragments, layers):
+    """The line's ``n_layers`` transparent spans (listed by :func:`layer_spans`) into each
+    pixel's layer list, sorted nearest first and cut at its base: only what can be seen is
+    kept. Returns the pool entries used (0 in the opaque kernel: ``layers`` None).
 
     Spans go in from the farthest to the nearest (by their mid-span depth), so a layer usually
     lands at the head of its pixel's list (nearest first) in one step: the cost grows with the
     layers, not with their square, unless the layers cross each other in depth.
     """
+    if layers is None:
+        return 0
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
     frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
-    head, pool_depth, pool_span, pool_next = (
-        fragments.layer_head, fragments.layer_depth, fragments.layer_span, fragments.layer_next,
-    )  # fmt: skip
+    head, pool_depth, pool_span, pool_next = layers.head, layers.depth, layers.span, layers.next
     width = frag_count.shape[0]
     head[:] = -1
     used = 0
@@ -542,8 +579,8 @@ def _place_layers(spans, n_layers, poly_face, fragments):
     return used
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
+@nb.njit(cache=True, error_model="numpy")
+def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out):
     """Shade line ``j`` from its fragment buffer into the frame buffers, every pixel once.
 
     Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
@@ -581,14 +618,11 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
     c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
     c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
 
-    layer_head, layer_depth = fragments.layer_head, fragments.layer_depth
-    layer_span, layer_next = fragments.layer_span, fragments.layer_next
-    layered = layer_head.shape[0] > 0
 
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
     for i in range(width):
-        layer = layer_head[i] if layered else -1
+        layer = -1 if layers is None else layers.head[i]
         has_base = frag_count[i] > 0
         if has_base or layer >= 0:
             # the pixel's fragments nearest first, the layers then the base, composited front to
@@ -601,10 +635,10 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
             more = True
             while more:
                 is_layer = layer >= 0
-                if is_layer:
-                    s, z_key = layer_span[layer], layer_depth[layer]
-                else:
-                    s, z_key = frag_span[0, i], frag_depth[0, i]
+                s, z_key = frag_span[0, i], frag_depth[0, i]  # the base, unless a layer comes first
+                if layers is not None:  # (the opaque kernel compiles without this: layers is None)
+                    if is_layer:
+                        s, z_key = layers.span[layer], layers.depth[layer]
                 face = poly_face[span_poly[s]]
                 obj = face_object[face]
                 technique = object_shading[obj]
@@ -672,7 +706,7 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
                         out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = (
                             vnx * inv, vny * inv, vnz * inv,
                         )  # fmt: skip
-                if is_layer:
+                if layers is not None and is_layer:
                     kr, kg, kb = materials[obj, M_KT_MAX], materials[obj, M_KT_MAX + 1], materials[obj, M_KT_MAX + 2]
                     if materials[obj, M_TRANSPARENCY] == KAY_GREENBERG:
                         # Kay-Greenberg: kt from the slant of the unit shading normal to the view axis
@@ -687,7 +721,7 @@ def shade_line(j, spans, fragments, surfaces, lights, view, params, out):
                     acc_g += through_g * (1.0 - kg) * g
                     acc_b += through_b * (1.0 - kb) * b
                     through_r, through_g, through_b = through_r * kr, through_g * kg, through_b * kb
-                    layer = layer_next[layer]
+                    layer = layers.next[layer]
                     if layer < 0 and not has_base:
                         # behind the last layer lies the background
                         acc_r += through_r * bg_r

@@ -24,12 +24,15 @@ from scanline.scan import (
     ActiveEdges,
     Fragments,
     FrameBuffers,
+    Layers,
     ScanParams,
     Spans,
     Surfaces,
     advance_active,
     enter_edges,
+    layer_spans,
     pair_spans,
+    place_layers,
     resolve_visibility,
     scan,
     shade_line,
@@ -56,13 +59,24 @@ def _spans(rows_left, rows_right, polys) -> Spans:
     return Spans(np.array(polys, np.int64), left, right, inv, np.empty(n, np.int64), np.empty(n))
 
 
-def _fragments(width: int, k: int = 1, *, masks: bool = True, pool: int = 0) -> Fragments:
-    """A line's buffer; ``pool`` > 0 makes it the layered kernel's, with that many layers."""
+def _fragments(width: int, k: int = 1, *, masks: bool = True) -> Fragments:
     return Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((k if masks else 0, width), np.uint64),
-        np.zeros(width, np.int64), np.full(width if pool else 0, -1, np.int64),
-        np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64),
+        np.zeros(width, np.int64),
     )  # fmt: skip
+
+
+def _layers(width: int, pool: int) -> Layers:
+    return Layers(np.full(width, -1, np.int64), np.empty(pool), np.empty(pool, np.int64), np.empty(pool, np.int64))
+
+
+def _layer_list(layers: Layers, i: int) -> list[tuple[float, int]]:
+    """Pixel ``i``'s layers nearest first, as (depth key, span)."""
+    out, node = [], int(layers.head[i])
+    while node >= 0:
+        out.append((float(layers.depth[node]), int(layers.span[node])))
+        node = int(layers.next[node])
+    return out
 
 
 def _faces(poly_face, layered=()) -> Surfaces:
@@ -101,10 +115,10 @@ def _parallel_view(width: int, height: int) -> np.ndarray:
     return view
 
 
-def _params(*, normal_column=-1, n_polys=4, n_threads=1, band_height=8, samples=1, layered=False) -> ScanParams:
+def _params(*, normal_column=-1, n_polys=4, n_threads=1, band_height=8, samples=1, layer_pool=None) -> ScanParams:
     return ScanParams(
         band_height=band_height, n_threads=n_threads, n_polys=n_polys, normal_column=normal_column,
-        fragments_per_pixel=1, layered=layered, samples_per_pixel=samples, background=BACKGROUND,
+        fragments_per_pixel=1, layer_pool=layer_pool, samples_per_pixel=samples, background=BACKGROUND,
     )  # fmt: skip
 
 
@@ -252,6 +266,41 @@ def test_resolve_empties_the_buffer_of_the_previous_line():
     assert fragments.count.tolist() == [0, 0, 0, 0]
 
 
+def test_layers_are_placed_nearest_first_and_cut_at_the_opaque_base():
+    width = 8
+    # span 0: opaque (face 0) at depth 5 over x in [0, 8); spans 1-3 transparent (faces 1-3)
+    # at depths 2, 7 (behind the base: never kept) and 3, entered in the file in that order
+    spans = _spans(
+        [[0.0, 5.0], [0.0, 2.0], [0.0, 7.0], [2.0, 3.0]], [[8.0, 5.0], [8.0, 2.0], [8.0, 7.0], [6.0, 3.0]], [0, 1, 2, 3]
+    )  # fmt: skip
+    surfaces = _faces([0, 1, 2, 3], layered=[1, 2, 3])
+    fragments = _fragments(width, masks=False)
+    resolve_visibility(0, spans, 4, surfaces, fragments, np.zeros((0, 0), np.int32))
+    np.testing.assert_array_equal(fragments.span[0], np.zeros(width))  # the base: the opaque span
+    n_layers, needed = layer_spans(spans, 4, surfaces, width, _layers(width, 1))
+    assert (n_layers, needed) == (3, 8 + 8 + 4)
+    layers = _layers(width, needed)
+    used = place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
+    assert used == 8 + 4  # span 2 lies behind every base
+    assert _layer_list(layers, 0) == [(2.0, 1)]
+    assert _layer_list(layers, 3) == [(2.0, 1), (3.0, 3)]
+
+
+def test_layers_over_no_base_and_an_opaque_kernel_without_layers():
+    width = 4
+    spans = _spans([[0.0, 4.0], [0.0, 1.0]], [[4.0, 4.0], [4.0, 1.0]], [0, 1])
+    surfaces = _faces([0, 1], layered=[0, 1])
+    fragments = _fragments(width, masks=False)
+    resolve_visibility(0, spans, 2, surfaces, fragments, np.zeros((0, 0), np.int32))
+    assert fragments.count.tolist() == [0, 0, 0, 0]  # nothing opaque: the background is the base
+    n_layers, needed = layer_spans(spans, 2, surfaces, width, _layers(width, 1))
+    layers = _layers(width, needed)
+    place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
+    assert _layer_list(layers, 2) == [(1.0, 1), (4.0, 0)]
+    assert layer_spans(spans, 2, surfaces, width, None) == (0, 0)  # the opaque kernel's type
+    assert place_layers(spans, 2, surfaces.poly_face, fragments, None) == 0
+
+
 # --- 5: shading --------------------------------------------------------------------------
 
 
@@ -277,7 +326,7 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
     fragments.depth[0] = [0.25, 0.25, 0.25, 0, 0.5, 0.5, 0.5, 0.5]
     out = _buffers(1, width)
     params = _params(normal_column=normal, n_polys=2)
-    shade_line(0, spans, fragments, surfaces, _no_lights(2), _parallel_view(width, 1), params, out)
+    shade_line(0, spans, fragments, None, surfaces, _no_lights(2), _parallel_view(width, 1), params, out)
 
     np.testing.assert_array_equal(out.rgb[0, :3], np.float32([[0.25, 0.5, 0.75]] * 3))
     np.testing.assert_array_equal(out.rgb[0, 3], np.float32(BACKGROUND))
