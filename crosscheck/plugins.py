@@ -1,6 +1,6 @@
 """Mitsuba 3 plugins that evaluate the thesis' illumination model exactly (CONVENTIONS.md).
 
-Three plugins, registered under these type strings by :func:`register`:
+Four plugins, registered under these type strings by :func:`register`:
 
 ``thesis_bsdf``
     The local model's reflection part, ``kd * max(N.L, 0) + ks * spec^n`` (only where
@@ -16,8 +16,14 @@ Three plugins, registered under these type strings by :func:`register`:
 ``thesis_direct``
     An integrator that loops over every delta light (no light sampling, no noise), adds the
     ambient term ``ka * Ia`` (read from an ``area`` emitter on each shape) and returns the
-    background colour where the ray escapes. With one centred sample per pixel it is
-    deterministic.
+    background colour where the ray escapes; transparent surfaces are layers it walks through,
+    blended with the thesis' ``I_n = (1 - kt_n) R_n + kt_n I_(n-1)``. With one centred sample
+    per pixel it is deterministic.
+``thesis_physical``
+    The physical transparency reference (claim 5): closed transparent objects as index-matched
+    shells filled with an absorbing, glowing homogeneous medium (Beer-Lambert along the ray,
+    no refraction, no reflection at the boundary), opaque surfaces as ``thesis_direct`` shades
+    them.
 
 Every per-scene number is held as an *opaque* Dr.Jit value so that kernels are reused
 between scenes instead of being recompiled with the numbers baked in as literals.
@@ -71,6 +77,26 @@ class ThesisBSDF(mi.BSDF):
         The half-way (``N.H``) or mirror (``R.V``) form of the highlight.
     two_sided : bool
         Informational flag (``BackSide`` in :meth:`flags`); the integrator orients the frame.
+    transparency : {"opaque", "linear", "kay-greenberg", "medium"}
+        How much light from behind passes (:meth:`eval_null_transmission`): none; ``kt_max``;
+        Kay and Greenberg's ``(kt_max - kt_min)(1 - (1 - |Nz|)^kt_power) + kt_min`` with
+        ``Nz = N . view_axis`` (the unit shading normal against the camera's view axis, not
+        the pixel's ray: CONVENTIONS.md); or, for ``thesis_physical``, ``exp(-sigma)``, the
+        transmittance of one world unit of the medium inside a closed shell. Any but
+        ``"opaque"`` sets the ``Null`` flag: a layer that light crosses without turning.
+    kt_min, kt_max : (3,) float
+        Kay-Greenberg's MINT and MAXT (``kt_max`` is the linear ``kt``).
+    kt_power : float
+        Kay-Greenberg's exponent ``p``.
+    view_axis : (3,) float, world space unit vector
+        The camera's view axis (from the eye to the centre of interest).
+    sigma : (3,) float, per world unit
+        ``"medium"``: the absorption coefficient of the medium inside the shell.
+
+    References
+    ----------
+    Kay, D. S., and Greenberg, D. (1979). Transparency for computer synthesized images.
+    SIGGRAPH '79, 158-164.
     """
 
     def __init__(self, props: mi.Properties) -> None:
@@ -85,6 +111,16 @@ class ThesisBSDF(mi.BSDF):
         flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
         if props.get("two_sided", False):
             flags |= mi.BSDFFlags.BackSide
+        self.transparency = props.get("transparency", "opaque")  # a trace-time branch
+        if self.transparency not in TRANSPARENCY:
+            raise ValueError(f"thesis_bsdf: expected transparency in {TRANSPARENCY}, got {self.transparency!r}")
+        self.kt_max = _opaque_color(props, "kt_max", 0.0)
+        self.kt_min = _opaque_color(props, "kt_min", 0.0)
+        self.kt_power = _opaque_float(props, "kt_power", 2.0)
+        self.view_axis = _opaque_vector(props, "view_axis", (0.0, 0.0, -1.0))
+        self.sigma = _opaque_color(props, "sigma", 0.0)
+        if self.transparency != "opaque":
+            flags |= mi.BSDFFlags.Null
         # a smooth reflection flag is required, or Mitsuba's integrators never sample lights
         self.m_components = [flags]
         self.m_flags = flags
@@ -101,6 +137,19 @@ class ThesisBSDF(mi.BSDF):
             spec = dr.maximum(half.z, 0.0)
         value = self.kd * cos_beta + self.ks * _power(spec, self.n)
         return dr.select(lit, value, 0.0)
+
+    def eval_null_transmission(self, si, active=True):
+        """The fraction of the light from behind that passes: ``kt`` (see ``transparency``)."""
+        if self.transparency == "opaque":
+            return mi.Color3f(0.0)
+        if self.transparency == "medium":
+            return dr.select(active, dr.exp(-self.sigma), 0.0)
+        if self.transparency == "linear":
+            return dr.select(active, self.kt_max, 0.0)
+        # Kay-Greenberg: the slant of the unit shading normal to the camera's view axis
+        cos_view = dr.minimum(dr.abs(dr.dot(dr.normalize(si.sh_frame.n), self.view_axis)), 1.0)
+        slant = 1.0 - _power(1.0 - cos_view, self.kt_power)
+        return dr.select(active, (self.kt_max - self.kt_min) * slant + self.kt_min, 0.0)
 
     def pdf(self, ctx, si, wo, active=True):
         return dr.select(active, mi.warp.square_to_cosine_hemisphere_pdf(wo), 0.0)
@@ -243,57 +292,69 @@ class ThesisLight(mi.Emitter):
 
 
 class ThesisDirect(mi.SamplingIntegrator):
-    """``thesis_direct``: the thesis' local model at the first hit, every light, no shadows.
+    """``thesis_direct``: the thesis' local model on every layer a ray sees, every light, no shadows.
 
-    Back faces of *closed* objects (a ``thesis_bsdf`` without ``two_sided``) are culled, as
-    the scanline renderer culls them: a hit whose geometric normal faces away from the viewer
-    is passed through and the ray goes on, up to :data:`CULL_PASSES` times (a ray grazing a
-    rim, where float rounding lets it reach a cap's inside past the wall, needs one; a camera
-    inside nested closed objects one per object); a ray still on a culled face after them
-    shows the background. At the first surface seen, the shading frame is oriented towards
-    the viewer when the geometric normal faces away (two-sided shading of open objects; the
-    ambient term likewise). Every delta light (``thesis_light`` point/spot, Mitsuba's
-    ``directional``) adds ``bsdf.eval(wi, wo) * weight``; each shape's ``area`` emitter adds
-    ``ka * Ia``. Escaping rays return ``background``.
+    The ray walks the surfaces along it, nearest first, as the scanline renderer's layer lists
+    hold them (CONVENTIONS.md, Transparency), one intersection per step, up to
+    :data:`MAX_PASSES` steps:
+
+    - a back face of a *closed opaque* object (a ``thesis_bsdf`` with neither ``two_sided``
+      nor a transparency) is culled, as the scanline renderer culls it: the ray goes on
+      (a ray grazing a rim, where float rounding lets it reach a cap's inside past the wall,
+      needs one such pass; a camera inside nested closed objects one per object);
+    - any other surface is a layer, shaded with its frame oriented towards the viewer when the
+      geometric normal faces away (two-sided shading of open objects and of the back faces of
+      transparent closed ones; the ambient term likewise): ``R`` is ``bsdf.eval(wi, wo) *
+      weight`` summed over every delta light (``thesis_light`` point/spot, Mitsuba's
+      ``directional``) plus the shape's ``area`` emitter (``ka * Ia``);
+    - layers composite front to back, ``I = sum_n T_n (1 - kt_n) R_n + T I_behind`` with
+      ``T_n`` the product of the ``kt`` in front of layer ``n`` and ``kt`` the BSDF's
+      deterministic null transmission (:meth:`ThesisBSDF.eval_null_transmission`): the
+      thesis' back-to-front ``I_n = (1 - kt_n) R_n + kt_n I_(n-1)`` unrolled. An opaque
+      layer (``kt = 0``) ends the walk; so does the background (``background``) where the
+      ray escapes, or the bound: a ray still walking after :data:`MAX_PASSES` steps shows
+      the background behind its last layer.
+
+    No Russian roulette, no sampling: the light goes straight through (``kt``, not
+    Mitsuba's stochastic ``mask``), so one centred sample per pixel is exact.
 
     Parameters (plugin properties)
     ------------------------------
     background : (3,) float, linear RGB
+    max_passes : int
+        The bound on the walk (default :data:`MAX_PASSES`).
     """
 
     def __init__(self, props: mi.Properties) -> None:
         mi.SamplingIntegrator.__init__(self, props)
         self.background = _opaque_color(props, "background", 0.0)
+        self.max_passes = int(props.get("max_passes", MAX_PASSES))
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
-        to_viewer = -mi.Vector3f(ray.d)
-        si = scene.ray_intersect(mi.Ray3f(ray), active)
-        culled = _culled(si, ray, active)
-        for _ in range(CULL_PASSES):
-            behind = scene.ray_intersect(si.spawn_ray(mi.Vector3f(ray.d)), culled)
-            si = dr.select(culled, behind, si)
-            culled = _culled(si, ray, culled)
-        hit = active & si.is_valid() & ~culled
-        # orient the shading frame towards the viewer (by the geometric normal, like the
-        # scanline renderer's back-face test), then express the view direction in it
-        facing = dr.select(dr.dot(si.n, to_viewer) >= 0.0, 1.0, -1.0)
-        si.sh_frame = mi.Frame3f(si.sh_frame.n * facing)
-        si.wi = si.to_local(to_viewer)
-        bsdf = si.bsdf(ray)
-        ctx = mi.BSDFContext()
-        result = mi.Color3f(0.0)
-        for emitter in scene.emitters():
-            if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta):
-                continue
-            ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), hit)
-            f = bsdf.eval(ctx, si, si.to_local(ds.d), hit)
-            result += f * weight
-        # ambient: the shape's area emitter, evaluated as seen head-on (both sides alike)
-        ambient_si = mi.SurfaceInteraction3f(si)
-        ambient_si.wi = mi.Vector3f(0.0, 0.0, 1.0)
-        result += si.emitter(scene, hit).eval(ambient_si, hit)
-        result = dr.select(hit, result, self.background)
-        return result, hit, []
+        direction = mi.Vector3f(ray.d)
+        walk = mi.Ray3f(ray)
+        acc, through = mi.Color3f(0.0), mi.Color3f(1.0)
+        alive = mi.Bool(active)
+        for _ in range(self.max_passes):
+            si = scene.ray_intersect(walk, alive)
+            escaped = alive & ~si.is_valid()
+            acc += dr.select(escaped, through * self.background, 0.0)
+            bsdf = si.bsdf(ray)
+            flags = bsdf.flags()
+            transparent = mi.has_flag(flags, mi.BSDFFlags.Null)
+            culled = _culled(si, direction, alive) & ~transparent
+            layer = alive & si.is_valid() & ~culled
+            radiance = _shade(scene, si, direction, layer)
+            kt = dr.select(layer & transparent, bsdf.eval_null_transmission(si, layer & transparent), 0.0)
+            acc += dr.select(layer, through * (1.0 - kt) * radiance, 0.0)
+            through = dr.select(layer, through * kt, through)
+            alive = culled | (layer & (dr.max(kt) > 0.0))
+            if not dr.any(alive)[0]:
+                break
+            walk = si.spawn_ray(direction)
+        # past the bound: what lies behind the last layer is taken as the background
+        acc += dr.select(alive, through * self.background, 0.0)
+        return acc, active, []
 
     def aov_names(self):
         return []
@@ -302,18 +363,131 @@ class ThesisDirect(mi.SamplingIntegrator):
         return "ThesisDirect[]"
 
 
-#: Culled back faces of closed objects one camera ray may pass through (see ThesisDirect).
-CULL_PASSES = 4
+class ThesisPhysical(mi.SamplingIntegrator):
+    """``thesis_physical``: transparent closed objects as absorbing media (claim 5's reference).
+
+    Every surface whose ``thesis_bsdf`` has ``transparency = "medium"`` is the boundary of an
+    index-matched shell (equal index of refraction inside and out: the ray goes straight on
+    and the boundary reflects nothing) filled with a homogeneous medium of absorption
+    ``sigma`` (RGB, per world unit) whose own radiance is ``S``, the shape's ``area`` emitter
+    (``ka * Ia``: the glass's colour as ambient light makes it glow). Along the ray, between two
+    consecutive surfaces a distance ``l`` apart, radiative transfer in an absorbing and
+    emitting medium gives, per RGB channel, with ``sigma`` and ``sigma S`` summed over the
+    media the segment lies in (a front face enters one, a back face leaves it; the shapes'
+    normals point out):
+
+        I = (1 - exp(-sigma l)) S + exp(-sigma l) I_behind            (Beer-Lambert)
+
+    applied front to back, ``T`` the transmittance so far. So light crossing the object is
+    attenuated by ``exp(-sigma L)`` with ``L`` the path length through it, the ray's entry to
+    exit distance: real coloured glass, darker where it is thicker. Opaque surfaces are shaded
+    and culled as :class:`ThesisDirect` does and end the walk; an escaping ray adds
+    ``T * background``. The same bound :data:`MAX_PASSES` applies. The camera must lie
+    outside every medium.
+
+    Parameters (plugin properties)
+    ------------------------------
+    background : (3,) float, linear RGB
+    max_passes : int
+    """
+
+    def __init__(self, props: mi.Properties) -> None:
+        mi.SamplingIntegrator.__init__(self, props)
+        self.background = _opaque_color(props, "background", 0.0)
+        self.max_passes = int(props.get("max_passes", MAX_PASSES))
+
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        direction = mi.Vector3f(ray.d)
+        walk = mi.Ray3f(ray)
+        acc, through = mi.Color3f(0.0), mi.Color3f(1.0)
+        sigma_in, glow_in = mi.Color3f(0.0), mi.Color3f(0.0)  # sum of sigma, of sigma * S
+        alive = mi.Bool(active)
+        for _ in range(self.max_passes):
+            si = scene.ray_intersect(walk, alive)
+            hit = alive & si.is_valid()
+            # the segment from the last surface to this one, through the media it lies in
+            length = dr.select(hit, si.t, dr.inf)
+            inside = dr.max(sigma_in) > 0.0
+            tau = dr.select(inside, dr.exp(-sigma_in * length), 1.0)
+            source = dr.select(sigma_in > 0.0, glow_in / dr.maximum(sigma_in, 1e-30), 0.0)
+            acc += dr.select(alive, through * (1.0 - tau) * source, 0.0)
+            through = dr.select(alive, through * tau, through)
+            acc += dr.select(alive & ~si.is_valid(), through * self.background, 0.0)
+            bsdf = si.bsdf(ray)
+            boundary = hit & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Null)
+            # the medium's sigma from its unit-length transmittance exp(-sigma)
+            unit = bsdf.eval_null_transmission(si, boundary)
+            sigma = dr.select(boundary, -dr.log(dr.maximum(unit, 1e-30)), 0.0)
+            glow = sigma * si.emitter(scene, boundary).eval(_head_on(si), boundary)
+            leaving = dr.dot(si.n, direction) > 0.0
+            sign = dr.select(leaving, -1.0, 1.0)
+            sigma_in = dr.maximum(sigma_in + sign * sigma, 0.0)
+            glow_in = dr.maximum(glow_in + sign * glow, 0.0)
+            culled = _culled(si, direction, hit) & ~boundary
+            opaque = hit & ~boundary & ~culled
+            acc += dr.select(opaque, through * _shade(scene, si, direction, opaque), 0.0)
+            alive = boundary | culled
+            if not dr.any(alive)[0]:
+                break
+            walk = si.spawn_ray(direction)
+        acc += dr.select(alive, through * self.background, 0.0)
+        return acc, active, []
+
+    def aov_names(self):
+        return []
+
+    def to_string(self):
+        return "ThesisPhysical[]"
 
 
-def _culled(si, ray, active):
+#: The bound on the surfaces one camera ray walks through (see ThesisDirect): the deepest
+#: shipped scene holds 33 (technique/quad-stack-32: 32 layers over the backdrop); culled back
+#: faces of closed opaque objects count too (a grazing ray, a camera inside nested objects).
+MAX_PASSES = 64
+#: The transparency models of ``thesis_bsdf`` (see :class:`ThesisBSDF`).
+TRANSPARENCY = ("opaque", "linear", "kay-greenberg", "medium")
+
+
+def _head_on(si):
+    """``si`` seen along its normal: the ambient term, the same on both sides."""
+    ambient_si = mi.SurfaceInteraction3f(si)
+    ambient_si.wi = mi.Vector3f(0.0, 0.0, 1.0)
+    return ambient_si
+
+
+def _shade(scene, si, direction, active):
+    """The local model at ``si`` for a viewer back along ``direction``: every delta light and
+    the ambient emitter, the frame turned towards the viewer (two-sided shading).
+
+    Modifies ``si``'s shading frame and ``wi``.
+    """
+    to_viewer = -direction
+    # orient the shading frame towards the viewer (by the geometric normal, like the
+    # scanline renderer's back-face test), then express the view direction in it
+    facing = dr.select(dr.dot(si.n, to_viewer) >= 0.0, 1.0, -1.0)
+    si.sh_frame = mi.Frame3f(si.sh_frame.n * facing)
+    si.wi = si.to_local(to_viewer)
+    bsdf = si.bsdf()
+    ctx = mi.BSDFContext()
+    result = mi.Color3f(0.0)
+    for emitter in scene.emitters():
+        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta):
+            continue
+        ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+        f = bsdf.eval(ctx, si, si.to_local(ds.d), active)
+        result += f * weight
+    result += si.emitter(scene, active).eval(_head_on(si), active)
+    return dr.select(active, result, 0.0)
+
+
+def _culled(si, direction, active):
     """Lanes whose hit is the back face of a closed object (its BSDF is not two-sided)."""
-    closed = ~mi.has_flag(si.bsdf(ray).flags(), mi.BSDFFlags.BackSide)
-    return active & si.is_valid() & closed & (dr.dot(si.n, mi.Vector3f(ray.d)) > 0.0)
+    closed = ~mi.has_flag(si.bsdf().flags(), mi.BSDFFlags.BackSide)
+    return active & si.is_valid() & closed & (dr.dot(si.n, direction) > 0.0)
 
 
 def register() -> None:
-    """Set the ``llvm_ad_rgb`` variant and register the three plugins (idempotent)."""
+    """Set the ``llvm_ad_rgb`` variant and register the four plugins (idempotent)."""
     if mi.variant() != VARIANT:
         mi.set_variant(VARIANT)
     if VARIANT in _registered:
@@ -321,4 +495,5 @@ def register() -> None:
     mi.register_bsdf("thesis_bsdf", lambda props: ThesisBSDF(props))
     mi.register_emitter("thesis_light", lambda props: ThesisLight(props))
     mi.register_integrator("thesis_direct", lambda props: ThesisDirect(props))
+    mi.register_integrator("thesis_physical", lambda props: ThesisPhysical(props))
     _registered.add(VARIANT)

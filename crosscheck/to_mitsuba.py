@@ -87,6 +87,9 @@ from scanline.triangulate import triangulate
 from . import plugins
 
 REFERENCE_KINDS = ("same-mesh", "true-surface")
+#: Claim 5's reference kind (:mod:`crosscheck.physical`), apart from the CI kinds above: it
+#: scores the transparency *model* on scene variants, not every scene's render.
+PHYSICAL = "physical"
 #: Tessellation used as the true surface of curved primitives with no analytic Mitsuba shape
 #: (the cone; a sphere or cylinder under a transform the analytic shape cannot express).
 FINE = {
@@ -105,6 +108,9 @@ REFERENCE_DESCRIPTIONS = {
     "true-surface": "Mitsuba on the shape the mesh approximates (analytic sphere, cylinder with disk "
     "caps and rectangle; a very fine tessellation of the cone; exact polyhedra): tessellation plus "
     "technique, what a user sees.",
+    "physical": "Mitsuba on the same polygons with every closed transparent object an index-matched shell "
+    "of absorbing, glowing medium (Beer-Lambert along the ray's path through it, no refraction): what real "
+    "coloured glass would show; claim 5 scores linear and Kay-Greenberg transparency against it.",
     "area-coverage": "Box-filtered supersampled reference for the antialiasing issue (not yet testable).",
 }
 
@@ -202,17 +208,37 @@ def light_dicts(scene: Scene) -> dict[str, dict]:
 # --- surfaces --------------------------------------------------------------------------------
 
 
-def bsdf_dict(obj: SceneObject, *, specular: str) -> dict:
-    """The object's material as a ``thesis_bsdf``."""
+def bsdf_dict(obj: SceneObject, *, specular: str, view_axis=(0.0, 0.0, -1.0)) -> dict:
+    """The object's material as a ``thesis_bsdf``.
+
+    A transparent material (``Material.transparent``) keeps its model, ``linear`` or
+    ``kay-greenberg``, with ``kt_min``, ``kt_max`` and ``kt_power`` and the camera's
+    ``view_axis`` (world space, unit) that Kay-Greenberg's ``Nz`` is measured against; an
+    opaque one is ``"opaque"``.
+    """
     m = obj.material
-    return {
+    out = {
         "type": "thesis_bsdf",
         "kd": [float(v) for v in m.kd],
         "ks": [float(v) for v in m.ks],
         "n": float(m.n),
         "specular": specular,
         "two_sided": not obj.closed,
+        "transparency": "opaque",
     }
+    if m.transparent:
+        kt_min, kt_max = m.kt_range
+        out.update(
+            transparency=m.transparency, kt_min=[float(v) for v in kt_min], kt_max=[float(v) for v in kt_max],
+            kt_power=float(m.kt_power), view_axis=[float(v) for v in view_axis],
+        )  # fmt: skip
+    return out
+
+
+def view_axis(scene: Scene) -> np.ndarray:
+    """The camera's view axis in world space: the unit vector from the eye to the centre of interest."""
+    axis = np.asarray(scene.camera.look_at, float) - np.asarray(scene.camera.eye, float)
+    return axis / np.linalg.norm(axis)
 
 
 def ambient_dict(obj: SceneObject, ia: np.ndarray) -> dict:
@@ -224,7 +250,15 @@ def ambient_dict(obj: SceneObject, ia: np.ndarray) -> dict:
     }
 
 
-def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: bool = False) -> dict[str, object]:
+def mesh_shapes(
+    scene: Scene,
+    *,
+    shading: str | None,
+    specular: str,
+    convex: bool = False,
+    media: dict | None = None,
+    inward: frozenset = frozenset(),
+) -> dict[str, object]:
     """The scanline renderer's own polygons, one ``mi.Mesh`` per object (``same-mesh``).
 
     Parameters
@@ -236,6 +270,13 @@ def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: boo
     convex : bool
         Every face is known to be convex (the generated fine tessellations): fan them
         directly instead of asking :func:`scanline.triangulate.triangulate`.
+    media : dict of int to (3,) float, or None
+        Objects (by index) that are shells of an absorbing medium for ``thesis_physical``,
+        with the medium's ``sigma`` (per world unit): their BSDF gets ``transparency =
+        "medium"`` (:mod:`crosscheck.physical`).
+    inward : set of int
+        Objects (by index) turned inside out (winding reversed, normals negated): the inner
+        wall of a hollow shell, whose outside is the medium.
     """
     prepared = prepare_scene(scene, shading=shading)
     corners, triangle_face = fan_triangles(prepared) if convex else triangulate(prepared)
@@ -246,11 +287,14 @@ def mesh_shapes(scene: Scene, *, shading: str | None, specular: str, convex: boo
         mine = corners[triangle_object == index]
         if len(mine) == 0:
             continue
+        if index in inward:
+            mine = mine[:, ::-1]
         p = prepared.p_world[prepared.corner_vertex[mine]].reshape(-1, 3)
-        n = prepared.n_corner_world[mine].reshape(-1, 3)
-        out[f"object_{index:03d}"] = build_mesh(
-            f"object_{index:03d}", p, n, bsdf_dict(obj, specular=specular), ambient_dict(obj, ia)
-        )
+        n = prepared.n_corner_world[mine].reshape(-1, 3) * (-1.0 if index in inward else 1.0)
+        bsdf = bsdf_dict(obj, specular=specular, view_axis=view_axis(scene))
+        if media and index in media:
+            bsdf.update(transparency="medium", sigma=[float(v) for v in media[index]])
+        out[f"object_{index:03d}"] = build_mesh(f"object_{index:03d}", p, n, bsdf, ambient_dict(obj, ia))
     return out
 
 
@@ -275,7 +319,8 @@ def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
         if kind is None:
             raise NoTrueSurface(f"object {obj.name!r} is not a primitive: no known true surface")
         key = f"object_{index:03d}"
-        material = {"bsdf": bsdf_dict(obj, specular=specular), "emitter": ambient_dict(obj, ia)}
+        bsdf = bsdf_dict(obj, specular=specular, view_axis=view_axis(scene))
+        material = {"bsdf": bsdf, "emitter": ambient_dict(obj, ia)}
         if (analytic := analytic_shapes(kind, obj.world_from_model)) is not None:
             for part, shape in analytic.items():
                 out[key + part] = {**shape, **material}
