@@ -324,12 +324,91 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
-def memory(*, quick: bool) -> dict:
-    out = subprocess.run([sys.executable, "-c", PEAK.format(scene=str(TIMING_SPHERE))], capture_output=True,
+TRANSPARENCY_SCENE = ROOT / "scenes" / "thesis" / "transparency.toml"
+
+
+def _peak_mib(scene: Path) -> float:
+    out = subprocess.run([sys.executable, "-c", PEAK.format(scene=str(scene))], capture_output=True,
                          text=True, check=True, cwd=ROOT)  # fmt: skip
-    peak_kib = int(out.stdout.split()[-1])
-    return {"scene": TIMING_SPHERE.stem, "width": 7680, "height": 4320, "peak_rss_mib": peak_kib / 1024,
-            "note": "opaque scene; the transparency scene comes with the transparency issue"}  # fmt: skip
+    return int(out.stdout.split()[-1]) / 1024
+
+
+def memory(*, quick: bool) -> dict:
+    """Peak RSS of a fresh process rendering 7680 x 4320: the opaque timing sphere, and the
+    thesis' transparency scene (the layers kernel's per-band pools)."""
+    out = {"scene": TIMING_SPHERE.stem, "width": 7680, "height": 4320, "peak_rss_mib": _peak_mib(TIMING_SPHERE),
+           "note": "opaque scene"}  # fmt: skip
+    if TRANSPARENCY_SCENE.exists():
+        out["transparency_scene"] = TRANSPARENCY_SCENE.stem
+        out["transparency_peak_rss_mib"] = _peak_mib(TRANSPARENCY_SCENE)
+        out["note"] = "opaque scene; the transparency scene beside it"
+    return out
+
+
+# --- transparency ------------------------------------------------------------------------------
+
+
+def _transparent(scene, kt: float):
+    objects = tuple(
+        dataclasses.replace(o, material=dataclasses.replace(o.material, kt=np.full(3, kt))) for o in scene.objects
+    )
+    return dataclasses.replace(scene, objects=objects)
+
+
+def _quad_stack(n_layers: int, *, size_px: int):
+    """``n_layers`` transparent squares over half the image (a parallel camera), kt 0.9."""
+    from tests.scene_text import camera, light, polygon_object
+
+    view = camera(eye=[0.0, 0.0, 10.0], look_at=[0.0, 0.0, 0.0], projection="parallel", view_height=2.0,
+                  width=size_px, height=size_px)  # fmt: skip
+    body = "".join(
+        polygon_object([[-1.0, -0.5, z], [1.0, -0.5, z], [1.0, 0.5, z], [-1.0, 0.5, z]], [[0, 1, 2, 3]],
+                       type="open", shading="flat", material={"ka": 0.5, "kd": 0.0, "ks": 0.0, "kt": 0.9})
+        for z in np.linspace(-1.0, 1.0, n_layers)
+    )  # fmt: skip
+    return scanline.parse_scene(view + body + light("ambient", intensity=1.0))
+
+
+def _interleaved_cpu_ms(cases: dict, *, repeats: int) -> dict:
+    """Best one-thread CPU time (ms) of each (scene, options) case, frames interleaved."""
+    state = {}
+    for name, (scene, options) in cases.items():
+        prepared = prepare_scene(scene, shading=options.shading)
+        state[name] = [scene, options, prepared, scanline.render(scene, options, prepared=prepared)]
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(repeats):
+        for name, entry in state.items():
+            scene, options, prepared, frame = entry
+            start = time.thread_time()
+            entry[3] = scanline.render(scene, options, prepared=prepared, out=frame)
+            best[name] = min(best[name], 1e3 * (time.thread_time() - start))
+    return best
+
+
+def transparency(*, quick: bool) -> dict:
+    """The layers kernel's cost: the timing sphere made transparent (kt 0.5: every covered pixel
+    then has two layers, front and back) against opaque, per shading technique; and a stack of
+    n transparent quads over half the image, n = 1..32, whose time must grow linearly in n."""
+    repeats = 15 if quick else 60
+    base = scanline.load_scene(TIMING_SPHERE)
+    overhead = {}
+    for shading in ("flat", "gouraud", "phong"):
+        options = scanline.RenderOptions(width_px=400, height_px=400, shading=shading, threads=1)
+        ms = _interleaved_cpu_ms({"opaque": (base, options), "transparent": (_transparent(base, 0.5), options)},
+                                 repeats=repeats)  # fmt: skip
+        overhead[shading] = {**{f"{k}_ms": v for k, v in ms.items()}, "overhead": ms["transparent"] / ms["opaque"] - 1}
+    size = 400
+    counts = [1, 2, 4, 8, 16, 32]
+    options = scanline.RenderOptions(threads=1)
+    stack_ms = _interleaved_cpu_ms({n: (_quad_stack(n, size_px=size), options) for n in counts}, repeats=repeats)
+    per_layer = [stack_ms[n] for n in counts]
+    return {
+        "timing_sphere_400": overhead,
+        "stack": {"size_px": size, "layers": counts, "ms": per_layer,
+                  "slope_log_log": _fit_slope(counts[2:], per_layer[2:]),
+                  "ms_per_layer": float(np.polyfit(counts, per_layer, 1)[0])},  # fmt: skip
+        "note": "one-thread CPU time, best of interleaved frames (prepared geometry and buffers reused)",
+    }
 
 
 def main_json(result: dict, path: Path) -> None:

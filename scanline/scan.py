@@ -619,10 +619,15 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
     c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
 
 
+    if layers is not None:  # (the opaque kernel compiles without this: layers is None)
+        layer_head, layer_depth, layer_span, layer_next = layers.head, layers.depth, layers.span, layers.next
+
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
     for i in range(width):
-        layer = -1 if layers is None else layers.head[i]
+        layer = -1
+        if layers is not None:
+            layer = layer_head[i]
         has_base = frag_count[i] > 0
         if has_base or layer >= 0:
             # the pixel's fragments nearest first, the layers then the base, composited front to
@@ -638,7 +643,7 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
                 s, z_key = frag_span[0, i], frag_depth[0, i]  # the base, unless a layer comes first
                 if layers is not None:  # (the opaque kernel compiles without this: layers is None)
                     if is_layer:
-                        s, z_key = layers.span[layer], layers.depth[layer]
+                        s, z_key = layer_span[layer], layer_depth[layer]
                 face = poly_face[span_poly[s]]
                 obj = face_object[face]
                 technique = object_shading[obj]
@@ -721,7 +726,7 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
                     acc_g += through_g * (1.0 - kg) * g
                     acc_b += through_b * (1.0 - kb) * b
                     through_r, through_g, through_b = through_r * kr, through_g * kg, through_b * kb
-                    layer = layers.next[layer]
+                    layer = layer_next[layer]
                     if layer < 0 and not has_base:
                         # behind the last layer lies the background
                         acc_r += through_r * bg_r
