@@ -2,11 +2,14 @@
 
     python -m benchmarks.thesis_timing [--repeats N] [--json PATH]     (from the repository root)
 
-For each row the renderer can run (shading x light kind; transparency rows wait for the
-transparency issue) it prints the warm per-frame time (median of N renders after warm-up, in
-this process) next to the thesis' seconds on a SPARCstation 370, then the time from a fresh
-process to the first image with an empty and with a warm Numba cache. Results go to
-benchmarks/results/thesis_timing.json.
+For each row (shading x light kind x transparency) it prints the warm per-frame time (median
+of N renders after warm-up, in this process) next to the thesis' seconds on a SPARCstation
+370, then the time from a fresh process to the first image with an empty and with a warm
+Numba cache. A transparency row renders the sphere made transparent (linear kt = 0.5:
+:func:`crosscheck.timing_variants.transparent_variant`) interleaved with the opaque sphere,
+render for render, and gives the overhead as the ratio of the two medians measured in that
+same run (claim 4: the thesis' 24/14, 26/16 and 34/19 s are 1.71, 1.63 and 1.79). Results go
+to benchmarks/results/thesis_timing.json.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 
 import scanline
 from crosscheck.environment import machine_info
-from crosscheck.timing_variants import light_variants
+from crosscheck.timing_variants import light_variants, transparent_variant
 from scanline.files import write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -68,6 +71,37 @@ def warm_ms(scene, shading: str, repeats: int) -> dict:
     }
 
 
+def transparency_ms(scene, shading: str, repeats: int) -> dict:
+    """The transparent sphere and the opaque one rendered alternately: both medians and their ratio."""
+    options = scanline.RenderOptions(shading=shading)
+    glass = transparent_variant(scene)
+    for _ in range(5):
+        scanline.render(scene, options)
+        scanline.render(glass, options)
+    times: dict[str, list[float]] = {"opaque": [], "transparent": []}
+    for _ in range(repeats):
+        for label, variant in (("opaque", scene), ("transparent", glass)):
+            start = time.perf_counter()
+            scanline.render(variant, options)
+            times[label].append((time.perf_counter() - start) * 1e3)
+    median = {k: statistics.median(v) for k, v in times.items()}
+    return {
+        "median_ms": median["transparent"],
+        "p10_ms": float(np.percentile(times["transparent"], 10)),
+        "p90_ms": float(np.percentile(times["transparent"], 90)),
+        "opaque_median_ms": median["opaque"],
+        "overhead_ratio": median["transparent"] / median["opaque"],
+    }
+
+
+def row_times(scene, shading: str, transparent: bool, kind: str, repeats: int) -> dict:
+    """One row of the table: its timings (and, with transparency, the overhead ratio)."""
+    variant = with_light(scene, kind)
+    if transparent:
+        return transparency_ms(variant, shading, repeats)
+    return warm_ms(variant, shading, repeats)
+
+
 FIRST_IMAGE = """
 import time; start = time.perf_counter()
 import scanline
@@ -98,14 +132,11 @@ def main(argv=None) -> int:
     print(f"{'shading':8} {'transp.':7} {'light':12} {'thesis s':>8} {'ours ms':>8} {'p90 ms':>7} {'speed-up':>9}")
     for shading, transparent, kind, thesis_s in THESIS_ROWS:
         row = {"shading": shading, "transparency": transparent, "light": kind, "thesis_s": thesis_s}
-        if transparent:
-            row["status"] = "not yet testable: needs the transparency issue"
-            print(f"{shading:8} {'yes':7} {kind:12} {thesis_s:8.0f} {'-':>8} {'-':>7} {'-':>9}")
-        else:
-            row.update(warm_ms(with_light(scene, kind), shading, args.repeats))
-            row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
-            print(f"{shading:8} {'no':7} {kind:12} {thesis_s:8.0f} {row['median_ms']:8.2f} "
-                  f"{row['p90_ms']:7.2f} {row['speedup_vs_thesis']:8.0f}x")  # fmt: skip
+        row.update(row_times(scene, shading, transparent, kind, args.repeats))
+        row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
+        overhead = f"  x{row['overhead_ratio']:.2f} of opaque" if transparent else ""
+        print(f"{shading:8} {'yes' if transparent else 'no':7} {kind:12} {thesis_s:8.0f} {row['median_ms']:8.2f} "
+              f"{row['p90_ms']:7.2f} {row['speedup_vs_thesis']:8.0f}x{overhead}")  # fmt: skip
         rows.append(row)
 
     with tempfile.TemporaryDirectory() as cache:

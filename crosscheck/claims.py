@@ -33,6 +33,9 @@ MACH_TIE = 0.05
 #: Claim 3: "varies little" = the slowest over the fastest at most this (the thesis' own table
 #: spans 19 s / 14 s = 1.36 across shading models and 20 s / 18 s = 1.11 across lights).
 LITTLE_RATIO = 1.5
+#: Claim 4: "about 60-80% more": the transparent over the opaque time within this band on every
+#: technique (the thesis' 1.6-1.8, widened by 0.15 either way for "about").
+ABOUT_RATIO = (1.45, 1.95)
 #: Claim 6: "much faster" = at least this many times faster than Mitsuba at equal error.
 MUCH_FASTER = 2.0
 #: Primitives whose polygons tessellate a curved surface, and those that are the exact shape.
@@ -226,6 +229,64 @@ def _claim_3(ev: Evaluation, measured: dict) -> tuple[str, str]:
     return (text, "confirmed" if max(ratios) <= LITTLE_RATIO else "refuted")
 
 
+def _claim_4(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
+    study = ev.timing.get("transparency")
+    if not study:
+        return None
+    ratios = {t: study[t]["ratio"] for t in TECHNIQUES if t in study}
+    lo, hi = ABOUT_RATIO
+    text = (
+        f"{study['scene']} at {TIMING_SIDE} x {TIMING_SIDE}, opaque against the same sphere with linear kt = 0.5 "
+        "(two layers, front and back, on every covered pixel): "
+        + ", ".join(f"{t} {study[t]['opaque_ms']:.1f} -> {study[t]['transparent_ms']:.1f} ms "
+                    f"(x{r:.2f}, {100 * (r - 1):+.0f}%)" for t, r in ratios.items())
+        + f". CPU time of one-thread renders, best of {TIMING_REPEATS} interleaved warm renders each. Criterion: "
+        f"transparent/opaque within {lo:g}-{hi:g} on every technique (the thesis' 24/14, 26/16, 34/19 s = "
+        "1.71, 1.63, 1.79)."
+    )  # fmt: skip
+    if not ratios:
+        return (text, NOT_YET_TESTABLE)
+    inside = all(lo <= r <= hi for r in ratios.values())
+    if not inside:
+        text += " Here transparency costs " + ("more" if max(ratios.values()) > hi else "less") + " than that."
+    return (text, "confirmed" if inside else "refuted")
+
+
+def _claim_5(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
+    from .physical import WALLS
+
+    study = ev.transparency
+    if not study:
+        return None
+    decisive = study["walls"][WALLS[0]]
+    tests = {s: v for s, v in decisive["scenes"].items() if v["curved"] and v["role"] == "test"}
+    parts = []
+    for wall, st in study["walls"].items():
+        parts.append(
+            f"{wall} glass (fitted on {study['fit_scene']}: linear kt {_rgb(st['fitted']['linear_kt'])}; "
+            f"Kay-Greenberg kt_min {_rgb(st['fitted']['kt_min'])}, kt_max {_rgb(st['fitted']['kt_max'])}, "
+            f"p {st['fitted']['kt_power']:g}): "
+            + "; ".join(f"{s} ({v['role']}) linear {v['linear_psnr_db']:.1f} vs Kay-Greenberg "
+                        f"{v['kay_greenberg_psnr_db']:.1f} dB" for s, v in st["scenes"].items())
+        )  # fmt: skip
+    text = (
+        "PSNR (LDR, dB) of the Phong scanline render against the physical reference (index-matched shells of "
+        f"absorbing medium, sigma {_rgb(study['sigma'])} per unit, Beer-Lambert along the ray), with the parameters "
+        "fitted on one scene: " + ". ".join(parts) + f". Criterion: on {WALLS[0]} glass (walls "
+        f"{study['wall_fraction']:g} of the object's size thick: the thesis' drinking glass, fig. 4.6), "
+        "Kay-Greenberg closer than linear on every curved test scene. Solid glass, thickest through the centre, "
+        "is the opposite of Kay-Greenberg's premise; it is shown for contrast, not counted."
+    )
+    if not tests:
+        return (text, NOT_YET_TESTABLE)
+    ok = all(v["kay_greenberg_psnr_db"] > v["linear_psnr_db"] for v in tests.values())
+    return (text, "confirmed" if ok else "refuted")
+
+
+def _rgb(values) -> str:
+    return "(" + ", ".join(f"{float(v):.2f}" for v in values) + ")"
+
+
 def _claim_6(ev: Evaluation, measured: dict) -> tuple[str, str]:
     items = []
     speed = ev.timing.get("speed", {})
@@ -282,13 +343,15 @@ CLAIMS: dict[int, Claim] = {
         Claim(
             4,
             "Transparency costs about 60-80% more time.",
-            not_yet="needs transparency in the scanline renderer (a later issue, not yet filed)",
+            _claim_4,
+            not_yet="needs the timing sphere (scenes/thesis/timing-sphere.toml) and the timing study (issue 11)",
         ),
         Claim(
             5,
             "Non-linear transparency looks more realistic than linear on curved surfaces.",
-            not_yet="needs Kay-Greenberg transparency and the physical transparency reference (a later issue, "
-            "not yet filed)",
+            _claim_5,
+            not_yet="needs the physical-reference study on technique/transparent-spheres and its test scenes "
+            "(issue 11)",
         ),
         Claim(6, "The scanline renderer is much faster than ray tracing at satisfactory quality.", _claim_6),
         Claim(

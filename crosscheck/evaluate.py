@@ -86,7 +86,8 @@ class Evaluation:
     scenes: dict[str, Scene]
     quick: bool
     raytraced: dict = field(default_factory=dict)  # scene -> Mitsuba same-mesh vs true surface
-    timing: dict = field(default_factory=dict)  # claim 3's study
+    timing: dict = field(default_factory=dict)  # claims 3 and 4's study
+    transparency: dict = field(default_factory=dict)  # claim 5's study (crosscheck.physical)
     notes: list[str] = field(default_factory=list)
 
 
@@ -234,13 +235,16 @@ def evaluate(
         if true is not None:
             m = metrics.compare(same.rgb, true.rgb)
             raytraced[sid] = {"metrics": m.as_dict(), "mitsuba_ms": same.meta["mitsuba_ms"]}
+    from . import physical
+
+    transparency = physical.transparency_study(scenes, quick=quick)
     timing = {}
     if timing_study:
         from . import studies  # here: studies reads this module's sizes and techniques
 
         timing = studies.timing_study(scenes)
         timing["speed"] = studies.speed_study(scenes, quick=quick)
-    return Evaluation(rows, scenes, quick, raytraced=raytraced, timing=timing, notes=notes)
+    return Evaluation(rows, scenes, quick, raytraced=raytraced, timing=timing, transparency=transparency, notes=notes)
 
 
 def compare_one(

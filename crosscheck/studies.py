@@ -1,7 +1,9 @@
-"""The timing studies of the thesis' claims 3 and 6.
+"""The timing studies of the thesis' claims 3, 4 and 6.
 
-:func:`timing_study` (claim 3): one-thread CPU time of the scanline renderer per shading model
-and per light type at the thesis' 400 x 400 (the light variants: :mod:`crosscheck.timing_variants`).
+:func:`timing_study` (claims 3 and 4): one-thread CPU time of the scanline renderer per shading
+model and per light type at the thesis' 400 x 400 (the light variants:
+:mod:`crosscheck.timing_variants`), and per shading model the transparent sphere against the
+opaque one, timed interleaved in the same run (the overhead as a ratio of the two).
 :func:`speed_study` (claim 6): Phong scanline against Mitsuba ray tracing the same mesh, timed
 in alternation. Every timing is the best of round-robin passes (:func:`interleaved_best`).
 """
@@ -15,7 +17,7 @@ from scanline.scene import Scene
 
 from . import to_mitsuba as tm
 from .evaluate import TECHNIQUES, image_size
-from .timing_variants import light_variants
+from .timing_variants import light_variants, transparent_variant
 
 #: Resolution of the timing study (claim 3), the thesis' own: 400 x 400 pixels.
 TIMING_SIDE = 400
@@ -106,7 +108,32 @@ def timing_study(scenes: dict[str, Scene]) -> dict:
         }
         best = interleaved_best(timers, rounds=TIMING_REPEATS)
         study["lights"] = {k: {"scene": f"{name} ({k} light)", "ms": v} for k, v in best.items()}
+    if name is not None:
+        study["transparency"] = {"scene": name, **transparency_overhead(scenes[name], rounds=TIMING_REPEATS)}
     return study
+
+
+def transparency_overhead(scene: Scene, *, rounds: int, width: int = TIMING_SIDE, height: int = TIMING_SIDE) -> dict:
+    """Claim 4: per technique the opaque and the transparent sphere (:func:`transparent_variant`),
+    one thread, CPU time, the best of ``rounds`` interleaved passes over all six renders.
+
+    Returns
+    -------
+    dict
+        ``{technique: {"opaque_ms", "transparent_ms", "ratio"}}``, ``ratio`` transparent over
+        opaque (1.6-1.8 in the thesis' table).
+    """
+    glass = transparent_variant(scene)
+    timers = {}
+    for t in TECHNIQUES:
+        for label, variant in (("opaque", scene), ("transparent", glass)):
+            timers[(t, label)] = scanline_timer(variant, technique=t, width=width, height=height, threads=1, cpu=True)
+    best = interleaved_best(timers, rounds=rounds)
+    return {
+        t: {"opaque_ms": best[(t, "opaque")], "transparent_ms": best[(t, "transparent")],
+            "ratio": best[(t, "transparent")] / best[(t, "opaque")]}
+        for t in TECHNIQUES
+    }  # fmt: skip
 
 
 def speed_study(scenes: dict[str, Scene], *, quick: bool) -> dict:

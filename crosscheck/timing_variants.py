@@ -1,4 +1,4 @@
-"""The light variants of the thesis' timing table (section 5.4): 1P, 1D and 1S.
+"""The variants of the thesis' timing table (section 5.4): the lights 1P, 1D and 1S, and transparency.
 
 The thesis times one 760-face sphere at 400 x 400 under one point light (P), one directional
 light (D) and one spot (S): Phong 19 s, 18 s and 20 s (``/work/shared/thesis/DIGEST.md``,
@@ -18,6 +18,12 @@ chosen here, once, for both the crosscheck report (claim 3) and
   light does and the timing measures the light's evaluation, not a smaller lit area. These
   are the values ``benchmarks/thesis_timing.py`` has published its measured table with; the
   report's former exponent 10 and 30-degree cone were a second, independent choice.
+
+The table's transparency rows (flat 24 s, Gouraud 26 s, Phong 34 s against 14, 16 and 19 s
+opaque: claim 4) time the same sphere made transparent; the thesis gives no coefficient, so
+:func:`transparent_variant` takes linear ``kt`` = :data:`TIMING_KT` = 0.5 on every object.
+Every covered pixel of the transparent sphere then holds two layers (its front and its back
+face, which a transparent closed object does not cull) over the background.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ from scanline.scene import Light, Scene
 SPOT_EXPONENT = 4.0
 #: Warn cone half-angle (degrees) of the 1S variant.
 SPOT_CUTOFF_DEG = 35.0
+#: Linear kt of the transparency rows' sphere (per channel).
+TIMING_KT = 0.5
 #: The table's light kinds, in its order (1P, 1D, 1S).
 LIGHT_KINDS = ("point", "directional", "spot")
 
@@ -65,3 +73,14 @@ def light_variants(scene: Scene) -> dict[str, Scene]:
         kind: dataclasses.replace(scene, lights=tuple(light if x is point else x for x in scene.lights))
         for kind, light in zip(LIGHT_KINDS, (point, sun, spot), strict=True)
     }
+
+
+def transparent_variant(scene: Scene, *, kt: float = TIMING_KT) -> Scene:
+    """The scene with every object's material linearly transparent with ``kt`` (the thesis'
+    transparency rows; the opaque scene is the other side of the ratio)."""
+    objects = tuple(
+        dataclasses.replace(o, material=dataclasses.replace(o.material, kt=np.full(3, float(kt)),
+                                                            transparency="linear", kt_min=None, kt_max=None))
+        for o in scene.objects
+    )  # fmt: skip
+    return dataclasses.replace(scene, objects=objects)

@@ -32,6 +32,13 @@ from scanline.scene import load_scene  # noqa: E402
 
 
 def reason(scene, sid: str, technique: str, reference: str) -> str:
+    text = _reason(scene, sid, technique, reference)
+    if any(o.material.transparent for o in scene.objects):
+        text += "; through transparent layers"
+    return text
+
+
+def _reason(scene, sid: str, technique: str, reference: str) -> str:
     parallel = scene.camera.projection == "parallel"
     edged = claims._hard_light_edges(scene)
     curved = bool(claims._kinds(scene) & claims.CURVED)
