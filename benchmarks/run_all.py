@@ -29,11 +29,8 @@ def thesis(*, quick: bool) -> dict:
     rows = []
     for shading, transparent, kind, thesis_s in thesis_timing.THESIS_ROWS:
         row = {"shading": shading, "transparency": transparent, "light": kind, "thesis_s": thesis_s}
-        if transparent:
-            row["status"] = "not yet testable: needs the transparency issue"
-        else:
-            row.update(thesis_timing.warm_ms(thesis_timing.with_light(scene, kind), shading, 15 if quick else 60))
-            row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
+        row.update(thesis_timing.row_times(scene, shading, transparent, kind, 15 if quick else 60))
+        row["speedup_vs_thesis"] = thesis_s * 1e3 / row["median_ms"]
         rows.append(row)
     return {"rows": rows}
 
