@@ -38,7 +38,7 @@ from .evaluate import Evaluation
 from .measured import load_measured, measured_sections
 
 #: The reference kinds the report describes, in its order.
-REFERENCE_KINDS = ("same-mesh", "true-surface", "area-coverage")
+REFERENCE_KINDS = ("same-mesh", "true-surface", "physical", "area-coverage")
 
 
 def metrics_json(ev: Evaluation, claims: list[dict], env: dict) -> dict:
@@ -91,6 +91,61 @@ def index_html(
     )
 
 
+def transparency_section(ev: Evaluation) -> tables.Section | None:
+    """The Transparency section: claim 5's physical-reference comparison and claim 4's overhead.
+
+    Per kind of glass (hollow, solid) the fitted parameters and, per scene, the LDR PSNR of the
+    linear and of the Kay-Greenberg render against the physical reference and which is closer
+    (:mod:`crosscheck.physical`); then the timing sphere's transparent over opaque times.
+    None when neither study ran.
+    """
+    study, timing = ev.transparency, ev.timing.get("transparency")
+    if not study and not timing:
+        return None
+    blocks: list = []
+    if study:
+        blocks.append(
+            "The physical reference renders each closed transparent object of a scene as an index-matched shell of "
+            f"absorbing, glowing medium (sigma {_rgb(study['sigma'])} per world unit, linear RGB; Beer-Lambert along "
+            "the ray's path through it, no refraction, on the scanline renderer's own polygons), with the glass "
+            "lit by ambient light only so that both models differ from it only by their transmittance law. The "
+            f"linear kt and the Kay-Greenberg kt_min, kt_max and p are fitted on `{study['fit_scene']}` "
+            "(least squares, grid search) and tested unchanged on the other scenes. Hollow glass has walls "
+            f"{study['wall_fraction']:g} of the object's size thick (a vessel, the thesis' drinking glass: claim 5's "
+            "verdict); solid glass is filled (thickest through the centre: shown for contrast)."
+        )
+        for wall, st in study["walls"].items():
+            f = st["fitted"]
+            blocks.append(tables.Heading(f"{wall.capitalize()} glass"))
+            blocks.append(
+                f"Fitted: linear kt {_rgb(f['linear_kt'])}; Kay-Greenberg kt_min {_rgb(f['kt_min'])}, "
+                f"kt_max {_rgb(f['kt_max'])}, p {f['kt_power']:g}."
+            )
+            rows = [
+                (sid, v["role"], "yes" if v["curved"] else "no", f"{v['width']}x{v['height']}",
+                 tables.fmt(v["linear_psnr_db"]), tables.fmt(v["kay_greenberg_psnr_db"]),
+                 tables.fmt(v["kay_greenberg_psnr_db"] - v["linear_psnr_db"]), v["closer"])
+                for sid, v in st["scenes"].items()
+            ]  # fmt: skip
+            header = ("scene", "role", "curved", "size", "linear PSNR dB", "Kay-Greenberg PSNR dB",
+                      "difference dB", "closer")  # fmt: skip
+            blocks.append(tables.simple_table(header, rows))
+    if timing:
+        blocks.append(tables.Heading("Cost (claim 4)"))
+        rows = [(t, tables.fmt(v["opaque_ms"]), tables.fmt(v["transparent_ms"]), f"x{v['ratio']:.2f}")
+                for t, v in timing.items() if isinstance(v, dict)]  # fmt: skip
+        blocks.append(
+            f"`{timing['scene']}` opaque against the same sphere with linear kt = 0.5, one thread, CPU time, "
+            "best of interleaved renders (the thesis: x1.71 flat, x1.63 Gouraud, x1.79 Phong)."
+        )
+        blocks.append(tables.simple_table(("technique", "opaque ms", "transparent ms", "ratio"), rows))
+    return tables.Section("Transparency", blocks)
+
+
+def _rgb(values) -> str:
+    return "(" + ", ".join(f"{float(v):.2f}" for v in values) + ")"
+
+
 def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     """Write ``index.html``, ``summary.md``, ``metrics.json`` and ``images/``; return paths."""
     out_dir = Path(out_dir)
@@ -100,6 +155,8 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     measured = load_measured()
     claims = settle_claims(ev, measured=measured)
     sections = measured_sections(measured)
+    if (transparency := transparency_section(ev)) is not None:
+        sections = [transparency, *sections]
     links: dict[int, dict[str, str]] = {}
     written: set[str] = set()
     for i, r in enumerate(ev.rows):

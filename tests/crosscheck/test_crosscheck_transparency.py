@@ -224,3 +224,16 @@ def test_claim_5_is_not_testable_without_curved_test_scenes():
     study = _claim_5_study({"fit": 45.0, "a": 43.0}, curved=False)
     assert _verdict(_evaluation(transparency=study), 5)["verdict"] == "not yet testable"
     assert _verdict(_evaluation(), 5)["verdict"] == "not yet testable"
+
+
+def test_the_report_has_a_transparency_section_with_the_comparison():
+    from crosscheck import report, tables
+
+    timing = {"scene": "thesis/timing-sphere", "flat": {"opaque_ms": 2.0, "transparent_ms": 4.0, "ratio": 2.0}}
+    ev = _evaluation(transparency=_claim_5_study({"fit": 45.0, "a": 43.0}), timing={"transparency": timing})
+    text = tables.section_markdown(report.transparency_section(ev))
+    assert text.startswith("## Transparency")
+    assert "### Hollow glass" in text and "### Solid glass" in text
+    assert "| a | test | yes | 8x8 | 40.00 | 43.00 | 3.00 | kay-greenberg |" in text
+    assert "| flat | 2.00 | 4.00 | x2.00 |" in text
+    assert report.transparency_section(_evaluation()) is None
