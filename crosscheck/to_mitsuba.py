@@ -56,13 +56,25 @@ Top-left fill rule on shared edges    Embree's watertight ray-triangle test: a s
 float64 arithmetic                    float32 throughout Dr.Jit: at most 2.4e-6 absolute on
                                       values up to 1.5 against a float64 oracle of the model
                                       (``test_crosscheck_plugins``).
-Back faces of *closed* objects are    Culled too: ``thesis_direct`` passes a ray through a
-culled                                closed object's back face (geometric normal away from
-                                      the viewer) and goes on, up to ``CULL_PASSES`` faces.
+Back faces of *closed opaque* objects  Culled too: ``thesis_direct`` passes a ray through a
+are culled                            closed opaque object's back face (geometric normal away
+                                      from the viewer) and goes on, up to ``MAX_PASSES`` (64)
+                                      surfaces in all.
                                       Matters where a ray first meets one: a camera inside the
                                       object, a closed mesh with holes, or a ray grazing a rim
                                       (``cylinder-point`` pixel (542, 803), 1.000004 x the
                                       radius, reached the bottom cap's inside).
+Transparency: per pixel the layers    ``thesis_direct`` walks the surfaces along the pixel's
+sorted by depth, cut at the nearest   ray, nearest first, blending each with its BSDF's
+opaque one, blended back to front     deterministic null transmission ``kt`` (linear, or
+(linear or Kay-Greenberg ``kt``)      Kay-Greenberg against the camera's view axis, as the
+                                      scanline renderer computes it), up to ``MAX_PASSES``
+                                      (64) surfaces; back faces of transparent closed objects
+                                      are layers. Near exact: Phong on the transparent scenes
+                                      78-139 dB (``quad-stack-32``: 32 layers, 139 dB); the
+                                      thesis scene 63 dB, max 0.15 on one pixel at the
+                                      middle cube's corner, which the fill rule puts inside
+                                      that layer and Embree outside (quick, LDR).
 Silhouette of a tessellated object    ``true-surface`` only: the analytic outline. Meant to be
                                       measured; it dominates whole-image PSNR against the true
                                       surface (about 30 dB), so the report adds a PSNR inside
