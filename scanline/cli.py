@@ -1,8 +1,9 @@
 """The ``scanline`` command: render a scene file, or describe what a render would do.
 
     scanline render SCENE -o OUT.png|OUT.exr [--mkdir] [--width W] [--height H] [--shading S]
-                    [--specular M] [--aov depth,normal,object,face,coverage] [--threads N] [--explain]
-    scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...]
+                    [--specular M] [--aov depth,normal,object,face,coverage] [--threads N]
+                    [--transparency on|off] [--explain]
+    scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...] [--transparency on|off]
 
 Bad input (a scene file, a mesh file, an option, an output folder that does not exist) ends
 with one line on stderr, ``scanline: error: FILE: KEY: what was expected``, exit status 2, and
@@ -36,6 +37,10 @@ def _parser() -> argparse.ArgumentParser:
         sub.add_argument("--specular", choices=("blinn", "phong"), help="specular model")
         sub.add_argument("--aov", default="", help=f"comma-separated, EXR only: {','.join(AOV_NAMES)}")
         sub.add_argument("--threads", type=int, help="threads for the kernels (default: all cores)")
+        sub.add_argument(
+            "--transparency", choices=("on", "off"), default="on",
+            help="off: render transparent materials as opaque (for comparison and timing)",
+        )  # fmt: skip
 
     render = commands.add_parser("render", help="render a scene to an EXR or PNG file")
     common(render)
@@ -54,7 +59,7 @@ def _options(args):
     try:
         return RenderOptions(
             width_px=args.width, height_px=args.height, shading=args.shading,
-            specular=args.specular, aovs=args.aov, threads=args.threads,
+            specular=args.specular, aovs=args.aov, threads=args.threads, transparency=args.transparency,
         )  # fmt: skip
     except InputError as error:
         raise InputError("<command line>", "--" + error.key.replace("_px", ""), error.expected) from None

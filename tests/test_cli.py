@@ -185,3 +185,20 @@ def test_a_scene_without_direct_light_warns_once(tmp_path):
 def test_aov_help_lists_every_aov():
     result = run("render", "--help")
     assert "depth,normal,object,face,coverage" in result.stdout
+
+
+def test_transparency_off_renders_transparent_materials_opaque(tmp_path):
+    scene = ROOT / "scenes" / "technique" / "transparent-spheres.toml"
+    on, off = run("info", scene), run("info", scene, "--transparency", "off")
+    assert on.returncode == 0 and off.returncode == 0, on.stderr + off.stderr
+    assert "kernel 'layers'" in on.stdout and "kernel 'opaque'" in off.stdout
+    assert "transparency off" in off.stdout
+    images = {}
+    for mode in ("on", "off"):
+        out = tmp_path / f"{mode}.exr"
+        result = run("render", scene, "-o", out, "--width", 64, "--height", 48, "--transparency", mode, "--explain")
+        assert result.returncode == 0, result.stderr
+        images[mode] = scanline.read_image(out)[0]
+    assert not np.array_equal(images["on"], images["off"])
+    bad = run("info", scene, "--transparency", "maybe")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
