@@ -1,6 +1,6 @@
 """``make bench``: every benchmark suite, written to benchmarks/results/latest.{json,md} and plots.
 
-    python -m benchmarks.run_all [--quick] [--only thesis,peers,error,scaling,cold,features,memory,kernels]
+    python -m benchmarks.run_all [--quick] [--only SUITE,...]   (SUITES below)
 
 (from the repository root, where ``benchmarks`` is importable).
 
@@ -15,13 +15,13 @@ import argparse
 import time
 from pathlib import Path
 
-from benchmarks import kernel_rules, suites, thesis_timing
+from benchmarks import kernel_rules, suites, thesis_timing, write_memory
 from crosscheck.environment import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 
 RESULTS = ROOT / "benchmarks" / "results"
-SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels")
+SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "write")
 
 
 def thesis(*, quick: bool) -> dict:
@@ -101,6 +101,21 @@ def markdown(result: dict) -> str:
             f"{m['width']} x {m['height']} {m['scene']}: peak RSS {m['peak_rss_mib']:.0f} MiB ({m['note']})",
             "",
         ]
+    if "transparency" in result:
+        t = result["transparency"]
+        out += ["## Transparency: the layers kernel's cost (400 x 400, one thread)", "",
+                "| timing sphere | opaque (ms) | transparent, kt 0.5 (ms) | overhead |", "|---|---|---|---|"]  # fmt: skip
+        for shading, r in t["timing_sphere_400"].items():
+            out.append(f"| {shading} | {r['opaque_ms']:.2f} | {r['transparent_ms']:.2f} | {100 * r['overhead']:+.0f}% |")
+        st = t["stack"]
+        times = ", ".join(f"{n}: {ms:.1f}" for n, ms in zip(st["layers"], st["ms"], strict=True))
+        out += ["", f"A stack of n transparent quads over half of a {st['size_px']}^2 image, ms by n: {times}; "
+                f"{st['ms_per_layer']:.2f} ms per layer, log-log slope {st['slope_log_log']:.2f} (n >= 4).", ""]  # fmt: skip
+    if "memory" in result and "transparency_peak_rss_mib" in result["memory"]:
+        m = result["memory"]
+        out += [f"{m['width']} x {m['height']} {m['transparency_scene']}: peak RSS {m['transparency_peak_rss_mib']:.0f} MiB.", ""]
+    if "write" in result:
+        out += [write_memory.markdown(result["write"]), ""]
     if "kernels" in result:
         k = result["kernels"]
         out += ["## Kernel rules: scan-stage time ratios, pinned (benchmarks/kernel_rules.py)", "",
@@ -167,7 +182,8 @@ def main(argv=None) -> int:
     runners = {
         "thesis": thesis, "peers": suites.peers, "error": suites.time_vs_error, "scaling": suites.scaling,
         "cold": suites.cold_start, "features": suites.feature_cost, "memory": suites.memory,
-        "kernels": kernel_rules.kernel_ratios,
+        "kernels": kernel_rules.kernel_ratios, "transparency": suites.transparency,
+        "write": lambda *, quick: write_memory.measure(side=2048 if quick else 8192),
     }  # fmt: skip
     import numba
 
