@@ -253,7 +253,7 @@ def _claim_4(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
 
 
 def _claim_5(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
-    from .physical import WALLS
+    from .physical import TIE_DB, WALLS
 
     study = ev.transparency
     if not study:
@@ -272,14 +272,15 @@ def _claim_5(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     text = (
         "PSNR (LDR, dB) of the Phong scanline render against the physical reference (index-matched shells of "
         f"absorbing medium, sigma {_rgb(study['sigma'])} per unit, Beer-Lambert along the ray), with the parameters "
-        "fitted on one scene: " + ". ".join(parts) + f". Criterion: on {WALLS[0]} glass (walls "
-        f"{study['wall_fraction']:g} of the object's size thick: the thesis' drinking glass, fig. 4.6), "
-        "Kay-Greenberg closer than linear on every curved test scene. Solid glass, thickest through the centre, "
+        "fitted on one scene: " + ". ".join(parts) + f". Criterion: on {WALLS[0]} glass (the inner "
+        f"surface the object scaled by {1 - study['wall_fraction']:g}: the thesis' drinking glass, fig. 4.6), "
+        f"Kay-Greenberg closer than linear (by at least {TIE_DB:g} dB PSNR) on every curved test scene. "
+        "Solid glass, thickest through the centre, "
         "is the opposite of Kay-Greenberg's premise; it is shown for contrast, not counted."
     )
     if not tests:
         return (text, NOT_YET_TESTABLE)
-    ok = all(v["kay_greenberg_psnr_db"] > v["linear_psnr_db"] for v in tests.values())
+    ok = all(v["kay_greenberg_psnr_db"] - v["linear_psnr_db"] >= TIE_DB for v in tests.values())
     return (text, "confirmed" if ok else "refuted")
 
 

@@ -58,7 +58,8 @@ from . import to_mitsuba as tm
 
 #: The medium's absorption coefficient, linear RGB, per world unit (a blue-green glass).
 GLASS_SIGMA = (2.0, 1.0, 0.6)
-#: Wall thickness of a hollow glass object, as a fraction of the object's size.
+#: A hollow glass object's inner surface is the object scaled by ``1 - WALL`` about its centre:
+#: each wall is ``WALL / 2`` of the object's extent along the ray thick.
 WALL = 0.1
 #: The kinds of glass object (see the module docstring); the first decides claim 5.
 WALLS = ("hollow", "solid")
@@ -72,7 +73,9 @@ LINEAR_GRID = tuple(np.round(np.linspace(0.02, 0.98, 49), 4))
 #: Grid of Kay-Greenberg's kt_min and kt_max (per channel, kt_min <= kt_max).
 KG_GRID = tuple(np.round(np.linspace(0.0, 1.0, 21), 4))
 #: Kay-Greenberg exponents tried (shared by the channels: the scene schema has one kt_power).
-KG_POWERS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
+KG_POWERS = (0.25, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0)
+#: PSNR differences (dB) below this are a tie: neither model is closer.
+TIE_DB = 0.1
 #: The technique the models are rendered with (the exact normals of the mesh).
 TECHNIQUE = "phong"
 
@@ -220,8 +223,14 @@ def score(scene: Scene, reference: np.ndarray, fitted: Fitted, *, width: int, he
     return {
         "linear_psnr_db": m_lin.psnr_db, "kay_greenberg_psnr_db": m_kg.psnr_db,
         "linear_max_abs": m_lin.max_abs, "kay_greenberg_max_abs": m_kg.max_abs,
-        "closer": "kay-greenberg" if m_kg.psnr_db > m_lin.psnr_db else "linear",
+        "closer": _closer(m_kg.psnr_db - m_lin.psnr_db),
     }  # fmt: skip
+
+
+def _closer(kg_minus_linear_db: float) -> str:
+    if abs(kg_minus_linear_db) < TIE_DB:
+        return "tie"
+    return "kay-greenberg" if kg_minus_linear_db > 0 else "linear"
 
 
 def transparency_study(scenes: dict[str, Scene], *, quick: bool) -> dict:

@@ -110,9 +110,10 @@ def transparency_section(ev: Evaluation) -> tables.Section | None:
             "the ray's path through it, no refraction, on the scanline renderer's own polygons), with the glass "
             "lit by ambient light only so that both models differ from it only by their transmittance law. The "
             f"linear kt and the Kay-Greenberg kt_min, kt_max and p are fitted on `{study['fit_scene']}` "
-            "(least squares, grid search) and tested unchanged on the other scenes. Hollow glass has walls "
-            f"{study['wall_fraction']:g} of the object's size thick (a vessel, the thesis' drinking glass: claim 5's "
-            "verdict); solid glass is filled (thickest through the centre: shown for contrast)."
+            "(least squares, grid search) and tested unchanged on the other scenes. Hollow glass is a vessel whose "
+            f"inner surface is the object scaled by {1 - study['wall_fraction']:g} about its centre (the thesis' "
+            "drinking glass: claim 5's verdict); solid glass is filled (thickest through the centre: shown for "
+            "contrast)."
         )
         for wall, st in study["walls"].items():
             f = st["fitted"]
