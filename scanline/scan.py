@@ -438,6 +438,20 @@ def pair_spans(edge_poly, active, n_active, open_slot, spans):
     return n_spans
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def span_pixels(s, left, right, inv_width, width):
+    """Span ``s``'s pixels and depth: ``(x_l, i0, i1, z_l, dz/dx)``.
+
+    Pixel ``i`` belongs to the span when ``x_l <= i + 0.5 < x_r``: ``i0 <= i < i1``, clipped to
+    the line; its depth key is ``z_l + (i + 0.5 - x_l) * dz/dx``.
+    """
+    xl = left[s, EDGE_X]
+    i0 = max(math.ceil(xl - 0.5), 0)
+    i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
+    zl = left[s, EDGE_Z]
+    return xl, i0, i1, zl, (right[s, EDGE_Z] - zl) * inv_width[s]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _grown(width, layers, needed):
     """``layers``, or new ones with a pool of at least ``needed`` entries when it has fewer
@@ -468,12 +482,8 @@ def resolve_visibility(j, spans, n_spans, surfaces, fragments, out_coverage):
     full = np.uint64(0xFFFFFFFFFFFFFFFF)
     frag_count[:] = 0
     for s in range(n_spans):
-        xl, xr = left[s, EDGE_X], right[s, EDGE_X]
-        i0 = max(math.ceil(xl - 0.5), 0)
-        i1 = min(math.ceil(xr - 0.5), width)
         # (an empty span runs the loops below zero times: no early exit needed)
-        zl = left[s, EDGE_Z]
-        dzdx = (right[s, EDGE_Z] - zl) * inv_width[s]
+        xl, i0, i1, zl, dzdx = span_pixels(s, left, right, inv_width, width)
         face = poly_face[span_poly[s]]
         if want_coverage:
             for i in range(i0, i1):
@@ -512,8 +522,7 @@ def layer_spans(spans, n_spans, surfaces, width, layers):
     needed = 0
     for s in range(n_spans):
         if object_layered[face_object[poly_face[span_poly[s]]]]:
-            i0 = max(math.ceil(left[s, EDGE_X] - 0.5), 0)
-            i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
+            _, i0, i1, _, _ = span_pixels(s, left, right, spans.inv_width, width)
             needed += max(i1 - i0, 0)
             spans.layer[n_layers] = s
             spans.layer_key[n_layers] = 0.5 * (left[s, EDGE_Z] + right[s, EDGE_Z])
@@ -542,11 +551,7 @@ def place_layers(spans, n_layers, poly_face, fragments, layers):
     order = np.argsort(spans.layer_key[:n_layers], kind="mergesort")
     for rank in range(n_layers - 1, -1, -1):  # farthest first
         s = spans.layer[order[rank]]
-        xl, xr = left[s, EDGE_X], right[s, EDGE_X]
-        i0 = max(math.ceil(xl - 0.5), 0)
-        i1 = min(math.ceil(xr - 0.5), width)
-        zl = left[s, EDGE_Z]
-        dzdx = (right[s, EDGE_Z] - zl) * inv_width[s]
+        xl, i0, i1, zl, dzdx = span_pixels(s, left, right, inv_width, width)
         face = poly_face[span_poly[s]]
         for i in range(i0, i1):
             z = zl + (i + 0.5 - xl) * dzdx
