@@ -31,7 +31,11 @@ from tests.stress.degenerate import AOVS, BY_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
 FULL = os.environ.get("STRESS_FULL") == "1"
-SCENES = ["thesis/spheres.toml", "thesis/cylinder-spots.toml", "technique/open-plane-warn.toml"]
+SCENES = [
+    "thesis/spheres.toml", "thesis/cylinder-spots.toml", "technique/open-plane-warn.toml",
+    # the layers kernel: per-band layer pools, composited lists
+    "thesis/transparency.toml", "technique/nested-shells.toml", "technique/quad-stack-32.toml",
+]  # fmt: skip
 SIZE = (360, 300) if FULL else (160, 120)
 
 
