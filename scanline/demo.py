@@ -8,6 +8,7 @@ from pathlib import Path
 from .image_io import write_image
 from .pipeline import RenderOptions, render
 from .scene import load_scene
+from .startup import kernel_time
 
 
 def main(scene_folder: str = "scenes/thesis", out_folder: str = "out") -> int:
@@ -19,11 +20,14 @@ def main(scene_folder: str = "scenes/thesis", out_folder: str = "out") -> int:
         return 2
     for path in scenes:
         scene = load_scene(path)
-        frame = render(scene, RenderOptions(aovs=("depth", "normal", "object", "face")))
+        with kernel_time() as kernels_ms:
+            frame = render(scene, RenderOptions(aovs=("depth", "normal", "object", "face")))
         write_image(out / f"{path.stem}.png", frame)
         write_image(out / f"{path.stem}.exr", frame)
-        print(f"{out / path.stem}.png and .exr: {frame.width_px} x {frame.height_px}, "
-              f"{frame.timings_ms['total']:.1f} ms")  # fmt: skip
+        # the first render of a kernel loads (or, with an empty cache, compiles) it: said apart
+        loading = f" (+ {kernels_ms[0]:.0f} ms loading kernels)" if kernels_ms[0] >= 1 else ""
+        render_ms = frame.timings_ms["total"] - kernels_ms[0]
+        print(f"{out / path.stem}.png and .exr: {frame.width_px} x {frame.height_px}, {render_ms:.1f} ms{loading}")
     print(f"rendered {len(scenes)} scenes into {out.resolve()}")
     return 0
 
