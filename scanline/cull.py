@@ -3,8 +3,10 @@
 A face is back-facing when its Newell normal points away from the eye: from the eye to the
 face's barycentre (perspective) or along the view direction (parallel). Back faces of
 closed objects are dropped; those of open objects stay and are shaded from their back side,
-with the normal flipped towards the viewer. A degenerate face (zero normal) of a closed
-object is dropped: it covers no area.
+with the normal flipped towards the viewer, and so do those of transparent closed objects
+(``two_sided``), whose far side shows through. A degenerate face (zero normal) of an opaque
+closed object is dropped: it covers no area; an open or transparent object keeps it, as a
+back face (a self-intersecting face can have a zero Newell normal and still cover pixels).
 """
 
 from __future__ import annotations
