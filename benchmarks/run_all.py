@@ -106,7 +106,7 @@ def markdown(result: dict) -> str:
         out += ["## Transparency: the layers kernel's cost (400 x 400, one thread)", "",
                 "| timing sphere | opaque (ms) | transparent, kt 0.5 (ms) | overhead |", "|---|---|---|---|"]  # fmt: skip
         for shading, r in t["timing_sphere_400"].items():
-            out.append(f"| {shading} | {r['opaque_ms']:.2f} | {r['transparent_ms']:.2f} | {100 * r['overhead']:+.0f}% |")
+            out.append(f"| {shading} | {r['opaque_ms']:.2f} | {r['transparent_ms']:.2f} | {100 * (r['ratio'] - 1):+.0f}% |")
         st = t["stack"]
         times = ", ".join(f"{n}: {ms:.1f}" for n, ms in zip(st["layers"], st["ms"], strict=True))
         out += ["", f"A stack of n transparent quads over half of a {st['size_px']}^2 image, ms by n: {times}; "

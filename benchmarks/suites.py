@@ -11,10 +11,8 @@ stage is reported beside it.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -348,13 +346,6 @@ def memory(*, quick: bool) -> dict:
 # --- transparency ------------------------------------------------------------------------------
 
 
-def _transparent(scene, kt: float):
-    objects = tuple(
-        dataclasses.replace(o, material=dataclasses.replace(o.material, kt=np.full(3, kt))) for o in scene.objects
-    )
-    return dataclasses.replace(scene, objects=objects)
-
-
 def _quad_stack(n_layers: int, *, size_px: int):
     """``n_layers`` transparent squares over half the image (a parallel camera), kt 0.9."""
     from tests.scene_text import camera, light, polygon_object
@@ -369,53 +360,27 @@ def _quad_stack(n_layers: int, *, size_px: int):
     return scanline.parse_scene(view + body + light("ambient", intensity=1.0))
 
 
-def _interleaved_cpu_ms(cases: dict, *, repeats: int) -> dict:
-    """Best one-thread CPU time (ms) of each (scene, options) case, frames interleaved."""
-    state = {}
-    for name, (scene, options) in cases.items():
-        prepared = prepare_scene(scene, shading=options.shading)
-        state[name] = [scene, options, prepared, scanline.render(scene, options, prepared=prepared)]
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(repeats):
-        for name, entry in state.items():
-            scene, options, prepared, frame = entry
-            start = time.thread_time()
-            entry[3] = scanline.render(scene, options, prepared=prepared, out=frame)
-            best[name] = min(best[name], 1e3 * (time.thread_time() - start))
-    return best
-
-
 def transparency(*, quick: bool) -> dict:
     """The layers kernel's cost: the timing sphere made transparent (kt 0.5: every covered pixel
-    then has two layers, front and back) against opaque, per shading technique; and a stack of
-    n transparent quads over half the image, n = 1..32, whose time must grow linearly in n."""
-    repeats = 15 if quick else 60
-    base = scanline.load_scene(TIMING_SPHERE)
-    overhead = {}
-    for shading in ("flat", "gouraud", "phong"):
-        options = scanline.RenderOptions(width_px=400, height_px=400, shading=shading, threads=1)
-        ms = _interleaved_cpu_ms({"opaque": (base, options), "transparent": (_transparent(base, 0.5), options)},
-                                 repeats=repeats)  # fmt: skip
-        overhead[shading] = {**{f"{k}_ms": v for k, v in ms.items()}, "overhead": ms["transparent"] / ms["opaque"] - 1}
+    then has two layers, front and back) against opaque, per shading technique (claim 4's
+    measurement, :func:`crosscheck.studies.transparency_overhead`); and a stack of n
+    transparent quads over half the image, n = 1..32, whose time must grow linearly in n."""
+    from crosscheck.studies import interleaved_best, scanline_timer, transparency_overhead
+
+    rounds = 15 if quick else 60
     size = 400
+    overhead = transparency_overhead(scanline.load_scene(TIMING_SPHERE), rounds=rounds, width=size, height=size)
     counts = [1, 2, 4, 8, 16, 32]
-    options = scanline.RenderOptions(threads=1)
-    stack_ms = _interleaved_cpu_ms({n: (_quad_stack(n, size_px=size), options) for n in counts}, repeats=repeats)
-    per_layer = [stack_ms[n] for n in counts]
+    timers = {
+        n: scanline_timer(_quad_stack(n, size_px=size), technique="flat", width=size, height=size, threads=1, cpu=True)
+        for n in counts
+    }
+    best = interleaved_best(timers, rounds=rounds)
+    stack_ms = [best[n] for n in counts]
     return {
         "timing_sphere_400": overhead,
-        "stack": {"size_px": size, "layers": counts, "ms": per_layer,
-                  "slope_log_log": _fit_slope(counts[2:], per_layer[2:]),
-                  "ms_per_layer": float(np.polyfit(counts, per_layer, 1)[0])},  # fmt: skip
-        "note": "one-thread CPU time, best of interleaved frames (prepared geometry and buffers reused)",
+        "stack": {"size_px": size, "layers": counts, "ms": stack_ms,
+                  "slope_log_log": _fit_slope(counts[2:], stack_ms[2:]),
+                  "ms_per_layer": float(np.polyfit(counts, stack_ms, 1)[0])},  # fmt: skip
+        "note": "one-thread CPU time, best of interleaved renders",
     }
-
-
-def main_json(result: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2, default=str))
-    tmp.replace(path)
-
-
-_ = resource  # used in the PEAK child
