@@ -31,7 +31,7 @@ import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .errors import InputError, one_line
+from .errors import InputError, one_line, os_reason
 
 __all__ = [
     "EXIT_BROKEN_PIPE", "MISSING_FOLDER", "OneLineParser", "os_error_line", "output_folder", "print_warnings",
@@ -72,8 +72,7 @@ def output_folder(folder: str | Path, *, mkdir: bool, key: str = "--output") -> 
 
 def os_error_line(error: OSError) -> str:
     """``FILE: REASON`` for an OS error: the file it names and the OS's reason, never empty."""
-    reason = error.strerror or (os.strerror(error.errno) if error.errno else "") or str(error)
-    reason = reason or type(error).__name__
+    reason = os_reason(error) or str(error) or type(error).__name__
     return f"{error.filename}: {reason}" if error.filename is not None else reason
 
 

@@ -7,6 +7,7 @@ The command-line front end prints ``str(error)`` on one line and exits with stat
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -44,6 +45,11 @@ class InputError(ValueError):
         file = one_line(self.file)  # a file name may hold a line break
         where = f"{file}: {one_line(self.key)}" if self.key else file
         return f"{where}: {self.expected}"
+
+
+def os_reason(error: OSError) -> str:
+    """The operating system's reason for ``error`` (its strerror, else its errno's), or ``""``."""
+    return error.strerror or (os.strerror(error.errno) if error.errno else "")
 
 
 def key_path(location: tuple[str | int, ...]) -> str:

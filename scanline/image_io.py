@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, os_reason
 from .files import atomic_path
 
 IMAGE_SUFFIXES = (".exr", ".png")
@@ -169,8 +169,7 @@ def write_image(path: str | Path, frame) -> Path:
             if not exr and not _ends_with(temp, PNG_END):  # libpng's failed writes go unreported
                 raise _write_error(path, temp, "the PNG file was cut short")
     except OSError as error:  # mkstemp, chmod, rename: the OS gives the reason
-        reason = error.strerror or (os.strerror(error.errno) if error.errno else "") or str(error)
-        raise InputError(path, "", f"cannot write the image ({reason})") from None
+        raise InputError(path, "", f"cannot write the image ({os_reason(error) or error})") from None
     return path
 
 
@@ -201,7 +200,7 @@ def _write_error(path: Path, temp: Path, message: str) -> InputError:
                 stream.flush()
                 os.fsync(stream.fileno())
     except OSError as error:
-        reason = error.strerror or (os.strerror(error.errno) if error.errno else "")
+        reason = os_reason(error)
     if not reason:
         text = " ".join(message.replace(str(temp), str(path)).split())
         reason = text or "the image library gave no reason"

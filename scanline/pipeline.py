@@ -321,13 +321,6 @@ def _frame_buffers(out: Frame | None, plan: RenderPlan) -> FrameBuffers:
     return FrameBuffers(**{k: np.empty(shape, dtypes[k]) for k, shape in shapes.items()}, coverage=coverage)
 
 
-def _object_mask(prepared: PreparedScene, objects: tuple[int, ...]) -> np.ndarray:
-    """(O,) bool: True for the objects listed."""
-    mask = np.zeros(len(prepared.object_shading), bool)
-    mask[list(objects)] = True
-    return mask
-
-
 @dataclass(frozen=True)
 class Geometry:
     """What the stages before the scan produce (plain data, see :func:`build_geometry`)."""
@@ -336,6 +329,7 @@ class Geometry:
     lights: LightTable
     plan: RenderPlan
     view: View
+    object_layered: np.ndarray  # (O,) bool: the objects whose faces are transparent layers
     face_side: np.ndarray
     face_rgb: np.ndarray
     polygons: RasterPolygons
@@ -368,7 +362,9 @@ def build_geometry(
     clock.lap("plan")
 
     # cull: back faces of closed objects
-    face_side = cull_faces(prepared, view, two_sided=_object_mask(prepared, plan.transparent_objects))
+    object_layered = np.zeros(len(prepared.object_shading), bool)
+    object_layered[list(plan.transparent_objects)] = True
+    face_side = cull_faces(prepared, view, two_sided=object_layered)
     clock.lap("cull")
 
     # shade what is evaluated before the scan: flat faces, Gouraud corners
@@ -390,7 +386,7 @@ def build_geometry(
     # the Y-bucket of edges, split into bands
     edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
     clock.lap("edge table")
-    return Geometry(prepared, lights, plan, view, face_side, face_rgb, polygons, edges)
+    return Geometry(prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges)
 
 
 def render(
@@ -434,7 +430,7 @@ def render(
     surfaces = Surfaces(
         poly_face=g.polygons.poly_face, face_object=prepared.face_object, face_side=g.face_side,
         n_face=prepared.n_face_world, face_rgb=g.face_rgb, object_shading=prepared.object_shading,
-        object_layered=_object_mask(prepared, plan.transparent_objects),
+        object_layered=g.object_layered,
     )  # fmt: skip
     params = ScanParams(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
