@@ -52,24 +52,20 @@ def _kernels() -> list:
 def kernel_cache_empty() -> bool:
     """Whether the kernels are about to be compiled rather than loaded from Numba's cache.
 
-    True when most of the kernels of the imported pipeline modules have no cache index file
-    (``*.nbi``, where Numba puts it: ``__pycache__`` beside the module, or under
-    ``NUMBA_CACHE_DIR``) newer than their source. Cheap: one ``stat`` per kernel, nothing read.
-    False when it cannot tell.
+    True when most of the kernels of the imported pipeline modules have no valid entry in
+    their cache index (``*.nbi``, where Numba puts it: ``__pycache__`` beside the module, or
+    under ``NUMBA_CACHE_DIR``), by Numba's own test (the source stamp recorded in the index;
+    comparing file times instead disagreed with it once sources had been rewritten by git, and
+    printed the notice on every warm run).
+    Cheap: one small index file read per kernel. False when it cannot tell.
     """
     from . import pipeline  # noqa: F401  (imports every stage module and its kernels)
 
     try:
-        missing = total = 0
-        for kernel in {id(k): k for k in _kernels()}.values():
-            index = kernel._cache._cache_file._index_path  # Numba's IndexDataCacheFile
-            source = kernel.py_func.__code__.co_filename
-            total += 1
-            try:
-                missing += os.stat(index).st_mtime < os.stat(source).st_mtime
-            except FileNotFoundError:
-                missing += 1
-        return total > 0 and 2 * missing > total
+        kernels = list({id(k): k for k in _kernels()}.values())
+        # Numba's IndexDataCacheFile: an empty index when it is missing or stale
+        missing = sum(not kernel._cache._cache_file._load_index() for kernel in kernels)
+        return len(kernels) > 0 and 2 * missing > len(kernels)
     except (AttributeError, OSError, ImportError):  # a Numba without these internals
         return False
 
