@@ -26,7 +26,6 @@ demo: setup
 	@$(BIN)/crosscheck report --quick -o reports/quick
 
 bench: setup
-	@$(BIN)/python -m pip install -qq --disable-pip-version-check -e ".[$(EXTRAS),bench]"
 	@$(BIN)/python -m benchmarks.run_all
 
 stress: setup

@@ -217,13 +217,16 @@ def test_mitsuba_peer_renders_the_lambertian_quad_at_every_spp(mitsuba_available
 
 @pytest.fixture(scope="module")
 def pyrender_available():
-    pytest.importorskip("pyrender", exc_type=ImportError)
+    try:
+        import pyrender  # noqa: F401  (installed by make setup: the test extra)
+    except ImportError as error:
+        unavailable(f"could not import 'pyrender': {error}")
     from benchmarks.peers import pyrender_peer
 
     try:
         pyrender_peer._pyrender().OffscreenRenderer(8, 8).delete()
     except Exception as error:  # PyOpenGL finds no EGL display here
-        pytest.skip(f"pyrender cannot render headless here ({error})")
+        unavailable(f"pyrender cannot render headless here ({error})")
 
 
 def test_pyrender_peer_draws_our_geometry_the_right_way_up(pyrender_available):
