@@ -11,8 +11,10 @@ stage is reported beside it.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -384,3 +386,13 @@ def transparency(*, quick: bool) -> dict:
                   "ms_per_layer": float(np.polyfit(counts, stack_ms, 1)[0])},  # fmt: skip
         "note": "one-thread CPU time, best of interleaved renders",
     }
+
+
+def main_json(result: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=2, default=str))
+    tmp.replace(path)
+
+
+_ = resource  # used in the PEAK child
