@@ -111,6 +111,10 @@ def run_command(prog: str, work: Callable[[], int | None], *, memory_hint: str =
         return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"{prog}: interrupted, nothing written\n")
+        # Ctrl-C can land inside Numba loading or compiling a kernel; the LLVM objects it cut short
+        # then complain from their finalisers as the interpreter exits ("Exception ignored in
+        # ObjectRef.__del__", ten lines). The process is ending and the line above says why.
+        sys.unraisablehook = _ignore_unraisable
         return 130
     except MemoryError:
         sys.stderr.write(f"{prog}: error: out of memory ({memory_hint})\n")
@@ -123,6 +127,10 @@ def run_command(prog: str, work: Callable[[], int | None], *, memory_hint: str =
             raise
         sys.stderr.write(f"{prog}: internal error: {type(error).__name__}: {one_line(str(error))}\n")
         return 1
+
+
+def _ignore_unraisable(unraisable: object) -> None:
+    """An unraisable-exception hook that prints nothing (after an interrupt: see run_command)."""
 
 
 def _flush_stdout() -> None:

@@ -84,3 +84,28 @@ def test_a_missing_output_folder_is_refused_unless_mkdir(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(InputError, match="expected a folder, got a file"):
         output_folder(tmp_path / "file", mkdir=True)
+
+
+def test_after_an_interrupt_a_finaliser_complaining_at_exit_adds_no_lines():
+    """Ctrl-C inside Numba's kernel loading left LLVM objects whose finalisers printed a ten-line
+    "Exception ignored in ObjectRef.__del__" after the one line (a CI run caught it)."""
+    import subprocess
+    import sys
+
+    child = (
+        "import sys\n"
+        "from scanline.commands import run_command\n"
+        "class CutShort:\n"
+        "    def __del__(self):\n"
+        "        raise AttributeError('no _as_parameter_')\n"
+        "def work():\n"
+        "    global left\n"
+        "    left = CutShort()\n"
+        "    raise KeyboardInterrupt\n"
+        "status = run_command('prog', work)\n"
+        "del left\n"
+        "sys.exit(status)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 130
+    assert done.stderr == "prog: interrupted, nothing written\n"
