@@ -270,6 +270,7 @@ def mesh_shapes(
     convex: bool = False,
     media: dict | None = None,
     inward: frozenset = frozenset(),
+    build=None,
 ) -> dict[str, object]:
     """The scanline renderer's own polygons, one ``mi.Mesh`` per object (``same-mesh``).
 
@@ -289,7 +290,12 @@ def mesh_shapes(
     inward : set of int
         Objects (by index) turned inside out (winding reversed, normals negated): the inner
         wall of a hollow shell, whose outside is the medium.
+    build : callable or None
+        ``build(name, p_world, n_world, bsdf, emitter)`` makes each object's shape; default
+        :func:`build_mesh` (an ``mi.Mesh``). :mod:`crosscheck.export` passes its own, to write
+        the same triangles to PLY files.
     """
+    build = build or build_mesh
     prepared = prepare_scene(scene, shading=shading)
     corners, triangle_face = fan_triangles(prepared) if convex else triangulate(prepared)
     ia = scene.ambient
@@ -306,11 +312,11 @@ def mesh_shapes(
         bsdf = bsdf_dict(obj, specular=specular, view_axis=view_axis(scene))
         if media and index in media:
             bsdf.update(transparency="medium", sigma=[float(v) for v in media[index]])
-        out[f"object_{index:03d}"] = build_mesh(f"object_{index:03d}", p, n, bsdf, ambient_dict(obj, ia))
+        out[f"object_{index:03d}"] = build(f"object_{index:03d}", p, n, bsdf, ambient_dict(obj, ia))
     return out
 
 
-def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
+def true_surface_shapes(scene: Scene, *, specular: str, build=None) -> dict[str, object]:
     """The shapes the meshes approximate (``true-surface``); see the module docstring.
 
     Analytic Mitsuba shapes where the object's transform allows them (:func:`analytic_shapes`),
@@ -346,7 +352,7 @@ def true_surface_shapes(scene: Scene, *, specular: str) -> dict[str, object]:
             fine_objects.append((index, dataclasses.replace(obj, shading="flat")))
     if fine_objects:
         sub = dataclasses.replace(scene, objects=tuple(o for _, o in fine_objects))
-        meshes = mesh_shapes(sub, shading=None, specular=specular, convex=True)
+        meshes = mesh_shapes(sub, shading=None, specular=specular, convex=True, build=build)
         for local, (index, _) in enumerate(fine_objects):
             if (key := f"object_{local:03d}") in meshes:
                 out[f"object_{index:03d}"] = meshes[key]
@@ -488,6 +494,7 @@ def scene_dict(
     width_px: int | None = None,
     height_px: int | None = None,
     specular: str | None = None,
+    build=None,
 ) -> dict:
     """The Mitsuba scene dict of one reference kind (meshes already built, not yet loaded).
 
@@ -502,6 +509,8 @@ def scene_dict(
         Image size (default: the camera's).
     specular : {"blinn", "phong"} or None
         Override of the scene's highlight form.
+    build : callable or None
+        How mesh shapes are made (:func:`mesh_shapes`); default :func:`build_mesh`.
     """
     if reference not in REFERENCE_KINDS:
         raise ValueError(f"expected a reference kind in {REFERENCE_KINDS}, got {reference!r}")
@@ -509,9 +518,9 @@ def scene_dict(
     width = int(width_px or scene.camera.width_px)
     height = int(height_px or scene.camera.height_px)
     if reference == "same-mesh":
-        shapes = mesh_shapes(scene, shading=shading, specular=specular)
+        shapes = mesh_shapes(scene, shading=shading, specular=specular, build=build)
     else:
-        shapes = true_surface_shapes(scene, specular=specular)
+        shapes = true_surface_shapes(scene, specular=specular, build=build)
     return {
         "type": "scene",
         "integrator": {
