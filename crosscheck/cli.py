@@ -3,6 +3,8 @@
     crosscheck report [SCENE|FOLDER ...] [--quick] [-o DIR [--mkdir]] [--no-cache]
     crosscheck refs [SCENE|FOLDER ...] [--quick] [--no-cache]
     crosscheck compare TEST.exr REFERENCE.exr [--json]
+    crosscheck export SCENE -o DIR [--mkdir] [--technique T] [--reference K] [--plugins | --builtin]
+    crosscheck render-xml SCENE.xml -o IMAGE [--spp N]
 
 With no scene, ``report`` and ``refs`` take every scene in ``scenes/thesis`` and
 ``scenes/technique`` of the checkout the package lives in, whatever the working directory
@@ -47,6 +49,19 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("test", type=Path, help="test image (EXR linear, or PNG sRGB)")
     compare.add_argument("reference", type=Path, help="reference image")
     compare.add_argument("--json", action="store_true", help="print JSON")
+    export = commands.add_parser("export", help="write the scene as Mitsuba 3 XML and PLY meshes (crosscheck.export)")
+    export.add_argument("scene", type=Path, help="scene file (TOML)")
+    export.add_argument("-o", "--output", type=Path, required=True, help="folder for scene.xml and meshes/")
+    export.add_argument("--mkdir", action="store_true", help="create the output's missing parent folders")
+    export.add_argument("--technique", choices=("flat", "gouraud", "phong"), help="shading override")
+    export.add_argument("--reference", choices=("same-mesh", "true-surface"), default="same-mesh")
+    plugin_set = export.add_mutually_exclusive_group()
+    plugin_set.add_argument("--plugins", action="store_true", help="the project's plugins (default)")
+    plugin_set.add_argument("--builtin", action="store_true", help="built-in plugins only")
+    render_xml = commands.add_parser("render-xml", help="render Mitsuba XML with the project's plugins registered")
+    render_xml.add_argument("scene", type=Path, help="Mitsuba 3 XML scene")
+    render_xml.add_argument("-o", "--output", type=Path, required=True, help="image (.exr linear, .png sRGB)")
+    render_xml.add_argument("--spp", type=int, help="samples per pixel (the XML's $spp parameter)")
     return parser
 
 
@@ -186,13 +201,27 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from . import export
+
+    return export.cmd_export(args, out_dir=_check_output_folder(args.output, mkdir=args.mkdir))
+
+
+def cmd_render_xml(args) -> int:
+    from . import export
+
+    return export.cmd_render_xml(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``crosscheck`` console script: the exit status of
     :func:`scanline.commands.run_command` (one line on stderr for any failure)."""
 
     def work() -> int:
         args = _parser().parse_args(argv)
-        return {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare}[args.command](args)
+        commands = {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare,
+                    "export": cmd_export, "render-xml": cmd_render_xml}  # fmt: skip
+        return commands[args.command](args)
 
     return run_command("crosscheck", work, memory_hint="try --quick")
 
