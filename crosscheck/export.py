@@ -46,6 +46,8 @@ transparency ``kt``            ``mask`` with opacity ``1 - mean(kt)`` (Kay-Green
                                grey, stochastic.
 background colour              none: a ``constant`` emitter would light the surfaces too; black.
 closed opaque back faces       not culled: a ray that meets a back face first sees it black.
+no shadows                     ``direct`` casts shadow rays: a surface behind another from a light
+                               loses that light.
 ambient ``ka * Ia``            ``area`` emitter on each shape (never sampled): as the reference, but
                                on the front side only of an open (two-sided) object.
 =============================  ===================================================================
@@ -208,6 +210,8 @@ def builtin_dict(d: dict, scene: Scene) -> Export:
                 "thesis_direct -> direct: one light picked at random per emitter sample (emitter_samples = the "
                 "number of lights), so several lights are noisy at one sample per pixel (mitsuba -Dspp=N)",
                 "back faces of closed opaque objects are not culled: a ray that meets one first sees it black",
+                "direct casts shadow rays: surfaces behind an object from a light lose that light (the thesis "
+                "reference casts none)",
             ]
             if any(v != 0.0 for v in background):
                 comments[(key,)].append(
