@@ -3,6 +3,7 @@
     crosscheck report [SCENE|FOLDER ...] [--quick] [-o DIR [--mkdir]] [--no-cache]
     crosscheck refs [SCENE|FOLDER ...] [--quick] [--no-cache]
     crosscheck compare TEST.exr REFERENCE.exr [--json]
+    crosscheck sweep SWEEP.toml [-o DIR] [--quick] [--workers N | --scheduler ADDRESS] [--resume]
     crosscheck export SCENE -o DIR [--mkdir] [--technique T] [--reference K] [--plugins | --builtin]
     crosscheck render-xml SCENE.xml -o IMAGE [--spp N]
 
@@ -28,7 +29,7 @@ from pathlib import Path
 from scanline.commands import OneLineParser, run_command
 from scanline.errors import InputError
 
-from . import locations
+from . import locations, sweep
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -62,6 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     render_xml.add_argument("scene", type=Path, help="Mitsuba 3 XML scene")
     render_xml.add_argument("-o", "--output", type=Path, required=True, help="image (.exr linear, .png sRGB)")
     render_xml.add_argument("--spp", type=int, help="samples per pixel (the XML's $spp parameter)")
+    sweep.add_parser(commands)  # crosscheck sweep: its options and its code live in crosscheck.sweep
     return parser
 
 
@@ -220,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     def work() -> int:
         args = _parser().parse_args(argv)
         commands = {"report": cmd_report, "refs": cmd_refs, "compare": cmd_compare,
-                    "export": cmd_export, "render-xml": cmd_render_xml}  # fmt: skip
+                    "export": cmd_export, "render-xml": cmd_render_xml, "sweep": sweep.cmd_sweep}  # fmt: skip
         return commands[args.command](args)
 
     return run_command("crosscheck", work, memory_hint="try --quick")

@@ -1,0 +1,75 @@
+"""A simulated wall time of a sweep on W workers, from the durations its tasks recorded.
+
+:func:`makespan` plays a task graph (durations, dependencies) on ``W`` identical single-task
+workers by list scheduling, as Dask's scheduler does in effect: whenever a worker is free it
+takes the earliest ready task in plan order (references first). Transfers, the client's own
+work and the scheduler's overhead are left out, so the result is a lower bound of what a
+cluster of such workers would take.
+
+:func:`sweep_graph` builds that graph from a run's ``results.jsonl`` and ``references.jsonl``
+rows (each task's ``task_ms``: its whole run on the worker), optionally with every duration
+scaled to other image sizes (``pixel_ratio``: a task's work apart from Mitsuba's scene load
+taken as proportional to its pixel count, an extrapolation that the caller must state).
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable
+
+
+def makespan(durations: dict[str, float], deps: dict[str, tuple[str, ...]], order: list[str], *, workers: int) -> float:
+    """Simulated wall time (same unit as ``durations``) of the graph on ``workers`` workers."""
+    if workers < 1:
+        raise ValueError(f"expected at least one worker, got {workers}")
+    rank = {t: i for i, t in enumerate(order)}
+    waiting = {t: {d for d in deps.get(t, ()) if d in durations} for t in order}
+    dependents: dict[str, list[str]] = {t: [] for t in order}
+    for t, ds in waiting.items():
+        for d in ds:
+            dependents[d].append(t)
+    ready = [(rank[t], t) for t in order if not waiting[t]]
+    heapq.heapify(ready)
+    running: list[tuple[float, str]] = []  # (finish time, task)
+    now, free, left = 0.0, workers, len(order)
+    while left:
+        while free and ready:
+            _, t = heapq.heappop(ready)
+            heapq.heappush(running, (now + durations[t], t))
+            free -= 1
+        now, t = heapq.heappop(running)
+        free += 1
+        left -= 1
+        for u in dependents[t]:
+            waiting[u].discard(t)
+            if not waiting[u]:
+                heapq.heappush(ready, (rank[u], u))
+    return now
+
+
+def sweep_graph(
+    rows: list[dict], references: list[dict], *, pixel_ratio: Callable[[dict], float] | None = None
+) -> tuple[dict[str, float], dict[str, tuple[str, ...]], list[str]]:
+    """(durations in ms, dependencies, order) of a recorded sweep (see the module docstring).
+
+    A reference read from the cache has no record and costs nothing here; ``pixel_ratio(row)``
+    gives the factor by which a task's size-dependent work grows (1 when None).
+    """
+    ratio = pixel_ratio or (lambda row: 1.0)
+    durations: dict[str, float] = {}
+    deps: dict[str, tuple[str, ...]] = {}
+    order: list[str] = []
+    for ref in references:
+        fixed = float(ref.get("load_ms") or 0.0)
+        durations[ref["id"]] = fixed + (ref["task_ms"] - fixed) * ratio(ref)
+        order.append(ref["id"])
+    tasks: dict[tuple, list[dict]] = {}
+    for row in rows:  # a scanline task gave one row per reference kind, with one machine record
+        tasks.setdefault((row["pid"], row["started_at"]), []).append(row)
+    for group in tasks.values():
+        row = group[0]
+        fixed = float(row.get("load_ms") or 0.0)
+        durations[row["id"]] = fixed + (row["task_ms"] - fixed) * ratio(row)
+        deps[row["id"]] = tuple(r["reference_key"] for r in group)
+        order.append(row["id"])
+    return durations, deps, order
