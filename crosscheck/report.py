@@ -26,7 +26,10 @@ from __future__ import annotations
 
 import base64
 import json
+import zlib
 from pathlib import Path
+
+import numpy as np
 
 from scanline.files import write_atomic
 
@@ -39,6 +42,12 @@ from .measured import load_measured, measured_sections
 
 #: The reference kinds the report describes, in its order.
 REFERENCE_KINDS = ("same-mesh", "true-surface", "physical", "area-coverage")
+#: Rows whose images have at most this many pixels get the interactive viewer (every quick
+#: report's: 128 px on the longer side); larger ones, the triptych image, so that a
+#: full-resolution report stays a size a browser opens quickly.
+VIEWER_MAX_PIXELS = 256 * 256
+#: Longest side, in CSS pixels, of a viewer at zoom 1 (an integer multiple of the image's pixels).
+VIEWER_SIDE = 384
 
 
 def metrics_json(ev: Evaluation, claims: list[dict], env: dict) -> dict:
@@ -70,15 +79,7 @@ def index_html(
     ev: Evaluation, claims: list[dict], env: dict, image_links: dict, measured: list[tables.Section] = ()
 ) -> str:
     """``index.html`` from the template; ``image_links[i]`` names the full-size files of row ``i``."""
-    images = [
-        {
-            "anchor": tables.row_anchor(r), "scene": r.scene, "technique": r.technique,
-            "reference": r.reference, "heat_max": r.heat_max, "psnr": tables.fmt(r.psnr_db),
-            "ssim": tables.fmt(r.ssim, 4), "flip": tables.fmt(r.flip_ldr, 4),
-            "links": image_links.get(i, {}), "png_base64": base64.b64encode(r.triptych_png).decode(),
-        }  # fmt: skip
-        for i, r in enumerate(ev.rows)
-    ]
+    images, viewer_data = _image_rows(ev.rows, image_links)
     return _template().render(
         quick=ev.quick,
         reference_kinds={kind: tm.REFERENCE_DESCRIPTIONS[kind] for kind in REFERENCE_KINDS},
@@ -86,9 +87,74 @@ def index_html(
         results=tables.Table(tables.RESULT_COLUMNS, ev.rows),
         notes=ev.notes,
         images=images,
+        viewers=bool(viewer_data["rows"]),
+        viewer_data=viewer_data,
         measured=list(measured),
         environment=tables.Table(tables.ENVIRONMENT_COLUMNS, list(env.items())),
     )
+
+
+def _image_rows(rows, image_links: dict) -> tuple[list[dict], dict]:
+    """The template's image sections and the viewer's data (``#viewer-data``).
+
+    A row with images of at most :data:`VIEWER_MAX_PIXELS` gets a viewer: the scanline and
+    reference PNGs (sRGB, what is shown) and two float16 buffers (:func:`half_buffer`), the
+    scanline image's linear RGB (shared by the rows of one render) and the row's difference
+    ``scanline - reference``; the reference's values are their difference. Larger rows (a
+    full-resolution report) show the triptych image.
+    """
+    buffers: dict[str, str] = {}
+    scanline_keys: dict[int, str] = {}
+    viewer_rows: list[dict] = []
+    images = []
+    for i, r in enumerate(rows):
+        entry = {
+            "anchor": tables.row_anchor(r), "scene": r.scene, "technique": r.technique,
+            "reference": r.reference, "psnr": tables.fmt(r.psnr_db), "ssim": tables.fmt(r.ssim, 4),
+            "flip": tables.fmt(r.flip_ldr, 4), "links": image_links.get(i, {}), "viewer": None,
+            "diff_max": "n/a", "triptych_png": base64.b64encode(r.triptych_png).decode() if r.triptych_png else "",
+        }  # fmt: skip
+        test, ref = r.images.get("scanline"), r.images.get("mitsuba")
+        if test is not None and ref is not None:
+            test = np.asarray(test, np.float32)[..., :3]
+            diff = test - np.asarray(ref, np.float32)[..., :3]
+            entry["diff_max"] = f"{float(np.abs(diff).max()):.4g}"
+            h, w = test.shape[:2]
+            if h * w <= VIEWER_MAX_PIXELS:
+                if id(r.images["scanline"]) not in scanline_keys:  # one buffer per scanline render
+                    scanline_keys[id(r.images["scanline"])] = key = f"s{len(scanline_keys)}"
+                    buffers[key] = half_buffer(test)
+                buffers[f"d{i}"] = half_buffer(diff)
+                scale = max(1, VIEWER_SIDE // max(w, h))
+                entry.update(
+                    viewer=len(viewer_rows), width=w, height=h, view_width=w * scale, view_height=h * scale,
+                    scanline_png=base64.b64encode(figures.to_png(test)).decode(),
+                    reference_png=base64.b64encode(figures.to_png(ref)).decode(),
+                )  # fmt: skip
+                viewer_rows.append({"width": w, "height": h, "scanline": scanline_keys[id(r.images["scanline"])],
+                                    "difference": f"d{i}"})  # fmt: skip
+        images.append(entry)
+    return images, {"rows": viewer_rows, "buffers": buffers, "magma": _magma_b64()}
+
+
+def half_buffer(rgb: np.ndarray) -> str:
+    """An (H, W, 3) image as the viewer reads it: float16, all high bytes then all low bytes
+    (the split makes deflate find the runs), zlib-deflated, base64.
+
+    float16 keeps 11 significant bits (3 decimal digits) and values up to 65504; a
+    difference keeps them relative to its own size, not the image's.
+    """
+    half = np.ascontiguousarray(rgb, dtype="<f2").view(np.uint8).reshape(-1, 2)
+    planes = np.concatenate([half[:, 1], half[:, 0]])
+    return base64.b64encode(zlib.compress(planes.tobytes(), 9)).decode()
+
+
+def _magma_b64() -> str:
+    """matplotlib's ``magma`` as 256 RGB byte triples, base64: the difference's colour map."""
+    from matplotlib import colormaps
+
+    lut = colormaps["magma"](np.linspace(0.0, 1.0, 256))[:, :3]
+    return base64.b64encode((lut * 255.0 + 0.5).astype(np.uint8).tobytes()).decode()
 
 
 def transparency_section(ev: Evaluation) -> tables.Section | None:
