@@ -42,13 +42,14 @@ REFERENCES = "references.jsonl"
 
 
 class ResultLog:
-    """An append-only JSON-lines file: each row is written by one ``os.write`` of its whole line."""
+    """An append-only JSON-lines file: the rows of one task are written by one ``os.write`` of
+    their whole lines, so that a task's rows are all there or none."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
 
-    def append(self, row: dict) -> None:
-        line = (json.dumps({k: json_number(v) for k, v in row.items()}, sort_keys=False) + "\n").encode()
+    def append(self, rows: list[dict]) -> None:
+        line = "".join(json.dumps({k: json_number(v) for k, v in row.items()}) + "\n" for row in rows).encode()
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
         try:
             written = os.write(fd, line)
@@ -91,7 +92,7 @@ def execute(plan: Plan, sweep: Sweep, scenes: dict[str, Scene], out: Path, *, cl
     to_render = [key for key in needed if cached[key] is None]
     total = len(todo) + len(to_render)
     bar = tqdm(total=total, desc="sweep", unit="task", disable=not progress, file=sys.stderr, dynamic_ncols=True)
-    runner = Runner(plan, sweep, scenes, out, cache=cache, bar=bar)
+    runner = Runner(plan, sweep, scenes, out, cache=cache, bar=bar, done=done)
     try:
         if client is None:
             runner.in_process(todo, cached)
@@ -111,8 +112,9 @@ def _read_cached(cache: Path, ref: ReferenceJob):
 class Runner:
     """Submits a plan's tasks and records what comes back (rows, references)."""
 
-    def __init__(self, plan: Plan, sweep: Sweep, scenes: dict, out: Path, *, cache: Path, bar) -> None:
+    def __init__(self, plan: Plan, sweep: Sweep, scenes: dict, out: Path, *, cache: Path, bar, done: set) -> None:
         self.plan, self.sweep, self.scenes, self.out, self.cache, self.bar = plan, sweep, scenes, out, cache, bar
+        self.done = set(done)  # row ids results.jsonl holds: never written twice
         self.results = ResultLog(out / RESULTS)
         self.reference_log = ResultLog(out / REFERENCES)
 
@@ -141,18 +143,21 @@ class Runner:
         """Write a rendered reference into the cache, and its record into references.jsonl."""
         meta = {"key": ref.key, "fields": ref.fields, **result["meta"]}
         refs.write_entry(self.cache, ref.key, result["rgb"], meta)
-        self.reference_log.append({
+        self.reference_log.append([{
             "id": ref.key, "scene": ref.scene, "reference": ref.kind, "technique": ref.technique,
             "settings": {"scale": ref.scale}, "width": ref.width, "height": ref.height, "spp": ref.spp,
             "time_ms": result["meta"]["mitsuba_ms"], "load_ms": result["meta"]["load_ms"],
             "threads": self.sweep.threads, **result["machine"],
-        })  # fmt: skip
+        }])  # fmt: skip
         self.bar.update(1)
 
     def keep_job(self, job: RenderJob, result: dict) -> None:
-        """Append the job's rows to results.jsonl."""
+        """Append the job's rows (those results.jsonl lacks) to it."""
+        rows = []
         for (kind, key), rid in zip(job.references, job.rows, strict=True):
-            self.results.append({
+            if rid in self.done:
+                continue
+            rows.append({
                 "id": rid, "renderer": job.renderer, "scene": job.scene, "technique": job.technique,
                 "settings": job.settings, "width": job.width, "height": job.height, "reference": kind,
                 "reference_spp": self.plan.references[key].spp, "reference_key": key, "spp": job.spp,
@@ -160,6 +165,8 @@ class Runner:
                 "load_ms": result.get("load_ms"),
                 "repeats": self.sweep.repeats, "threads": self.sweep.threads, **result["machine"],
             })  # fmt: skip
+        self.results.append(rows)
+        self.done.update(r["id"] for r in rows)
         self.bar.set_postfix_str(f"{job.scene} {job.renderer} {job.technique or ''}".rstrip(), refresh=False)
         self.bar.update(1)
 

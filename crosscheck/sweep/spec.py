@@ -35,7 +35,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from scanline.errors import InputError, key_path
 
@@ -52,7 +52,16 @@ FIXED_OPTIONS = ("width_px", "height_px", "shading", "specular", "aovs", "thread
 #: Longest side of any image of a sweep, in pixels.
 MAX_SIDE_PX = 8192
 
-Spp = Annotated[int, Field(strict=True)]
+
+def _grid_spp(v: int) -> int:
+    if v not in SPP_VALUES:
+        raise ValueError(
+            f"expected samples per pixel in {', '.join(map(str, SPP_VALUES))} (a k x k grid, k a power of two), got {v}"
+        )
+    return v
+
+
+Spp = Annotated[int, Field(strict=True), AfterValidator(_grid_spp)]
 
 
 class _Strict(BaseModel):
@@ -99,15 +108,6 @@ class SweepSpec(_Strict):
     )
     timing: TimingSpec = Field(default_factory=TimingSpec)
     quick: QuickSpec = Field(default_factory=QuickSpec)
-
-    @field_validator("spp", "reference_spp")
-    @classmethod
-    def _grid_spp(cls, value):
-        for v in value if isinstance(value, list) else [value]:
-            if v not in SPP_VALUES:
-                raise ValueError(f"expected samples per pixel in {', '.join(map(str, SPP_VALUES))} "
-                                 f"(a k x k grid, k a power of two), got {v}")  # fmt: skip
-        return value
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,291 @@
+"""``crosscheck sweep`` (crosscheck/sweep/): the same numbers in-process and on a two-worker
+LocalCluster on loopback, resume after an interruption, a worker killed mid-sweep, bad sweep
+files (one line, exit 2, nothing written), and the report's analysis (Pareto front, equal-error
+interpolation, shared-machine counts, the wall-time simulation) on hand-made rows.
+
+The sweep is ``sweeps/quick-example.toml --quick``: one scene, images of 12 and 24 pixels,
+Mitsuba at 1 and 4 spp against 16 spp. Every cluster here binds to 127.0.0.1, is bounded by
+timeouts and is closed by its fixture or its own ``with``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from crosscheck_testing import ROOT
+
+from crosscheck.cli import main
+from crosscheck.sweep import RESULTS, run_sweep
+from crosscheck.sweep.output import equal_error_time, pareto_front, shared_counts
+from crosscheck.sweep.simulate import makespan, sweep_graph
+from tests.conftest import unavailable
+
+EXAMPLE = ROOT / "sweeps" / "quick-example.toml"
+ROW_KEYS = {"scene", "technique", "settings", "reference", "spp", "psnr_db", "ssim", "flip_ldr", "time_ms",
+            "host", "cpu_count", "load_1m", "worker"}  # fmt: skip
+SCORES = ("psnr_db", "ssim", "flip_ldr", "max_abs", "frac_over_1_255")
+#: Seconds any one sweep of these tests may take (a 2-core machine shared with other work).
+BOUND_S = 240
+
+
+def semantic(rows: list[dict]) -> dict:
+    """Rows by what they measure (not by id: the id holds the converter's digest, which another
+    engineer's edit of the scanline sources may change between two runs of the session)."""
+    out = {}
+    for r in rows:
+        key = (r["renderer"], r["scene"], r["technique"], json.dumps(r["settings"], sort_keys=True),
+               r["reference"], r["spp"], r["width"], r["height"])  # fmt: skip
+        assert key not in out, f"row recorded twice: {key}"
+        out[key] = {k: r[k] for k in SCORES}
+    return out
+
+
+def read(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A reference cache of this module's own (the client's; workers never see it)."""
+    return tmp_path_factory.mktemp("sweep-refs")
+
+
+@pytest.fixture(scope="module")
+def in_process(mitsuba, cache, tmp_path_factory) -> list[dict]:
+    """The example sweep run in-process: the numbers every other run must give."""
+    out = tmp_path_factory.mktemp("sweep") / "in-process"
+    run = run_sweep(EXAMPLE, out=out, quick=True, cache=cache, progress=False)
+    assert run.mode.startswith("in-process")
+    return read(out / RESULTS)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A two-worker LocalCluster on 127.0.0.1 and a client of it, closed at the end."""
+    try:
+        from distributed import Client
+    except ImportError as error:
+        unavailable(f"dask.distributed is not installed ({error}): it is in the crosscheck extra")
+    from crosscheck.sweep import local_cluster
+
+    cluster = local_cluster(2, timeout=60)
+    client = Client(cluster, timeout=60)
+    try:
+        client.wait_for_workers(2, timeout=60)
+        yield cluster, client
+    finally:
+        client.close(timeout=30)
+        cluster.close(timeout=30)
+
+
+def test_in_process_rows_hold_the_schema_and_the_report_is_written(in_process):
+    # 2 techniques x 2 sizes scanline tasks, 2 kinds each; 6 references x 2 spp Mitsuba rows
+    assert len(in_process) == 2 * 2 * 2 + 6 * 2
+    for row in in_process:
+        assert ROW_KEYS <= row.keys()
+        assert row["worker"] == "in-process"
+        assert row["reference_spp"] == 16
+        assert 0 < row["ssim"] <= 1 and row["flip_ldr"] >= 0 and row["time_ms"] > 0
+    mitsuba_rows = [r for r in in_process if r["renderer"] == "mitsuba"]
+    assert {r["spp"] for r in mitsuba_rows} == {1, 4}
+    # more samples, closer to the 16-spp reference: Mitsuba's curve falls as it should
+    for r in mitsuba_rows:
+        if r["spp"] == 4:
+            one = next(m for m in mitsuba_rows if m["reference_key"] == r["reference_key"] and m["spp"] == 1)
+            assert r["psnr_db"] > one["psnr_db"]
+
+
+def test_cli_two_workers_give_the_in_process_numbers(in_process, cache, tmp_path):
+    out = tmp_path / "two"
+    env = {**os.environ, "CROSSCHECK_CACHE": str(cache)}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "crosscheck.cli", "sweep", str(EXAMPLE), "--quick", "-o", str(out), "--workers", "2",
+         "-q"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        stdout, stderr = process.communicate(timeout=BOUND_S)
+    finally:
+        if process.poll() is None:  # past the bound: the command and its worker processes go
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 0, stderr
+    assert "Dask dashboard at http://127.0.0.1:" in stderr
+    rows = read(out / RESULTS)
+    assert semantic(rows) == semantic(in_process)
+    assert len({r["worker"] for r in rows}) == 2  # both workers took tasks
+    assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in rows)
+    html = (out / "index.html").read_text()
+    assert "Pareto front" in html and "Time ratio at equal error" in html and "data:image/png;base64," in html
+    assert "tasks on host" in (out / "summary.md").read_text()
+
+
+def test_resume_after_an_interruption_finishes_with_the_same_numbers(in_process, cache, tmp_path, monkeypatch,
+                                                                      capsys):  # fmt: skip
+    from crosscheck.sweep import execute
+
+    out = tmp_path / "resumed"
+    append = execute.ResultLog.append
+    calls = {"n": 0}
+
+    def append_then_interrupt(self, rows):
+        append(self, rows)
+        if self.path.name == RESULTS:
+            calls["n"] += len(rows)
+            if calls["n"] >= 5:
+                raise KeyboardInterrupt  # Ctrl-C right after the task that wrote the fifth row
+
+    monkeypatch.setenv("CROSSCHECK_CACHE", str(cache))
+    monkeypatch.setattr(execute.ResultLog, "append", append_then_interrupt)
+    assert main(["sweep", str(EXAMPLE), "--quick", "-o", str(out), "-q"]) == 130
+    err = capsys.readouterr().err
+    first = read(out / RESULTS)
+    assert len(first) == calls["n"] < len(in_process)
+    assert f"interrupted: {len(first)} rows kept in {out / RESULTS}" in err and "--resume" in err
+    # without --resume the folder's rows are not overwritten
+    monkeypatch.setattr(execute.ResultLog, "append", append)
+    assert main(["sweep", str(EXAMPLE), "--quick", "-o", str(out), "-q"]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+    assert main(["sweep", str(EXAMPLE), "--quick", "-o", str(out), "-q", "--resume"]) == 0
+    assert "already done" in capsys.readouterr().out
+    rows = read(out / RESULTS)
+    assert rows[: len(first)] == first  # kept as they were
+    assert semantic(rows) == semantic(in_process)  # every row once, the same numbers
+
+
+def test_a_worker_killed_mid_sweep_still_gives_the_same_numbers(in_process, cache, cluster, tmp_path):
+    _, client = cluster
+    out = tmp_path / "killed"
+    address = client.scheduler.address
+    outcome: dict = {}
+
+    def sweep():
+        try:
+            outcome["run"] = run_sweep(EXAMPLE, out=out, quick=True, scheduler=address, cache=cache, progress=False)
+        except BaseException as error:  # reported by the test thread
+            outcome["error"] = error
+
+    pids = client.run(os.getpid)  # worker address -> its process id
+    thread = threading.Thread(target=sweep, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + BOUND_S
+    # mid-sweep: some rows written, a task in flight
+    while not ((out / RESULTS).exists() and any(client.processing().values())):
+        assert time.monotonic() < deadline and thread.is_alive(), "the sweep ended or stalled before the kill"
+        time.sleep(0.01)
+    busy = next(w for w, tasks in client.processing().items() if tasks)
+    os.kill(pids[busy], signal.SIGKILL)  # the worker dies holding a task; its nanny starts another
+    killed_at = len(read(out / RESULTS))
+    thread.join(timeout=BOUND_S)
+    assert not thread.is_alive(), "the sweep did not finish after a worker was killed"
+    assert "error" not in outcome, outcome.get("error")
+    rows = read(out / RESULTS)
+    assert killed_at < len(rows)  # the kill came before the end
+    assert semantic(rows) == semantic(in_process)
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "needle"),
+    [
+        ("scenes = [", "", "expected valid TOML"),
+        ('spp = [1]', "scenes", "required key missing"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1, 3]', "spp[1]", "expected samples per pixel in 1, 4"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1, 1024]', "spp", "below reference_spp (1024)"),
+        ('scenes = ["nowhere/*.toml"]\nspp = [1]', "scenes[0]", "expected scene files, none match"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\ntechniques = ["toon"]', "techniques[0]", "flat"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\nbogus = 1', "bogus", "unknown key"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[settings]\nscale = [0, 1]', "settings.scale[0]",
+         "expected a number in (0, 1]"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[settings]\nshading = ["flat"]', "settings.shading",
+         "expected a setting axis among"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[settings]\ntransparency = ["maybe"]',
+         "settings.transparency[0]", "expected on or off"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [4, 4]', "spp", "expected distinct values"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[timing]\nrepeats = 0', "timing.repeats",
+         "greater than or equal to 1"),
+    ],
+)  # fmt: skip
+def test_a_bad_sweep_file_is_one_line_and_exit_2_and_writes_nothing(text, key, needle, tmp_path, capsys):
+    folder = tmp_path / "sweeps"
+    folder.mkdir()
+    (tmp_path / "scenes").symlink_to(ROOT / "scenes")
+    bad = folder / "bad.toml"
+    bad.write_text(text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(bad), "-o", str(out), "-q"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    where = f"{bad}: {key}: " if key else f"{bad}: "
+    assert lines[0].startswith(f"crosscheck: error: {where}") and needle in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_missing_sweep_file_and_exclusive_options(tmp_path, capsys):
+    assert main(["sweep", str(tmp_path / "none.toml")]) == 2
+    assert "none.toml: sweep file not found" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        main(["sweep", str(EXAMPLE), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
+    assert stop.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_one_line(mitsuba, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("crosscheck.sweep.CONNECT_TIMEOUT_S", 2)
+    assert main(["sweep", str(EXAMPLE), "--quick", "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--scheduler: expected a reachable Dask scheduler at 'tcp://127.0.0.1:9'" in err[0]
+
+
+# --- the analysis, on hand-made rows ------------------------------------------------------------------
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    points = [(1.0, 30.0), (2.0, 29.0), (2.0, 35.0), (10.0, 40.0), (20.0, 39.0)]
+    assert pareto_front(points, higher_is_better=True) == [0, 2, 3]
+    flip = [(1.0, 0.1), (2.0, 0.2), (3.0, 0.05)]
+    assert pareto_front(flip, higher_is_better=False) == [0, 2]
+
+
+def test_equal_error_time_interpolates_log_time_and_bounds_the_ends():
+    curve = [(1, 10.0, 30.0), (4, 40.0, 36.0), (16, 160.0, 42.0)]
+    t, how = equal_error_time(curve, 33.0, higher_is_better=True)
+    assert how == "=" and t == pytest.approx(20.0)  # halfway in PSNR: the geometric mean of 10 and 40
+    assert equal_error_time(curve, 25.0, higher_is_better=True) == (10.0, "<")
+    assert equal_error_time(curve, 50.0, higher_is_better=True) == (160.0, ">")
+    flip = [(1, 10.0, 0.2), (4, 40.0, 0.1)]
+    assert equal_error_time(flip, 0.15, higher_is_better=False) == (pytest.approx(20.0), "=")
+
+
+def test_shared_counts_are_the_most_tasks_at_once_on_a_host():
+    def row(i, host, start, end):
+        return {"id": str(i), "host": host, "pid": i, "started_at": start, "finished_at": end}
+
+    rows = [row(1, "a", 0, 10), row(2, "a", 1, 3), row(3, "a", 5, 6), row(4, "b", 0, 10), row(5, "a", 11, 12)]
+    counts = shared_counts(rows, [])
+    assert counts == {"1": 2, "2": 2, "3": 2, "4": 1, "5": 1}
+
+
+def test_makespan_follows_dependencies_and_workers():
+    durations = {"r": 4.0, "a": 2.0, "b": 2.0, "c": 2.0}
+    deps = {"a": ("r",), "b": ("r",), "c": ()}
+    order = ["r", "a", "b", "c"]
+    assert makespan(durations, deps, order, workers=1) == 10.0
+    assert makespan(durations, deps, order, workers=2) == 6.0  # r | c, then a | b
+    assert makespan(durations, deps, order, workers=64) == 6.0  # bound by the chain r -> a
+
+
+def test_sweep_graph_scales_all_but_the_scene_load(in_process, cache, tmp_path):
+    refs_rows = []
+    rows = [r for r in in_process if r["renderer"] == "mitsuba"][:1]
+    durations, deps, order = sweep_graph(rows, refs_rows, pixel_ratio=lambda r: 4.0)
+    (only,) = durations.values()
+    r = rows[0]
+    assert only == pytest.approx(r["load_ms"] + 4.0 * (r["task_ms"] - r["load_ms"]))
+    assert deps[order[0]] == (r["reference_key"],)
