@@ -7,6 +7,12 @@ schema below, read by other tools) and the full-size images beside them. Both th
 the Markdown tables come from the column specs of :mod:`crosscheck.tables`; the sections
 measured elsewhere (stability, fuzzing, benchmarks) from :mod:`crosscheck.measured`.
 
+``index.html`` is also an image viewer (``docs/report.md``): per row the scanline and
+reference PNGs and two float16 buffers (:func:`half_buffer`: the scanline image's linear RGB
+and the row's difference), read by the inlined ``templates/viewer.js.j2`` for the linear
+difference at any exposure and a hovered pixel's values. Rows larger than
+:data:`VIEWER_MAX_PIXELS` keep the triptych image instead. The page fetches nothing.
+
 ``metrics.json``::
 
     {"environment": {...},

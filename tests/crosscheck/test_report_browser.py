@@ -291,6 +291,15 @@ def test_hover_shows_the_rendered_values_and_zoom_is_by_whole_pixels(browser, sm
     ]
     for got, want in zip(shown, truth, strict=True):
         np.testing.assert_allclose(got, want, rtol=2e-3, atol=2e-3 * float(np.abs(want).max()) + 1e-6)
+    # the wheel zooms about the pointer: the same pixel stays under it
+    x_css, y_css = box[0] + (want_x + 0.5) * step, box[1] + (want_y + 0.5) * step
+    for _ in range(3):
+        browser.call("Input.dispatchMouseEvent", type="mouseWheel", x=x_css, y=y_css, deltaX=0, deltaY=-100)
+    browser.call("Input.dispatchMouseEvent", type="mouseMoved", x=x_css, y=y_css + 0.01)
+    text = browser.js("document.querySelector('.readout').textContent")
+    assert text.startswith(f"({want_x}, {want_y}) "), text
+    badge = browser.js("document.querySelector('.badge').textContent")
+    assert float(badge.rsplit("x", 1)[1]) == pytest.approx(step * 1.25**3, abs=0.01), badge
     # zoom: the stage scales by powers of two, drawn without smoothing
     before = browser.js("document.querySelector('.stage').style.transform")
     browser.key("+")
