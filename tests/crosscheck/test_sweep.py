@@ -289,3 +289,21 @@ def test_sweep_graph_scales_all_but_the_scene_load(in_process, cache, tmp_path):
     r = rows[0]
     assert only == pytest.approx(r["load_ms"] + 4.0 * (r["task_ms"] - r["load_ms"]))
     assert deps[order[0]] == (r["reference_key"],)
+
+
+def test_the_committed_json_schema_is_current():
+    from crosscheck.sweep import schema
+
+    assert schema.main(["--check"]) == 0, "run python -m crosscheck.sweep.schema"
+
+
+def test_every_shipped_sweep_file_loads(mitsuba):
+    from crosscheck.sweep.spec import load_sweep
+
+    for path in sorted((ROOT / "sweeps").glob("*.toml")):
+        for quick in (False, True):
+            sweep = load_sweep(path, quick=quick)
+            assert sweep.scenes and sweep.settings
+    thesis = load_sweep(ROOT / "sweeps" / "thesis.toml")
+    assert set(thesis.scenes) == {f"thesis/{p.stem}" for p in (ROOT / "scenes" / "thesis").glob("*.toml")}
+    assert thesis.spp == (1, 4, 16, 64, 256) and len(thesis.settings) == 3
