@@ -2,8 +2,10 @@
 
     scanline render SCENE -o OUT.png|OUT.exr [--mkdir] [--width W] [--height H] [--shading S]
                     [--specular M] [--aov depth,normal,object,face,coverage] [--threads N]
-                    [--transparency on|off] [--explain]
+                    [--transparency on|off] [--interpolation scanline|perspective|mean-value]
+                    [--explain]
     scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...] [--transparency on|off]
+                  [--interpolation ...]
 
 Bad input (a scene file, a mesh file, an option, an output folder that does not exist) ends
 with one line on stderr, ``scanline: error: FILE: KEY: what was expected``, exit status 2, and
@@ -21,6 +23,7 @@ from pathlib import Path
 from .commands import OneLineParser, output_folder, print_warnings, run_command
 from .errors import InputError
 from .frame import AOV_NAMES
+from .scene.limits import INTERPOLATIONS
 
 PROG = "scanline"
 
@@ -41,6 +44,10 @@ def _parser() -> argparse.ArgumentParser:
             "--transparency", choices=("on", "off"), default="on",
             help="off: render transparent materials as opaque (for comparison and timing)",
         )  # fmt: skip
+        sub.add_argument(
+            "--interpolation", choices=INTERPOLATIONS,
+            help="interpolate every object's colours and normals inside its faces so (default: the scene's)",
+        )  # fmt: skip
 
     render = commands.add_parser("render", help="render a scene to an EXR or PNG file")
     common(render)
@@ -60,6 +67,7 @@ def _options(args):
         return RenderOptions(
             width_px=args.width, height_px=args.height, shading=args.shading,
             specular=args.specular, aovs=args.aov, threads=args.threads, transparency=args.transparency,
+            interpolation=args.interpolation,
         )  # fmt: skip
     except InputError as error:
         raise InputError("<command line>", "--" + error.key.replace("_px", ""), error.expected) from None

@@ -66,10 +66,20 @@ class RasterPolygons:
         return len(self.poly_start) - 1
 
 
-def clip_and_project(face_side, face_start, corner_vertex, p_world, corner_attr, view) -> RasterPolygons:
-    """Clip every kept face to the view volume and project it to raster space."""
+def clip_and_project(
+    face_side, face_start, corner_vertex, p_world, corner_attr, view, face_over_depth=None
+) -> RasterPolygons:
+    """Clip every kept face to the view volume and project it to raster space.
+
+    ``face_over_depth`` (F,) bool marks the faces interpolated with perspective correction:
+    under a perspective view their attributes leave this stage divided by the vertex depth
+    (``attr / depth``, affine in screen space like the depth key ``-1 / depth``), the scan
+    multiplies them back at each pixel. None: no face.
+    """
+    if face_over_depth is None or not view.perspective:
+        face_over_depth = np.zeros(len(face_side), np.bool_)
     arrays = _clip_and_project(
-        face_side, face_start, corner_vertex, p_world, corner_attr,
+        face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth,
         np.ascontiguousarray(view.camera_from_world[:3, :]), view.x_scale, view.y_scale,
         view.perspective, view.near, float(view.width_px), float(view.height_px),
     )  # fmt: skip
@@ -146,7 +156,7 @@ def _flat_in_raster(src, n):
 
 @nb.njit(cache=True, error_model="numpy")
 def _clip_face(
-    f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
+    f, face_start, corner_vertex, p_world, corner_attr, over_depth, m, buf_a, buf_b, n_attr,
     x_scale, y_scale, perspective, near, width, height,
 ):  # fmt: skip
     """Clip face ``f`` (the slow path: it crosses the near plane or an image border).
@@ -186,6 +196,9 @@ def _clip_face(
         src[c, 0] = (x_scale * src[c, 0] / w + 1.0) * 0.5 * width
         src[c, 1] = (1.0 - y_scale * src[c, 1] / w) * 0.5 * height
         src[c, 2] = -1.0 / depth if perspective else depth
+        if over_depth:  # after the near plane (linear in 3D), before the borders (in screen space)
+            for k in range(n_attr):
+                src[c, 3 + k] /= depth
         # outside bits of planes 1-4 (x >= 0, x <= W, y >= 0, y <= H), as in _plane
         x, y = src[c, 0], src[c, 1]
         outside = (x < 0.0) | ((width - x < 0.0) << 1) | ((y < 0.0) << 2) | ((height - y < 0.0) << 3)
@@ -209,7 +222,7 @@ def _clip_face(
 
 @nb.njit(cache=True, error_model="numpy")
 def _clip_and_project(
-    face_side, face_start, corner_vertex, p_world, corner_attr, camera_from_world,
+    face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
     x_scale, y_scale, perspective, near, width, height,
 ):  # fmt: skip
     n_faces = len(face_side)
@@ -238,6 +251,7 @@ def _clip_and_project(
             # fast path: a face wholly in front of the near plane and inside the image needs no
             # clipper, only the projection (nearly every face of a scene)
             inside = True
+            over_depth = face_over_depth[f]
             for c in range(n):
                 v = corner_vertex[s + c]
                 px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
@@ -250,11 +264,12 @@ def _clip_and_project(
                 inside = inside and depth >= near and 0.0 <= xr <= width and 0.0 <= yr <= height
                 buf_a[c, 0], buf_a[c, 1] = xr, yr
                 buf_a[c, 2] = -1.0 / depth if perspective else depth
+                scale = 1.0 / depth if over_depth else 1.0
                 for k in range(n_attr):
-                    buf_a[c, 3 + k] = corner_attr[s + c, k]
+                    buf_a[c, 3 + k] = corner_attr[s + c, k] * scale
             if not inside:
                 n = _clip_face(
-                    f, face_start, corner_vertex, p_world, corner_attr, m, buf_a, buf_b, n_attr,
+                    f, face_start, corner_vertex, p_world, corner_attr, over_depth, m, buf_a, buf_b, n_attr,
                     x_scale, y_scale, perspective, near, width, height,
                 )  # fmt: skip
             if n >= 3 and _flat_in_raster(buf_a, n):

@@ -24,11 +24,15 @@ class Mesh:
         Face ``f`` uses ``face_vertices[face_start[f]:face_start[f + 1]]``.
     face_vertices : (C,) int64
         Vertex indices of every face corner, face after face.
+    normals : (P, 3) float64 or None
+        A shading normal per vertex, model space (any non-zero length), used at every corner
+        instead of the crease-averaged face normals; None: computed from the faces.
     """
 
     points: np.ndarray
     face_start: np.ndarray
     face_vertices: np.ndarray
+    normals: np.ndarray | None = None
 
     @property
     def face_count(self) -> int:
@@ -64,11 +68,13 @@ def offsets_from_lengths(lengths: np.ndarray) -> np.ndarray:
     return face_start
 
 
-def mesh_from_faces(points, faces) -> Mesh:
-    """Build a :class:`Mesh` from a point array and a list of index lists."""
+def mesh_from_faces(points, faces, normals=None) -> Mesh:
+    """Build a :class:`Mesh` from a point array, a list of index lists and optional vertex normals."""
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     face_start = offsets_from_lengths(np.array([len(f) for f in faces], dtype=np.int64))
     face_vertices = (
         np.concatenate([np.asarray(f, dtype=np.int64) for f in faces]) if faces else np.zeros(0, dtype=np.int64)
     )
-    return Mesh(points, face_start, face_vertices)
+    if normals is not None:
+        normals = np.ascontiguousarray(normals, dtype=np.float64).reshape(-1, 3)
+    return Mesh(points, face_start, face_vertices, normals)

@@ -24,9 +24,10 @@ from .edges import EDGE_ATTR, EdgeTable, build_edge_table
 from .errors import InputError
 from .frame import AOV_NAMES, Frame
 from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, build_light_table
+from .interpolation import InterpolationTable, interpolation_table
 from .prepare import SHADING_CODES, PreparedScene, prepare_scene
 from .scan import FrameBuffers, ScanParams, Surfaces, scan
-from .scene.limits import MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
+from .scene.limits import INTERPOLATIONS, MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
 from .scene.model import Scene
 from .shade import shade_faces_and_corners
 
@@ -56,6 +57,9 @@ class RenderOptions:
         never changes a pixel).
     transparency : {"on", "off"}
         ``"off"`` renders transparent materials as opaque (for comparison and timing).
+    interpolation : {"scanline", "perspective", "mean-value"} or None
+        Interpolate every object's attributes so (None: each object's own, see
+        :mod:`scanline.interpolation`).
     """
 
     width_px: int | None = None
@@ -66,6 +70,7 @@ class RenderOptions:
     threads: int | None = None
     band_height: int | None = None
     transparency: str = "on"
+    interpolation: str | None = None
 
     def __post_init__(self) -> None:
         where = "<options>"
@@ -94,6 +99,10 @@ class RenderOptions:
             raise InputError(where, "band_height", f"expected at least 1, got {self.band_height}")
         if self.transparency not in ("on", "off"):
             raise InputError(where, "transparency", f"expected on or off, got {self.transparency!r}")
+        if self.interpolation is not None and self.interpolation not in INTERPOLATIONS:
+            raise InputError(
+                where, "interpolation", f"expected one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -154,6 +163,10 @@ class RenderPlan:
         Shading techniques present.
     lights_per_object : tuple of int
         Direct lights evaluated for each object (those that cannot reach it are skipped).
+    interpolation : tuple of str
+        How each object's attributes are interpolated inside its faces, as the scan runs it:
+        ``"scanline"`` for flat objects (nothing to interpolate) and for ``"perspective"``
+        under a parallel view (screen-space interpolation is exact there).
     reasons : tuple of str
         One line per decision.
     """
@@ -168,7 +181,12 @@ class RenderPlan:
     aovs: tuple[str, ...]
     threads: int
     band_height: int
+    interpolation: tuple[str, ...] = ()
     reasons: tuple[str, ...] = field(default=())
+
+    @property
+    def mean_value_objects(self) -> tuple[int, ...]:
+        return tuple(o for o, mode in enumerate(self.interpolation) if mode == "mean-value")
 
     @property
     def attributes(self) -> tuple[str, ...]:
@@ -215,6 +233,8 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         reasons.append("only flat objects: no attribute is interpolated along edges or spans")
     if "phong" not in techniques:
         reasons.append("no phong object: the illumination model never runs per pixel")
+    interpolation = object_interpolation(scene, prepared, options)
+    reasons += _interpolation_reasons(scene, interpolation, options)
     starts = lights.object_light_start
     per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
     direct = len(lights.rows)
@@ -251,8 +271,44 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         aovs=tuple(a for a in AOV_NAMES if a in options.aovs),
         threads=threads,
         band_height=band,
+        interpolation=interpolation,
         reasons=tuple(reasons),
     )
+
+
+def object_interpolation(scene: Scene, prepared: PreparedScene, options: RenderOptions) -> tuple[str, ...]:
+    """Each object's interpolation as the scan runs it (see :attr:`RenderPlan.interpolation`)."""
+    modes = []
+    for o, obj in enumerate(scene.objects):
+        mode = options.interpolation or obj.interpolation
+        if prepared.object_shading[o] == SHADING_CODES["flat"]:
+            mode = "scanline"
+        if mode == "perspective" and scene.camera.projection != "perspective":
+            mode = "scanline"
+        modes.append(mode)
+    return tuple(modes)
+
+
+def _interpolation_reasons(scene: Scene, interpolation: tuple[str, ...], options: RenderOptions) -> list[str]:
+    asked = [options.interpolation or obj.interpolation for obj in scene.objects]
+    reasons = []
+    for mode in ("perspective", "mean-value"):
+        names = [repr(scene.objects[o].name) for o, m in enumerate(interpolation) if m == mode]
+        if names:
+            how = {
+                "perspective": "attributes divided by depth at the corners, multiplied back per pixel",
+                "mean-value": "mean value coordinates of the face's corners at each pixel's surface point",
+            }[mode]
+            reasons.append(f"{mode} interpolation for {', '.join(names)}: {how}")
+    dropped = [
+        repr(scene.objects[o].name) for o, m in enumerate(interpolation) if m == "scanline" and asked[o] != "scanline"
+    ]
+    if dropped:
+        reasons.append(
+            f"scanline interpolation kept for {', '.join(dropped)}: flat shading, or perspective under a "
+            "parallel view (screen-space interpolation is exact there)"
+        )
+    return reasons
 
 
 class _Stopwatch:
@@ -334,6 +390,7 @@ class Geometry:
     face_rgb: np.ndarray
     polygons: RasterPolygons
     edges: EdgeTable
+    interpolation: InterpolationTable
 
 
 def build_geometry(
@@ -380,13 +437,21 @@ def build_geometry(
     clock.lap("shade vertices")
 
     # clip against the view volume, project to raster space
-    polygons = clip_and_project(face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view)
+    modes = plan.interpolation if shade else ("scanline",) * len(plan.interpolation)
+    interpolation = interpolation_table(
+        modes, prepared.face_object, prepared.face_start, prepared.corner_vertex, prepared.p_world,
+        prepared.n_face_world, attr,
+    )  # fmt: skip
+    polygons = clip_and_project(
+        face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view,
+        interpolation.face_over_depth(prepared.face_object),
+    )  # fmt: skip
     clock.lap("clip")
 
     # the Y-bucket of edges, split into bands
     edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
     clock.lap("edge table")
-    return Geometry(prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges)
+    return Geometry(prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation)
 
 
 def render(
@@ -438,7 +503,10 @@ def render(
         layer_pool=4 * plan.width_px if plan.transparent_objects else None, samples_per_pixel=1,
         background=scene.camera.background_linear,
     )  # fmt: skip
-    scan(g.edges, surfaces, g.lights, g.view.as_array(), params, buffers)
+    scan(
+        g.edges, surfaces, g.lights, g.view.as_array(), params, buffers,
+        g.interpolation.object_mode, g.interpolation.corners,
+    )  # fmt: skip
     clock.lap("scan")
 
     want = set(plan.aovs)

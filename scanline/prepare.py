@@ -44,7 +44,8 @@ class PreparedScene:
     n_corner_world : (C, 3) float64
         Unit shading normal of every corner: the face normal for flat objects; for smooth
         objects the average of the normals of the faces around the vertex whose angle to this
-        face's normal is below the object's crease angle.
+        face's normal is below the object's crease angle, or the mesh's own vertex normals
+        (:attr:`Mesh.normals`) where it brings them.
     object_shading : (O,) int32
         0 flat, 1 gouraud, 2 phong (:data:`SHADING_CODES`).
     object_closed : (O,) bool
@@ -87,6 +88,7 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
     """
     points, starts, corners, face_object, face_local = [], [np.zeros(1, np.int64)], [], [], []
     crease_cos, shading_codes, closed, vertex_starts = [], [], [], [0]
+    given_normals = []  # (first corner, (C_o, 3) world normals) of meshes that bring their own
     vertex_base = corner_base = 0
     for index, obj in enumerate(scene.objects):
         mesh = obj.mesh
@@ -97,10 +99,15 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
             # a mirroring transform turns counter-clockwise faces clockwise: wind them back
             face_vertices = face_vertices[reversed_corner_order(mesh.face_start)]
         corners.append(face_vertices + vertex_base)
+        if mesh.normals is not None and technique_of(obj, shading) != "flat":
+            # normals transform by the inverse transpose (a mirror or a non-uniform scale included)
+            n_world = mesh.normals @ np.linalg.inv(m[:3, :3])
+            n_world /= np.linalg.norm(n_world, axis=1, keepdims=True)
+            given_normals.append((corner_base, n_world[face_vertices]))
         starts.append(mesh.face_start[1:] + corner_base)
         face_object.append(np.full(mesh.face_count, index, np.int32))
         face_local.append(np.arange(mesh.face_count, dtype=np.int32))
-        technique = shading or obj.shading
+        technique = technique_of(obj, shading)
         shading_codes.append(SHADING_CODES[technique])
         # flat objects use the face normal at every corner: a crease angle of zero
         crease_cos.append(2.0 if technique == "flat" else math.cos(math.radians(obj.crease_angle_deg)))
@@ -118,6 +125,8 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         p_world.shape[0], face_start, corner_vertex, n_face,
         np.asarray(crease_cos, np.float64)[face_object] if len(face_object) else np.zeros(0),
     )  # fmt: skip
+    for first, n_given in given_normals:
+        n_corner[first : first + len(n_given)] = n_given
     return PreparedScene(
         p_world=p_world,
         face_start=face_start,
@@ -133,6 +142,11 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         object_lo_world=np.array([pts.min(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
         object_hi_world=np.array([pts.max(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
     )
+
+
+def technique_of(obj, shading: str | None) -> str:
+    """The shading technique an object is rendered with: the override, else its own."""
+    return shading or obj.shading
 
 
 def reversed_corner_order(face_start: np.ndarray) -> np.ndarray:

@@ -63,6 +63,39 @@ DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
 # (a constant: read at a runtime column, the colour costs 5% more per Gouraud frame)
 FLAT, GOURAUD, PHONG = 0, 1, 2  # object_shading codes (prepare.SHADING_CODES)
+SCANLINE, PERSPECTIVE, MEAN_VALUE = 0, 1, 2  # object_mode codes (scene.limits.INTERPOLATIONS' order)
+
+
+class CornerFrames(NamedTuple):
+    """The faces of mean-value objects, for interpolating at a pixel from their corners.
+
+    Each face gets an orthonormal frame in its plane (origin at its first corner), in which
+    its corners have 2D coordinates; a pixel's surface point is expressed in the same frame
+    and the corner attributes are weighted by its mean value coordinates. A similarity of the
+    face's own geometry: nothing of the screen enters, so the result does not move when the
+    camera rolls.
+
+    Attributes
+    ----------
+    face_start : (F + 1,) int64
+        Face ``f`` has corners ``face_start[f]:face_start[f + 1]`` (the prepared faces').
+    face_frame : (F, 9) float64
+        World origin, then unit axes u and w of the face's plane; all zero where the face is
+        not interpolated so (or is degenerate): its span values are kept.
+    corner_uv : (C, 2) float64
+        Every corner in its face's frame.
+    corner_attr : (C, A) float64
+        The attributes at every corner (attribute column ``c`` is edge-row column
+        ``EDGE_ATTR + c``), as the clip stage receives them.
+    max_corners : int
+        The most corners of one face (sizes the per-line scratch).
+    """
+
+    face_start: np.ndarray
+    face_frame: np.ndarray
+    corner_uv: np.ndarray
+    corner_attr: np.ndarray
+    max_corners: int
 
 
 class Surfaces(NamedTuple):
@@ -247,8 +280,24 @@ def _new_layers(width, pool, old=None):
     return make
 
 
-def scan(edges: EdgeTable, surfaces: Surfaces, lights, view: np.ndarray, params: ScanParams, out: FrameBuffers):
+def scan(
+    edges: EdgeTable,
+    surfaces: Surfaces,
+    lights,
+    view: np.ndarray,
+    params: ScanParams,
+    out: FrameBuffers,
+    object_mode: np.ndarray | None = None,
+    corners: CornerFrames | None = None,
+):
     """Resolve visibility and shade every pixel of the image, band by band.
+
+    ``object_mode`` (O,) int64: each object's SCANLINE, PERSPECTIVE (its polygons' attributes
+    arrive divided by depth: the Gouraud colour is multiplied back) or MEAN_VALUE (its faces in
+    ``corners``, a :class:`CornerFrames`). Each is None when no object needs it: the kernel then
+    compiles without that code, the argument's type selecting it as for the layers (two
+    arguments, not one record: a record nested in another cannot cross Numba's parallel loop,
+    and the perspective-only kernel stays free of the mean-value code).
 
     Every pixel of ``out.rgb`` and of the AOVs asked for is written, so they may come
     uninitialised or hold a previous frame; ``out.coverage`` accumulates and must come
@@ -256,23 +305,23 @@ def scan(edges: EdgeTable, surfaces: Surfaces, lights, view: np.ndarray, params:
     thread wake-up for small images).
     """
     kernel = scan_bands if params.n_threads > 1 else scan_bands_serial
-    kernel(edges, surfaces, lights, view, params, out)
+    kernel(edges, surfaces, lights, view, params, out, object_mode, corners)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def scan_bands(edges, surfaces, lights, view, params, out):
+def scan_bands(edges, surfaces, lights, view, params, out, object_mode, corners):
     """:func:`scan` on ``params.n_threads`` threads: worker ``w`` takes every ``n``-th band."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in nb.prange(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out)
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def scan_bands_serial(edges, surfaces, lights, view, params, out):
+def scan_bands_serial(edges, surfaces, lights, view, params, out, object_mode, corners):
     """:func:`scan` on the calling thread."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in range(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out)
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -281,7 +330,7 @@ def _band_count(height, band_height):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out):
+def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners):
     """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
     height = out.rgb.shape[0]
     band_height = params.band_height
@@ -290,11 +339,11 @@ def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out):
     for band in range(worker, _band_count(height, band_height), n_workers):
         line_begin = band * band_height
         line_end = min(height, line_begin + band_height)
-        _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out)
+        _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out):
+def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners):
     """Scanlines ``[line_begin, line_end)``: the six phases per line, on per-band scratch."""
     width = out.rgb.shape[1]
     n_columns = edges.start.shape[1]
@@ -329,7 +378,7 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
             n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
             layers = _grown(width, layers, needed)
             place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
-            shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)  # 5.
+            shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out)  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
 
 
@@ -584,12 +633,85 @@ def place_layers(spans, n_layers, poly_face, fragments, layers):
     return used
 
 
+MV_COLUMNS = 5  # mean_value_weights' scratch per corner: s_x, s_y, |s|, tan(alpha / 2), weight
+
+
 @nb.njit(cache=True, error_model="numpy")
-def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out):
+def mean_value_weights(face, px, py, pz, corners, scratch):
+    """Mean value coordinates (Floater 2003) of the world point P in face ``face``'s plane.
+
+    With ``s_k`` the corner ``k`` seen from P in the face's frame, ``r_k = |s_k|`` and
+    ``alpha_k`` the signed angle at P from corner ``k`` to ``k + 1``, the weight of corner ``k``
+    is ``(tan(alpha_(k-1) / 2) + tan(alpha_k / 2)) / r_k``, normalised to sum to 1. Defined for
+    concave polygons too; P on a corner takes its value, P on an edge the linear blend of its
+    two ends. ``tan(alpha / 2)`` is ``A / (r r' + D)`` where ``D = s . s' > 0`` and
+    ``(r r' - D) / A`` elsewhere (``A = s x s'``): neither cancels (Hormann and Floater 2006).
+
+    Returns ``(first corner, n)`` with the weights in ``scratch[:n, 4]``; ``n = 0`` where the
+    face has no frame (not a mean-value face, or degenerate): keep the span's values.
+    """
+    s = corners.face_start[face]
+    n = corners.face_start[face + 1] - s
+    frame, uv = corners.face_frame, corners.corner_uv
+    ox, oy, oz = px - frame[face, 0], py - frame[face, 1], pz - frame[face, 2]
+    x = ox * frame[face, 3] + oy * frame[face, 4] + oz * frame[face, 5]
+    y = ox * frame[face, 6] + oy * frame[face, 7] + oz * frame[face, 8]
+    if frame[face, 3] == 0.0 and frame[face, 4] == 0.0 and frame[face, 5] == 0.0:
+        return s, 0
+    for k in range(n):
+        sx, sy = uv[s + k, 0] - x, uv[s + k, 1] - y
+        r = math.sqrt(sx * sx + sy * sy)
+        scratch[k, 0], scratch[k, 1], scratch[k, 2] = sx, sy, r
+        scratch[k, 4] = 0.0
+    for k in range(n):
+        if scratch[k, 2] == 0.0:  # on corner k
+            scratch[k, 4] = 1.0
+            return s, n
+    for k in range(n):
+        k1 = k + 1 if k + 1 < n else 0
+        ax, ay, ra = scratch[k, 0], scratch[k, 1], scratch[k, 2]
+        bx, by, rb = scratch[k1, 0], scratch[k1, 1], scratch[k1, 2]
+        area = ax * by - ay * bx
+        dot = ax * bx + ay * by
+        if dot > 0.0:
+            scratch[k, 3] = area / (ra * rb + dot)
+        elif area != 0.0:
+            scratch[k, 3] = (ra * rb - dot) / area
+        else:  # on the edge from corner k to k1
+            scratch[k, 4], scratch[k1, 4] = rb / (ra + rb), ra / (ra + rb)
+            return s, n
+    total = 0.0
+    for k in range(n):
+        weight = (scratch[k - 1 if k > 0 else n - 1, 3] + scratch[k, 3]) / scratch[k, 2]
+        scratch[k, 4] = weight
+        total += weight
+    if total == 0.0 or not math.isfinite(total):
+        return s, 0
+    for k in range(n):
+        scratch[k, 4] /= total
+    return s, n
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _weighted(corner_attr, scratch, first, n, column):
+    """The three attribute columns from ``column`` weighted by ``scratch[:n, 4]``."""
+    a = b = c = 0.0
+    for k in range(n):
+        weight = scratch[k, 4]
+        a += weight * corner_attr[first + k, column]
+        b += weight * corner_attr[first + k, column + 1]
+        c += weight * corner_attr[first + k, column + 2]
+    return a, b, c
+
+
+@nb.njit(cache=True, error_model="numpy")
+def shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out):
     """Shade line ``j`` from its fragment buffer into the frame buffers, every pixel once.
 
     Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
-    0, ids -1).
+    0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
+    transparent layer, when every object interpolates as the thesis did, and when no object
+    uses mean values: the kernel then compiles without their code (see :func:`scan`).
     """
     # every array out of its record once, here: inside the pixel loop a tuple access or an
     # array handed to a helper costs reference counting per pixel (docs/design.md)
@@ -623,9 +745,11 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
     c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
     c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
 
-
     if layers is not None:  # (the opaque kernel compiles without this: layers is None)
         layer_head, layer_depth, layer_span, layer_next = layers.head, layers.depth, layers.span, layers.next
+    if corners is not None:  # (compiled only when an object interpolates by mean values)
+        corner_attr = corners.corner_attr
+        corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
 
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
@@ -655,30 +779,15 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
                 depth = -1.0 / z_key if perspective else z_key
                 # where the pixel centre lies along its span: screen-space interpolation
                 t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
+                mode = SCANLINE
+                if object_mode is not None:
+                    mode = object_mode[obj]
+                mean_value = False
+                if corners is not None:
+                    mean_value = mode == MEAN_VALUE and technique != FLAT
                 nx = ny = nz = 0.0
-                if technique == FLAT:
-                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
-                    side = face_side[face]
-                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-                elif technique == GOURAUD:
-                    q = RGB_COLUMN
-                    r = left[s, q] + t * (right[s, q] - left[s, q])
-                    g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                    b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                    if normal_col >= 0:
-                        q = normal_col
-                        nx = left[s, q] + t * (right[s, q] - left[s, q])
-                        ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                        nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                else:
-                    q = normal_col
-                    nx = left[s, q] + t * (right[s, q] - left[s, q])
-                    ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                    nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                    length2 = nx * nx + ny * ny + nz * nz
-                    if length2 > 0.0:
-                        inv = 1.0 / math.sqrt(length2)
-                        nx, ny, nz = nx * inv, ny * inv, nz * inv
+                px = py = pz = vx = vy = vz = 0.0
+                if technique == PHONG or mean_value:
                     # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
                     rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
                     ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
@@ -695,6 +804,50 @@ def shade_line(j, spans, fragments, layers, surfaces, lights, view, params, out)
                         py = w10 * rx + w11 * ry - w12 * depth + w13
                         pz = w20 * rx + w21 * ry - w22 * depth + w23
                         vx, vy, vz = -fx, -fy, -fz
+                first_corner = n_corners = 0
+                if corners is not None:
+                    if mean_value:
+                        first_corner, n_corners = mean_value_weights(face, px, py, pz, corners, corner_weight)
+                if technique == FLAT:
+                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                    side = face_side[face]
+                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+                elif technique == GOURAUD:
+                    q = RGB_COLUMN
+                    r = left[s, q] + t * (right[s, q] - left[s, q])
+                    g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if object_mode is not None:
+                        if mode == PERSPECTIVE:
+                            # colour / depth was interpolated: times the depth is the colour (a
+                            # normal needs no restoring: it is only read normalised)
+                            r, g, b = r * depth, g * depth, b * depth
+                    if normal_col >= 0:
+                        q = normal_col
+                        nx = left[s, q] + t * (right[s, q] - left[s, q])
+                        ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                        nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if corners is not None:
+                        if n_corners > 0:
+                            r, g, b = _weighted(corner_attr, corner_weight, first_corner, n_corners, 0)
+                            if normal_col >= 0:
+                                nx, ny, nz = _weighted(
+                                    corner_attr, corner_weight, first_corner, n_corners, normal_col - EDGE_ATTR
+                                )  # fmt: skip
+                else:
+                    q = normal_col
+                    nx = left[s, q] + t * (right[s, q] - left[s, q])
+                    ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if corners is not None:
+                        if n_corners > 0:
+                            nx, ny, nz = _weighted(
+                                corner_attr, corner_weight, first_corner, n_corners, normal_col - EDGE_ATTR
+                            )  # fmt: skip
+                    length2 = nx * nx + ny * ny + nz * nz
+                    if length2 > 0.0:
+                        inv = 1.0 / math.sqrt(length2)
+                        nx, ny, nz = nx * inv, ny * inv, nz * inv
                     r, g, b = illuminate(
                         px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
                         object_lights, light_index, specular_phong,

@@ -89,7 +89,7 @@ def _object_mesh(spec: ObjectSpec, base: Path, source: Path, key: str, budget: M
     if spec.mesh is not None:
         return _mesh_file(spec, base, source, key, budget), None
     points = np.array(spec.points, dtype=np.float64).reshape(-1, 3)
-    return mesh_from_faces(points, spec.faces), None
+    return mesh_from_faces(points, spec.faces, spec.normals), None
 
 
 def _unit(v) -> np.ndarray:
@@ -139,6 +139,7 @@ def scene_from_spec(spec: SceneSpec, *, base: Path, source: Path | str) -> Scene
                 world_from_model=world_from_model(o.scale, o.rotate, o.translate),
                 material=material,
                 shading=o.shading,
+                interpolation=o.interpolation or spec.render.interpolation,
                 crease_angle_deg=float(o.crease_angle),
                 closed=o.type == "closed",
                 primitive=primitive,

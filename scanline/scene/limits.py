@@ -25,6 +25,9 @@ MAX_STRING = 4096
 
 SHADING_TECHNIQUES = ("flat", "gouraud", "phong")
 SPECULAR_MODELS = ("blinn", "phong")
+# how attributes are interpolated inside a polygon: the thesis' screen-space spans, spans corrected
+# for perspective, or mean value coordinates of the face's corners (Floater 2003)
+INTERPOLATIONS = ("scanline", "perspective", "mean-value")
 TRANSPARENCY_MODELS = ("linear", "kay-greenberg")  # a material's kt: constant, or by the normal's slant
 PRIMITIVE_KINDS = tuple(PRIMITIVES)  # the registry's order: sphere, cylinder, cone, cube, plane
 LIGHT_KINDS = ("ambient", "point", "directional", "spot")

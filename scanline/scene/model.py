@@ -102,6 +102,9 @@ class SceneObject:
     primitive : dict or None
         ``{"kind": "sphere", "slices": 38, "stacks": 20}`` when the mesh is a tessellated
         primitive (the crosscheck harness renders the analytic shape from it), else None.
+    interpolation : {"scanline", "perspective", "mean-value"}
+        How attributes are interpolated inside its faces (the object's key, else the scene's
+        ``[render] interpolation``).
     """
 
     name: str
@@ -112,6 +115,7 @@ class SceneObject:
     crease_angle_deg: float
     closed: bool
     primitive: dict | None = None
+    interpolation: str = "scanline"
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from .fields import (
     Vec3,
 )
 from .limits import (
+    INTERPOLATIONS,
     MAX_ABS,
     MAX_CORNERS,
     MAX_FACES,
@@ -157,6 +158,11 @@ class ObjectSpec(_Strict):
     faces: list[list[Int(0, MAX_CORNERS, "a point index (an integer from 0)")]] | None = Field(
         None, description="Inline mesh: faces as lists of point indices (from 0), 3 or more."
     )
+    normals: list[Vec3] | None = Field(
+        None,
+        description="Inline mesh: a shading normal per point (model space, any length but zero), "
+        "used at every corner instead of the crease-averaged face normals.",
+    )
     scale: Scale = Field(1.0, description="Scale factor, or one per axis.")
     rotate: Rotate = Field(
         (0.0, 0.0, 0.0),
@@ -164,6 +170,13 @@ class ObjectSpec(_Strict):
     )
     translate: Vec3 = Field((0.0, 0.0, 0.0), description="Translation, world units.")
     shading: Literal[SHADING_TECHNIQUES] = "phong"
+    interpolation: Literal[INTERPOLATIONS] | None = Field(
+        None,
+        description='How Gouraud colours and Phong normals are interpolated inside a face: "scanline" '
+        '(along edges and spans in screen space, the thesis), "perspective" (the same, corrected for '
+        'perspective), "mean-value" (mean value coordinates of the corners, in the face\'s plane). '
+        "Default: [render] interpolation.",
+    )
     crease_angle: Real(0.0, 180.0) = Field(
         60.0, description="Faces meeting below this angle (degrees) share vertex normals."
     )
@@ -183,6 +196,16 @@ class ObjectSpec(_Strict):
             )
         if self.points is not None and self.faces is None:
             raise KeyedError(("faces",), "required key is missing (points need faces)")
+        if self.normals is not None:
+            if self.points is None:
+                raise KeyedError(("normals",), "only read with an inline mesh (points and faces)")
+            if len(self.normals) != len(self.points):
+                raise KeyedError(
+                    ("normals",), f"expected one normal per point ({len(self.points)}), got {len(self.normals)}"
+                )
+            for k, normal in enumerate(self.normals):
+                if _length(normal) < MIN_LENGTH:
+                    raise KeyedError(("normals", k), f"expected a direction of length at least {MIN_LENGTH:g}")
         allowed = PRIMITIVES[self.primitive].parameters if self.primitive else {}
         for key in _PARAMETER_KEYS:
             if key in self.model_fields_set and key not in allowed:
@@ -310,6 +333,11 @@ class RenderSpec(_Strict):
 
     specular: Literal[SPECULAR_MODELS] = Field(
         "blinn", description='"blinn": half-way vector (the thesis\' code); "phong": mirror.'
+    )
+    interpolation: Literal[INTERPOLATIONS] = Field(
+        "scanline",
+        description="Every object's interpolation inside its faces, unless the object sets its own "
+        '("scanline", "perspective" or "mean-value").',
     )
 
 
