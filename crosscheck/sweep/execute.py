@@ -162,7 +162,7 @@ class Runner:
                 "settings": job.settings, "width": job.width, "height": job.height, "reference": kind,
                 "reference_spp": self.plan.references[key].spp, "reference_key": key, "spp": job.spp,
                 **result["scores"][kind], "time_ms": result["time_ms"], "cpu_ms": result["cpu_ms"],
-                "load_ms": result.get("load_ms"),
+                "load_ms": result.get("load_ms"), "setup_ms": result["setup_ms"],
                 "repeats": self.sweep.repeats, "threads": self.sweep.threads, **result["machine"],
             })  # fmt: skip
         self.results.append(rows)
@@ -224,8 +224,8 @@ class Runner:
                 else:
                     self.keep_job(item, result)
                 future.release()
-        finally:
-            client.cancel(list(futures.values()))
+        finally:  # an error or Ctrl-C: what is still queued or running goes
+            client.cancel([f for f in futures.values() if not f.done()])
 
 
 def _image(rgb):

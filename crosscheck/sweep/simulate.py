@@ -8,8 +8,10 @@ cluster of such workers would take.
 
 :func:`sweep_graph` builds that graph from a run's ``results.jsonl`` and ``references.jsonl``
 rows (each task's ``task_ms``: its whole run on the worker), optionally with every duration
-scaled to other image sizes (``pixel_ratio``: a task's work apart from Mitsuba's scene load
-taken as proportional to its pixel count, an extrapolation that the caller must state).
+scaled to other image sizes (``pixel_ratio``: a task's work apart from its ``setup_ms``, the
+scene load and kernel compilation, taken as proportional to its pixel count; a reference's
+apart from its scene load and the median compilation of the Mitsuba tasks scored against it),
+an extrapolation that the caller must state.
 """
 
 from __future__ import annotations
@@ -59,8 +61,15 @@ def sweep_graph(
     durations: dict[str, float] = {}
     deps: dict[str, tuple[str, ...]] = {}
     order: list[str] = []
+    # a reference renders once, so its kernel compilation is not apart in its record: take the
+    # median of the Mitsuba rows scored against it (the same scene and integrator)
+    compile_ms: dict[str, list[float]] = {}
+    for row in rows:
+        if row["renderer"] == "mitsuba" and row.get("setup_ms") is not None:
+            compile_ms.setdefault(row["reference_key"], []).append(row["setup_ms"] - (row.get("load_ms") or 0.0))
     for ref in references:
-        fixed = float(ref.get("load_ms") or 0.0)
+        compiled = sorted(compile_ms.get(ref["id"], [0.0]))
+        fixed = min(float(ref.get("load_ms") or 0.0) + compiled[len(compiled) // 2], ref["task_ms"])
         durations[ref["id"]] = fixed + (ref["task_ms"] - fixed) * ratio(ref)
         order.append(ref["id"])
     tasks: dict[tuple, list[dict]] = {}
@@ -68,7 +77,7 @@ def sweep_graph(
         tasks.setdefault((row["pid"], row["started_at"]), []).append(row)
     for group in tasks.values():
         row = group[0]
-        fixed = float(row.get("load_ms") or 0.0)
+        fixed = float(row.get("setup_ms") or 0.0)
         durations[row["id"]] = fixed + (row["task_ms"] - fixed) * ratio(row)
         deps[row["id"]] = tuple(r["reference_key"] for r in group)
         order.append(row["id"])

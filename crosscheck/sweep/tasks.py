@@ -21,7 +21,9 @@ tasks shared a machine while a time was taken.
 Times are milliseconds of wall clock, the best of ``repeats`` warm renders (other work only
 ever adds time): ``scanline`` the renderer's own total; ``mitsuba`` its scene load plus its
 best warm render at ``spp`` (what ``mitsuba_ms`` means in :mod:`crosscheck.references`).
-``cpu_ms`` is the process CPU time of the same best render.
+``cpu_ms`` is the process CPU time of the same best render. ``setup_ms`` is the part of a
+task that does not grow with the image (Mitsuba's scene load, and the first render's excess
+over the best one: kernel compilation), for the wall-time projection (:mod:`.simulate`).
 """
 
 from __future__ import annotations
@@ -211,7 +213,9 @@ def scanline_task(scene: Scene, references: dict, *, technique: str, settings: d
     started, record = time.perf_counter(), machine_record()
     options = scanline.RenderOptions(width_px=width, height_px=height, shading=technique, threads=threads,
                                      **render_options(settings))  # fmt: skip
+    t0 = time.perf_counter()
     frame = scanline.render(scene, options)  # the first may compile kernels: not timed
+    first_ms = (time.perf_counter() - t0) * 1e3
     best, best_cpu = np.inf, np.inf
     for _ in range(repeats):
         c0 = time.process_time()
@@ -220,7 +224,8 @@ def scanline_task(scene: Scene, references: dict, *, technique: str, settings: d
         if timed.timings_ms["total"] < best:
             best, best_cpu = timed.timings_ms["total"], cpu_ms
     scores = {kind: score(frame.rgb, rgb) for kind, rgb in references.items()}
-    return {"scores": scores, "time_ms": best, "cpu_ms": best_cpu, "machine": _finish(record, started)}
+    return {"scores": scores, "time_ms": best, "cpu_ms": best_cpu, "setup_ms": max(0.0, first_ms - best),
+            "machine": _finish(record, started)}  # fmt: skip
 
 
 def mitsuba_task(scene: Scene, reference_rgb: np.ndarray, *, kind: str, technique, width: int, height: int,
@@ -232,7 +237,9 @@ def mitsuba_task(scene: Scene, reference_rgb: np.ndarray, *, kind: str, techniqu
         t0 = time.perf_counter()
         mi_scene = tm.mitsuba_scene(scene, reference=kind, shading=technique, width_px=width, height_px=height)
         load_ms = (time.perf_counter() - t0) * 1e3
+        t1 = time.perf_counter()
         rgb = mitsuba_render(mi_scene, spp=spp, seed=seed)  # the first compiles the kernel: not timed
+        first_ms = (time.perf_counter() - t1) * 1e3
         best, best_cpu = np.inf, np.inf
         for _ in range(repeats):
             t, c0 = time.perf_counter(), time.process_time()
@@ -241,7 +248,8 @@ def mitsuba_task(scene: Scene, reference_rgb: np.ndarray, *, kind: str, techniqu
             if wall < best:
                 best, best_cpu = wall, cpu_ms
     return {"scores": {kind: score(rgb, reference_rgb)}, "time_ms": load_ms + best, "cpu_ms": best_cpu,
-            "load_ms": load_ms, "machine": _finish(record, started)}  # fmt: skip
+            "load_ms": load_ms, "setup_ms": load_ms + max(0.0, first_ms - best),
+            "machine": _finish(record, started)}  # fmt: skip
 
 
 def mitsuba_render(mi_scene, *, spp: int, seed: int) -> np.ndarray:

@@ -281,13 +281,14 @@ def test_makespan_follows_dependencies_and_workers():
     assert makespan(durations, deps, order, workers=64) == 6.0  # bound by the chain r -> a
 
 
-def test_sweep_graph_scales_all_but_the_scene_load(in_process, cache, tmp_path):
+def test_sweep_graph_scales_all_but_the_setup(in_process, cache, tmp_path):
     refs_rows = []
     rows = [r for r in in_process if r["renderer"] == "mitsuba"][:1]
     durations, deps, order = sweep_graph(rows, refs_rows, pixel_ratio=lambda r: 4.0)
     (only,) = durations.values()
     r = rows[0]
-    assert only == pytest.approx(r["load_ms"] + 4.0 * (r["task_ms"] - r["load_ms"]))
+    assert r["load_ms"] <= r["setup_ms"] < r["task_ms"]
+    assert only == pytest.approx(r["setup_ms"] + 4.0 * (r["task_ms"] - r["setup_ms"]))
     assert deps[order[0]] == (r["reference_key"],)
 
 
