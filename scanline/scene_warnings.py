@@ -18,13 +18,15 @@ DIRECT_LIGHTS = ("point", "directional", "spot")
 def scene_warnings(scene: Scene) -> tuple[str, ...]:
     """One line per problem of ``scene``, in scene order; empty when there is none.
 
+    - the loader's own lines first (``Scene.load_warnings``: a Mitsuba XML element that has no
+      counterpart in the thesis model);
     - ``no direct light: only ambient light reaches the objects``: objects but no point,
       directional or spot light (the image holds ``ka * Ia`` at most: black without ambient).
 
     A new check adds one line here; the transparency warning that issue 16 item 3 asked for until
     transparency was built is not needed: ``kt`` is rendered (``RenderOptions.transparency``).
     """
-    lines = []
+    lines = list(scene.load_warnings)  # what the loader could not map (Mitsuba XML), in file order
     if scene.objects and not any(light.kind in DIRECT_LIGHTS for light in scene.lights):
         lines.append("no direct light: only ambient light reaches the objects")
     return tuple(lines)

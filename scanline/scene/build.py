@@ -192,7 +192,8 @@ def load_scene(path: str | Path) -> Scene:
     ----------
     path : str or Path
         A TOML scene file (see ``docs/scene-format.md``). Mesh paths inside it are resolved
-        relative to the file's folder.
+        relative to the file's folder. A file ending in ``.xml`` is read as a Mitsuba 3 scene
+        (:func:`scanline.mitsuba_xml.load_xml_scene`, ``docs/mitsuba-xml.md``).
 
     Raises
     ------
@@ -200,6 +201,10 @@ def load_scene(path: str | Path) -> Scene:
         On any mistake, naming the file, the key path and what was expected.
     """
     path = Path(path)
+    if path.suffix.lower() == ".xml":  # a Mitsuba 3 scene (docs/mitsuba-xml.md)
+        from ..mitsuba_xml import load_xml_scene
+
+        return load_xml_scene(path)
     problem = regular_file_problem(path)  # os.stat only: opening a FIFO would block
     if problem:
         raise InputError(path, "", f"scene file {problem}")

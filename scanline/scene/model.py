@@ -163,13 +163,19 @@ class Light:
 
 @dataclass(frozen=True)
 class Scene:
-    """A validated scene, ready to render."""
+    """A validated scene, ready to render.
+
+    ``load_warnings`` holds what the loader could read but not map (a Mitsuba XML scene's
+    plugins outside the thesis model, :mod:`scanline.mitsuba_xml`), one line each;
+    :func:`scanline.scene_warnings.scene_warnings` reports them first.
+    """
 
     camera: Camera
     objects: tuple[SceneObject, ...]
     lights: tuple[Light, ...]
     specular: str = "blinn"
     path: Path | None = None
+    load_warnings: tuple[str, ...] = ()
 
     @property
     def face_count(self) -> int:
