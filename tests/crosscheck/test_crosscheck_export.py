@@ -232,7 +232,10 @@ def test_round_trip_export_then_import_renders_as_the_original(mitsuba, tmp_path
 
     Flat-faced objects under Phong shading (the cube, the floor: one normal a face, so the
     triangles the export writes shade as the polygons they split), a matte material and an
-    inverse-square point light: the elements whose built-in equivalents are exact.
+    inverse-square point light: the elements whose built-in equivalents are exact and that
+    the importer maps back exactly (Mitsuba's ``diffuse`` and ``point``, the factor pi). No
+    ambient light: the export's ambient is an ``area`` emitter on each shape, which the importer
+    reads as point lights on the emitter, not as ``ka * Ia``.
     """
     import scanline
 
@@ -243,13 +246,8 @@ def test_round_trip_export_then_import_renders_as_the_original(mitsuba, tmp_path
     text += light("point", position=[2.0, 3.0, 3.0], intensity=9.0, attenuation=[0.0, 0.0, 1.0])
     scene_path = write_scene(tmp_path, text)
     paths, _ = _export(tmp_path, scene_path, plugin_set="builtin")
-    try:
-        imported = scanline.load_scene(paths["xml"])
-    except scanline.InputError as error:
-        if "expected valid TOML" in str(error):  # load_scene reads the XML as a TOML scene
-            pytest.skip(f"scanline.load_scene does not read Mitsuba XML yet (issue 14, XML in): {error}")
-        raise
+    imported = scanline.load_scene(paths["xml"])
     original = scanline.render(scanline.load_scene(scene_path)).rgb
     again = scanline.render(imported).rgb
-    assert original.max() > 0.05
-    np.testing.assert_allclose(again, original, atol=1e-4)
+    assert original.max() > 0.05 and (original == 0).all(axis=2).any()  # lit, with background
+    np.testing.assert_allclose(again, original, atol=1e-5)  # float32 rounding of the PLY's positions
