@@ -8,8 +8,8 @@ the Markdown tables come from the column specs of :mod:`crosscheck.tables`; the 
 measured elsewhere (stability, fuzzing, benchmarks) from :mod:`crosscheck.measured`.
 
 ``index.html`` is also an image viewer (``docs/report.md``): per row the scanline and
-reference PNGs and two float16 buffers (:func:`half_buffer`: the scanline image's linear RGB
-and the row's difference), read by the inlined ``templates/viewer.js.j2`` for the linear
+reference PNGs and two buffers (:func:`encode_buffer`, 12 bits: the scanline image's linear
+RGB and the row's difference), read by the inlined ``templates/viewer.js.j2`` for the linear
 difference at any exposure and a hovered pixel's values. Rows larger than
 :data:`VIEWER_MAX_PIXELS` keep the triptych image instead. The page fetches nothing.
 
@@ -39,7 +39,7 @@ import numpy as np
 
 from scanline.files import write_atomic
 
-from . import figures, tables
+from . import figures, interpolation, tables
 from . import to_mitsuba as tm
 from .claims import settle_claims
 from .environment import crosscheck_environment
@@ -104,7 +104,7 @@ def _image_rows(rows, image_links: dict) -> tuple[list[dict], dict]:
     """The template's image sections and the viewer's data (``#viewer-data``).
 
     A row with images of at most :data:`VIEWER_MAX_PIXELS` gets a viewer: the scanline and
-    reference PNGs (sRGB, what is shown) and two float16 buffers (:func:`half_buffer`), the
+    reference PNGs (sRGB, what is shown) and two buffers (:func:`encode_buffer`), the
     scanline image's linear RGB (shared by the rows of one render) and the row's difference
     ``scanline - reference``; the reference's values are their difference. Larger rows (a
     full-resolution report) show the triptych image.
@@ -129,8 +129,8 @@ def _image_rows(rows, image_links: dict) -> tuple[list[dict], dict]:
             if h * w <= VIEWER_MAX_PIXELS:
                 if id(r.images["scanline"]) not in scanline_keys:  # one buffer per scanline render
                     scanline_keys[id(r.images["scanline"])] = key = f"s{len(scanline_keys)}"
-                    buffers[key] = half_buffer(test)
-                buffers[f"d{i}"] = half_buffer(diff)
+                    buffers[key] = encode_buffer(test)
+                buffers[f"d{i}"] = encode_buffer(diff)
                 scale = max(1, VIEWER_SIDE // max(w, h))
                 entry.update(
                     viewer=len(viewer_rows), width=w, height=h, view_width=w * scale, view_height=h * scale,
@@ -143,16 +143,41 @@ def _image_rows(rows, image_links: dict) -> tuple[list[dict], dict]:
     return images, {"rows": viewer_rows, "buffers": buffers, "magma": _magma_b64()}
 
 
-def half_buffer(rgb: np.ndarray) -> str:
-    """An (H, W, 3) image as the viewer reads it: float16, all high bytes then all low bytes
-    (the split makes deflate find the runs), zlib-deflated, base64.
+#: Bits of the viewer's buffers: each value is kept to 1/4095 of its buffer's largest.
+BUFFER_BITS = 12
 
-    float16 keeps 11 significant bits (3 decimal digits) and values up to 65504; a
-    difference keeps them relative to its own size, not the image's.
+
+def encode_buffer(rgb: np.ndarray, *, bits: int = BUFFER_BITS) -> dict:
+    """An (H, W, 3) linear image as the viewer reads it (``viewer.js.j2``'s ``decode``).
+
+    Each value becomes a whole multiple of ``scale`` (the largest magnitude over
+    ``2**bits - 1``: 12 bits keep every value to 1/8190 of the largest, signed or not); each
+    channel's plane of codes, row after row, becomes the differences of successive codes
+    (smooth shading gives small numbers), as little-endian int16 with all high bytes before
+    all low bytes, zlib-deflated, base64: on the quick report about 60 % of the bytes of float16.
+
+    Returns
+    -------
+    dict
+        ``{"scale": float, "data": str}``.
     """
-    half = np.ascontiguousarray(rgb, dtype="<f2").view(np.uint8).reshape(-1, 2)
-    planes = np.concatenate([half[:, 1], half[:, 0]])
-    return base64.b64encode(zlib.compress(planes.tobytes(), 9)).decode()
+    rgb = np.asarray(rgb, np.float64)[..., :3]
+    top = float(np.abs(rgb).max()) if rgb.size else 0.0
+    scale = top / (2**bits - 1) if top > 0.0 else 1.0
+    codes = np.rint(rgb / scale).astype(np.int32).reshape(-1, 3).T  # (3, H*W) planes
+    steps = np.diff(codes, axis=1, prepend=0).astype("<i2").ravel()
+    pairs = steps.view(np.uint8).reshape(-1, 2)
+    packed = np.concatenate([pairs[:, 1], pairs[:, 0]]).tobytes()
+    return {"scale": scale, "data": base64.b64encode(zlib.compress(packed, 9)).decode()}
+
+
+def decode_buffer(buffer: dict, *, height: int, width: int) -> np.ndarray:
+    """The inverse of :func:`encode_buffer` (what the page computes): (H, W, 3) float64."""
+    packed = np.frombuffer(zlib.decompress(base64.b64decode(buffer["data"])), np.uint8)
+    n = packed.size // 2
+    steps = ((packed[:n].astype(np.uint16) << 8) | packed[n:]).view(np.int16).astype(np.int64)
+    codes = np.cumsum(steps.reshape(3, -1), axis=1)
+    return (codes.T * buffer["scale"]).reshape(height, width, 3)
 
 
 def _magma_b64() -> str:
@@ -230,6 +255,8 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     sections = measured_sections(measured)
     if (transparency := transparency_section(ev)) is not None:
         sections = [transparency, *sections]
+    if (inside_polygons := interpolation.section(ev.interpolation)) is not None:
+        sections = [*sections, inside_polygons]
     links: dict[int, dict[str, str]] = {}
     written: set[str] = set()
     for i, r in enumerate(ev.rows):

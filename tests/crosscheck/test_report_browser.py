@@ -6,7 +6,7 @@ scanline renders and Mitsuba references, as the report tests' fixtures give) is 
 disk with the network services of the browser off; the page must log no console error and
 throw nothing, every image must decode, the keys must flip what a viewer shows (checked on
 the pixels of screenshots, not only on the page's state), the hovered pixel's values must be
-the rendered ones (float16: 3 significant digits), zoom must scale by whole pixels without
+the rendered ones (to the 12 bits the page keeps), zoom must scale by whole pixels without
 smoothing, and the results table must sort and filter. A screenshot of the comparison view is
 saved in the test's temporary folder (its path printed). Skipped where chromium is missing,
 except under ``CI=true``, where that fails (``scripts/setup-system.sh`` installs it).
@@ -219,6 +219,24 @@ def _layers(browser, index: int = 0) -> list[str]:
     )
 
 
+@pytest.mark.parametrize("signed", [False, True])
+def test_viewer_buffers_keep_values_to_half_a_step(signed):
+    """encode_buffer / decode_buffer (the page decodes the same way): every value within
+    half a step of 1/4095 of the largest, zero exactly zero, and smooth images compact."""
+    from crosscheck import report
+
+    y, x = np.mgrid[0:40, 0:56] / 40.0
+    rgb = np.stack([np.sin(3 * x) * y, x * x, np.zeros_like(x)], axis=-1)
+    rgb = rgb - 0.3 if signed else rgb
+    buffer = report.encode_buffer(rgb)
+    back = report.decode_buffer(buffer, height=40, width=56)
+    top = np.abs(rgb).max()
+    assert buffer["scale"] == pytest.approx(top / 4095)
+    assert np.abs(back - rgb).max() <= 0.5 * buffer["scale"] * (1 + 1e-9)
+    assert signed or (back[..., 2] == 0).all()
+    assert len(buffer["data"]) < 0.25 * rgb.size * 2  # well under float16's bytes
+
+
 def _viewer_box(browser) -> list[float]:
     """The first viewer scrolled to the middle of the window: its left, top and width (CSS px, in the window)."""
     return browser.js(
@@ -289,8 +307,11 @@ def test_hover_shows_the_rendered_values_and_zoom_is_by_whole_pixels(browser, sm
         row.images["mitsuba"][y, x],
         row.images["scanline"][y, x] - row.images["mitsuba"][y, x],
     ]
-    for got, want in zip(shown, truth, strict=True):
-        np.testing.assert_allclose(got, want, rtol=2e-3, atol=2e-3 * float(np.abs(want).max()) + 1e-6)
+    # the buffers keep each value to 1/8190 of their largest (encode_buffer); 4 digits are shown
+    scan, diff = row.images["scanline"], row.images["scanline"] - row.images["mitsuba"]
+    step_s, step_d = np.abs(scan).max() / 8190, np.abs(diff).max() / 8190
+    for got, want, atol in zip(shown, truth, (step_s, step_s + step_d, step_d), strict=True):
+        np.testing.assert_allclose(got, want, rtol=5e-4, atol=1.01 * atol)
     # the wheel zooms about the pointer: the same pixel stays under it
     x_css, y_css = box[0] + (want_x + 0.5) * step, box[1] + (want_y + 0.5) * step
     for _ in range(3):
