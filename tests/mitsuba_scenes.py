@@ -184,10 +184,12 @@ AGREEMENT_SCENES = {
     <emitter type="point"><point name="position" x="-0.5" y="1.8" z="6"/><rgb name="intensity" value="50"/></emitter>
 </scene>""",
     # a spot from the eye onto a wall and two objects: its cone (cutoff 18, beam 14 degrees)
-    # against the Warn cone half-way; the eye hides every shadow
+    # against the Warn cone half-way; the eye hides every shadow. With beam=18 (a parameter)
+    # Mitsuba's spot has a hard edge too
     "spot-wall": """<scene version="3.0.0">
     <default name="width" value="96"/>
     <default name="height" value="72"/>
+    <default name="beam" value="14"/>
     <integrator type="direct"/>
     <sensor type="perspective">
         <float name="fov" value="40"/><string name="fov_axis" value="smaller"/>
@@ -208,7 +210,7 @@ AGREEMENT_SCENES = {
     <emitter type="spot">
         <transform name="to_world"><lookat origin="0, 0.5, 6" target="0, 0, -2"/></transform>
         <rgb name="intensity" value="60"/>
-        <float name="cutoff_angle" value="18"/><float name="beam_width" value="14"/>
+        <float name="cutoff_angle" value="18"/><float name="beam_width" value="$beam"/>
     </emitter>
 </scene>""",
     # an orthographic view of a serialized mesh and a cylinder under a directional light

@@ -252,9 +252,10 @@ def test_bsdfs_map_to_the_thesis_coefficients(tmp_path):
     f0 = fresnel_f0(eta)
     assert math.isclose(rough.n, 2 / 0.04 - 2)
     assert np.allclose(rough.ks, f0 * (rough.n + 2) / 8)
-    assert np.allclose(rough.kd, 0.5 * (1 - f0) ** 2 / (eta**2 * (1 - fresnel_diffuse_reflectance(1 / eta))))
-    assert 1.0 < rough.kd[0] / 0.5 < 1.03  # Mitsuba's plastic at normal incidence: 1.7 % above rho
-    smooth = material('<bsdf type="plastic"/>').material
+    smooth = material('<bsdf type="plastic"/>').material  # diffuse_reflectance 0.5 by default
+    assert np.allclose(smooth.kd, 0.5 * (1 - f0) ** 2 / (eta**2 * (1 - fresnel_diffuse_reflectance(1 / eta))))
+    assert 1.0 < smooth.kd[0] / 0.5 < 1.03  # Mitsuba's smooth plastic head-on: 1.7 % above rho
+    assert rough.kd[0] < smooth.kd[0]  # a rough interface traps less light inside (head-on values: below)
     assert smooth.n == 1000.0 and np.allclose(smooth.ks, f0)
     metal = material('<bsdf type="roughconductor"><rgb name="eta" value="0.2"/><rgb name="k" value="3"/>'
                      '<float name="alpha" value="0.5"/></bsdf>').material  # fmt: skip
@@ -482,3 +483,44 @@ def test_agreement_scenes_load_without_warnings(mi, tmp_path):
         scene = load_xml_scene(path)
         assert scene.objects and scene.lights
         assert scene.load_warnings == (), (name, scene.load_warnings)
+
+
+# --- the plastic and microfacet numbers against Mitsuba's own BSDFs -------------------------------
+
+
+def test_rough_interface_albedos_match_mitsubas_quadrature(mi):
+    from scanline.mitsuba_xml.microfacet import rough_reflectance
+
+    mus = np.array([1.0, 0.7, 0.5, 0.2, 0.1, 0.02, *[0.5] * 10])  # Mitsuba takes whole packets of 16
+    wi = mi.Vector3f(mi.Float(np.sqrt(1 - mus * mus)), mi.Float(np.zeros(16)), mi.Float(mus))
+    for kind, mt in (("beckmann", mi.MicrofacetType.Beckmann), ("ggx", mi.MicrofacetType.GGX)):
+        for alpha in (0.02, 0.15, 0.3, 0.6):
+            for eta in (1.49, 1 / 1.49, 2.4):
+                ref = np.array(mi.eval_reflectance(mt, alpha, alpha, wi, eta)).ravel()[:6]
+                ours = rough_reflectance(mus[:6], eta, alpha, kind)
+                assert np.allclose(ours, ref, atol=4e-3), (kind, alpha, eta, ours, ref)
+
+
+@pytest.mark.parametrize(
+    "xml",
+    [
+        '<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.2, 0.5, 0.8"/></bsdf>',
+        '<bsdf type="plastic"><rgb name="diffuse_reflectance" value="0.6"/><boolean name="nonlinear" value="true"/></bsdf>',
+        '<bsdf type="roughplastic"><rgb name="diffuse_reflectance" value="0.2, 0.5, 0.8"/></bsdf>',
+        '<bsdf type="roughplastic"><string name="distribution" value="ggx"/><float name="alpha" value="0.3"/>'
+        '<float name="int_ior" value="1.7"/></bsdf>',
+        '<bsdf type="roughconductor"><float name="alpha" value="0.2"/><string name="material" value="none"/></bsdf>',
+        '<bsdf type="diffuse"><rgb name="reflectance" value="0.3"/></bsdf>',
+    ],
+)
+def test_head_on_values_are_mitsubas(mi, tmp_path, xml):
+    """Where light, viewer and normal coincide, ``kd + ks`` (under lights carrying 1/pi) is Mitsuba's BSDF value."""
+    path = write(tmp_path, "b.xml", scene_xml(f'<shape type="cube">{xml}</shape>'))
+    m = load_xml_scene(path).objects[0].material
+    bsdf = mi.load_file(str(path)).shapes()[0].bsdf()
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(0, 0, 1)
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    ref = np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(0, 0, 1)), dtype=np.float64).ravel()[:3] * math.pi
+    ours = m.kd + (m.ks if m.n != 1000.0 else 0.0)  # a smooth coat's delta lobe has no value here
+    assert np.allclose(ours, ref, rtol=2e-3), (ours, ref)

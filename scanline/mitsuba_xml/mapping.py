@@ -33,6 +33,7 @@ from ..primitives import PRIMITIVES
 from ..scene.limits import MAX_CORNERS, MAX_FACES, MAX_LIGHTS, MAX_OBJECTS, MAX_VERTICES, check_image_size
 from ..scene.messages import KeyedError
 from ..scene.model import Camera, Light, Material, Scene, SceneObject
+from .microfacet import rough_internal_reflectance, rough_transmittance
 from .parse import Node, Value, resolve_path
 from .serialized import read_serialized
 
@@ -439,26 +440,33 @@ def _alpha(ctx: Context, node: Node) -> tuple[float, bool]:
     return get_float(ctx, node, "alpha", DEFAULT_ALPHA, lo=0.0, lo_open=True), True
 
 
-def _highlight(ctx: Context, node: Node, f0: np.ndarray, rough: bool) -> tuple[np.ndarray, float]:
-    """``ks`` and ``n`` of a specular lobe with normal-incidence reflectance ``f0``.
-
-    Rough (microfacet, Beckmann or GGX): ``n = 2/alpha^2 - 2`` and ``ks = f0 (n + 2) / 8``, the
-    normalised Blinn lobe ``(n + 2)/(2 pi) cos^n`` times Mitsuba's ``1 / (4 cos(theta_o))`` taken
-    at ``theta_o = 0``, over the ``1/pi`` the lights carry. Smooth: ``ks = f0`` with
-    ``n = SMOOTH_EXPONENT`` (Mitsuba's delta lobe shows no highlight of a point light at all).
-    """
-    if not rough:
-        return f0, SMOOTH_EXPONENT
+def _roughness(ctx: Context, node: Node) -> tuple[float, str]:
+    """A rough plugin's ``alpha`` and ``distribution`` (``beckmann``, Mitsuba's default, or ``ggx``)."""
     alpha, isotropic = _alpha(ctx, node)
-    distribution = get_string(ctx, node, "distribution", "beckmann")
-    if distribution not in ("beckmann", "ggx"):
+    kind = get_string(ctx, node, "distribution", "beckmann")
+    if kind not in ("beckmann", "ggx"):
         v = node.values["distribution"]
         raise InputError(
-            v.file, f'line {v.line} <string name="distribution">', f"expected beckmann or ggx, got {distribution!r}"
+            v.file, f'line {v.line} <string name="distribution">', f"expected beckmann or ggx, got {kind!r}"
         )
     ctx.mark(node, "sample_visible")
     if not isotropic:
         ctx.warn(node, f"anisotropic roughness drawn isotropic with alpha {alpha:.4g}")
+    return alpha, kind
+
+
+def highlight(f0: np.ndarray, alpha: float | None) -> tuple[np.ndarray, float]:
+    """``ks`` and ``n`` of a specular lobe with normal-incidence reflectance ``f0``.
+
+    Rough (microfacet roughness ``alpha``, Beckmann or GGX): ``n = 2/alpha^2 - 2`` and
+    ``ks = f0 (n + 2) / 8 = f0 / (4 alpha^2)``: Mitsuba's ``F D G / (4 cos(theta_i))`` where
+    the light, the viewer and the normal coincide (``D = 1 / (pi alpha^2)`` there for both
+    distributions), over the ``1/pi`` the lights carry; exact at the highlight's peak seen
+    head-on. Smooth (``alpha`` None): ``ks = f0`` with ``n = SMOOTH_EXPONENT`` (Mitsuba's delta
+    lobe shows no highlight of a point light at all).
+    """
+    if alpha is None:
+        return f0, SMOOTH_EXPONENT
     n = exponent_from_alpha(alpha)
     return f0 * (n + 2.0) / 8.0, n
 
@@ -527,15 +535,19 @@ def material(ctx: Context, bsdf: Node) -> Surface:
         eta = ior(ctx, bsdf, "int_ior", 1.49) / ior(ctx, bsdf, "ext_ior", 1.000277)
         nonlinear = get_bool(ctx, bsdf, "nonlinear", False)
         f0 = fresnel_f0(eta)
-        fdr = fresnel_diffuse_reflectance(1.0 / eta)
-        # Mitsuba: rho / (1 - fdr) (1 - F_i)(1 - F_o) / eta^2, taken at normal incidence
-        kd = rho * (1.0 - f0) ** 2 / (eta * eta * (1.0 - (rho * fdr if nonlinear else fdr)))
-        ks, n = _highlight(ctx, bsdf, spec * f0, rough=t == "roughplastic")
+        if t == "plastic":  # Mitsuba: rho (1 - F_i)(1 - F_o) / (eta^2 (1 - fdr_int)), at normal incidence
+            alpha, transmitted, internal = None, (1.0 - f0) ** 2, fresnel_diffuse_reflectance(1.0 / eta)
+        else:  # the same with the rough interface's albedos t_i t_o and R_int (microfacet.py)
+            alpha, kind = _roughness(ctx, bsdf)
+            transmitted = float(rough_transmittance(1.0, eta, alpha, kind)[0]) ** 2
+            internal = rough_internal_reflectance(eta, alpha, kind)
+        kd = rho * transmitted / (eta * eta * (1.0 - (rho * internal if nonlinear else internal)))
+        ks, n = highlight(spec * f0, alpha)
         surface = Surface(_material(kd, ks, n, ka=kd + spec * f0, name=name))
     elif t in ("conductor", "roughconductor"):
         f0 = _conductor_f0(ctx, bsdf)
         spec = get_color(ctx, bsdf, "specular_reflectance", 1.0)
-        ks, n = _highlight(ctx, bsdf, spec * f0, rough=t == "roughconductor")
+        ks, n = highlight(spec * f0, _roughness(ctx, bsdf)[0] if t == "roughconductor" else None)
         if t == "conductor":
             ctx.warn(
                 bsdf,
@@ -549,7 +561,7 @@ def material(ctx: Context, bsdf: Node) -> Surface:
         r = fresnel_f0(eta)
         # one interface passes 1 - R; a thin sheet (two interfaces, inter-reflections) (1 - R) / (1 + R)
         kt = trans * ((1.0 - r) / (1.0 + r) if t == "thindielectric" else 1.0 - r)
-        ks, n = _highlight(ctx, bsdf, spec * r, rough=t == "roughdielectric")
+        ks, n = highlight(spec * r, _roughness(ctx, bsdf)[0] if t == "roughdielectric" else None)
         ctx.warn(bsdf, f"{t}: refraction not rendered, seen through as transparency kt = {_show(kt)}")
         surface = Surface(_material(0.0, ks, n, kt=kt, ka=spec * r, name=name), two_sided=t == "thindielectric")
     elif t == "null":

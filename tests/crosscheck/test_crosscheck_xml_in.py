@@ -1,0 +1,135 @@
+"""XML in against Mitsuba itself: the scanline render of a Mitsuba XML scene and Mitsuba's own
+``direct`` integrator on the very same file.
+
+The scenes (``tests/mitsuba_scenes.py``, ``AGREEMENT_SCENES``) use only what the thesis model
+maps: point, spot and directional lights; ``diffuse``, ``plastic``, ``roughplastic`` and a
+``twosided`` diffuse; shapes ``sphere``, ``cube``, ``rectangle``, ``disk``, ``cylinder`` and
+meshes in PLY (written by Mitsuba), OBJ and serialized; perspective (every ``fov_axis``
+kind but diagonal) and orthographic sensors. Each has one light and one centre ray per
+pixel (``stratified``, one sample, no jitter, ``box`` filter), so Mitsuba's render is
+deterministic: its noise floor, Mitsuba against itself at another seed, is infinite PSNR
+(checked below, not assumed). The gap that remains is the model mapping
+(``docs/mitsuba-xml.md``): the tessellated silhouettes of analytic shapes, the Fresnel
+factors of plastic taken at normal incidence, Blinn lobes for microfacet ones, and the Warn
+cone half-way across the spot's linear ramp.
+
+Tolerance model: PSNR of the sRGB-encoded, clipped images (LDR) at least the floor in
+:data:`THRESHOLDS`, and the mean of the linear images within a relative tolerance. Measured
+with ``.venv/bin/python -m tests.crosscheck.test_crosscheck_xml_in`` (it prints this table;
+llvm_ad_rgb, Mitsuba 3.9.1, 2026-12-16); each floor sits about 1 dB under the measurement:
+
+====================  ==========  =====  ==========  =========  =========  =========================
+case                  PSNR (dB)   floor  max |d|     mean ours  mean ref   what is left
+====================  ==========  =====  ==========  =========  =========  =========================
+diffuse-point         53.07       inf    0.239       0.04485    0.04488    silhouettes (64 x 32
+                                                                           sphere, PLY mesh)
+plastic-point         39.96       inf    0.137       0.03094    0.02966    Fresnel off normal
+                                                                           incidence, Blinn lobes
+spot-wall             22.15       inf    0.344       0.07216    0.07223    the spot's ramp 14-18
+                                                                           deg drawn as a cone at 16
+spot-wall beam=18     47.19       inf    0.244       0.09092    0.09073    silhouettes
+directional-ortho     41.22       inf    0.093       0.06858    0.06711    rough plastic off normal
+                                                                           incidence; disk edges
+====================  ==========  =====  ==========  =========  =========  =========================
+
+(max |d| LDR, one pixel; the means are of the linear images.)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.mitsuba_scenes import AGREEMENT_SCENES, write_agreement_scene
+
+#: (scene, $parameters): the cases, each scene as written and the spot's hard-edged variant
+CASES = [(name, {}) for name in AGREEMENT_SCENES] + [("spot-wall", {"beam": "18"})]
+
+#: Lowest accepted PSNR (LDR, dB) and relative tolerance of the mean linear value, per case
+THRESHOLDS = {
+    "diffuse-point": (52.0, 0.01),
+    "plastic-point": (39.0, 0.06),
+    "spot-wall": (21.0, 0.02),
+    "spot-wall beam=18": (46.0, 0.01),
+    "directional-ortho": (40.0, 0.04),
+}
+
+
+def case_id(name: str, parameters: dict) -> str:
+    return " ".join([name, *(f"{k}={v}" for k, v in parameters.items())])
+
+
+def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
+    """Render one case both ways; the metrics and the images (linear RGB)."""
+    from crosscheck.metrics import psnr
+    from scanline.image_io import linear_to_srgb
+    from scanline.mitsuba_xml import load_xml_scene
+    from scanline.pipeline import RenderOptions, render
+
+    path = write_agreement_scene(folder, name)
+    ours = render(load_xml_scene(path, parameters=parameters), RenderOptions()).rgb.astype(np.float64)
+    scene = mi.load_file(str(path), **parameters)
+    ref = np.array(mi.render(scene, spp=1, seed=0), dtype=np.float64)[..., :3]
+    again = np.array(mi.render(scene, spp=1, seed=7), dtype=np.float64)[..., :3]
+
+    def ldr(x):
+        return np.clip(linear_to_srgb(np.clip(x, 0.0, None)), 0.0, 1.0)
+
+    return {
+        "psnr": psnr(ldr(ours), ldr(ref), data_range=1.0),
+        "floor": psnr(ldr(again), ldr(ref), data_range=1.0),
+        "max": float(np.abs(ldr(ours) - ldr(ref)).max()),
+        "mean_ours": float(ours.mean()),
+        "mean_ref": float(ref.mean()),
+        "ours": ours,
+        "ref": ref,
+    }
+
+
+def _write_evidence(folder: Path, m: dict) -> list[Path]:
+    from scanline.frame import Frame
+    from scanline.image_io import write_image
+
+    out = []
+    for key, image in (("ours", m["ours"]), ("ref", m["ref"]), ("diff", np.abs(m["ours"] - m["ref"]))):
+        out.append(write_image(folder / f"{key}.exr", Frame(rgb=image.astype(np.float32))))
+    return out
+
+
+@pytest.mark.parametrize(("name", "parameters"), CASES, ids=[case_id(*c) for c in CASES])
+def test_xml_scene_agrees_with_mitsuba_direct(mitsuba, tmp_path, name, parameters):
+    m = measure(mitsuba, tmp_path, name, parameters)
+    lowest, mean_tolerance = THRESHOLDS[case_id(name, parameters)]
+    assert m["floor"] == float("inf"), "Mitsuba's centre-ray render should not depend on the seed"
+    ok = m["psnr"] >= lowest and abs(m["mean_ours"] / m["mean_ref"] - 1.0) <= mean_tolerance
+    if not ok:
+        paths = _write_evidence(tmp_path, m)
+        pytest.fail(
+            f"{case_id(name, parameters)}: PSNR {m['psnr']:.2f} dB (floor {lowest}), mean {m['mean_ours']:.5f} "
+            f"against Mitsuba's {m['mean_ref']:.5f} (tolerance {mean_tolerance:.0%}); evidence: "
+            + ", ".join(map(str, paths))
+        )
+
+
+def main() -> int:
+    """Print the measurements the thresholds come from (the command in the module docstring)."""
+    import tempfile
+
+    import crosscheck.plugins as plugins
+
+    plugins.register()
+    print(f"{'case':22s} {'PSNR LDR dB':>11s} {'floor':>6s} {'max |d| LDR':>11s} {'mean ours':>10s} {'mean ref':>10s}")
+    with tempfile.TemporaryDirectory() as folder:
+        for name, parameters in CASES:
+            m = measure(plugins.mi, Path(folder) / case_id(name, parameters).replace(" ", "_"), name, parameters)
+            print(
+                f"{case_id(name, parameters):22s} {m['psnr']:11.2f} {m['floor']:6.1f} {m['max']:11.3f} "
+                f"{m['mean_ours']:10.5f} {m['mean_ref']:10.5f}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
