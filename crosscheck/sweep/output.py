@@ -297,7 +297,11 @@ def write_outputs(out: Path, sweep: Sweep, rows: list[dict], references: list[di
         "the scanline time (above 1: the scanline renderer is faster); `<`/`>`: a bound, the error lies beyond "
         "Mitsuba's curve."
     )
-    kinds = {k: tm.REFERENCE_DESCRIPTIONS[k] for k in sweep.references}
+    # the geometry of each kind, as the report describes it; a sweep renders it at reference_spp
+    kinds = {
+        k: f"{tm.REFERENCE_DESCRIPTIONS[k]} (Here rendered with {sweep.reference_spp} samples per pixel, not one.)"
+        for k in sweep.references
+    }
     honesty = timing_note(rows)
     md = ["# Sweep: run time against error", "", intro, "", "## Reference kinds", ""]
     md += [f"- `{k}`: {v}" for k, v in kinds.items()]
