@@ -331,6 +331,12 @@ def _claim_7(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     return None if found is None else (found["measured"], found["verdict"])
 
 
+def _claim_10(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
+    from .interpolation import settle
+
+    return settle(ev.interpolation)
+
+
 # --- the registry ------------------------------------------------------------------------------
 
 CLAIMS: dict[int, Claim] = {
@@ -375,8 +381,9 @@ CLAIMS: dict[int, Claim] = {
         Claim(
             10,
             "Gouraud interpolation misbehaves inside concave polygons; Phong does not fix that.",
-            not_yet="needs concave-polygon scenes with a stated ground truth for interpolation inside "
-            "them (a later issue, not yet filed)",
+            _claim_10,
+            not_yet="needs the concave-face scenes (scenes/technique/concave-l.toml, concave-star.toml) and "
+            "their study (crosscheck/interpolation.py, issue 13)",
         ),
     )
 }

@@ -88,6 +88,7 @@ class Evaluation:
     raytraced: dict = field(default_factory=dict)  # scene -> Mitsuba same-mesh vs true surface
     timing: dict = field(default_factory=dict)  # claims 3 and 4's study
     transparency: dict = field(default_factory=dict)  # claim 5's study (crosscheck.physical)
+    interpolation: dict = field(default_factory=dict)  # claim 10's study (crosscheck.interpolation)
     notes: list[str] = field(default_factory=list)
 
 
@@ -238,13 +239,19 @@ def evaluate(
     from . import physical
 
     transparency = physical.transparency_study(scenes, quick=quick)
+    from . import interpolation
+
+    interpolation_study = interpolation.interpolation_study(scenes, quick=quick)
     timing = {}
     if timing_study:
         from . import studies  # here: studies reads this module's sizes and techniques
 
         timing = studies.timing_study(scenes)
         timing["speed"] = studies.speed_study(scenes, quick=quick)
-    return Evaluation(rows, scenes, quick, raytraced=raytraced, timing=timing, transparency=transparency, notes=notes)
+    return Evaluation(
+        rows, scenes, quick, raytraced=raytraced, timing=timing, transparency=transparency,
+        interpolation=interpolation_study, notes=notes,
+    )  # fmt: skip
 
 
 def compare_one(

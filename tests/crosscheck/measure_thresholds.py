@@ -46,6 +46,16 @@ def _reason(scene, sid: str, technique: str, reference: str) -> str:
         if technique == "phong":
             if parallel:
                 return "parallel view: screen-space = perspective-correct interpolation, near exact"
+            modes = {o.interpolation for o in scene.objects}
+            triangles = all(
+                len(set(map(len, o.mesh.faces()))) == 1 and o.mesh.faces()[0].size == 3 for o in scene.objects
+            )
+            if modes == {"perspective"} and triangles:
+                return "triangles interpolated perspective-correct, as Mitsuba does: float32 rounding only"
+            if modes == {"mean-value"}:
+                return "mean value coordinates vs Mitsuba's barycentric interpolation per triangle"
+            if len(modes) > 1 or modes == {"perspective"}:
+                return "per-polygon vs per-triangle interpolation (perspective-correct) differs"
             return "only screen-space vs perspective-correct normal interpolation differs"
         if technique == "gouraud":
             base = "vertex intensities interpolated vs the model per pixel (highlights, Mach bands)"

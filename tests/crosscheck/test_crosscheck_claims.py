@@ -99,6 +99,6 @@ def test_untested_claims_name_what_will_make_them_testable():
     claims = settle_claims(_evaluation((31, 41, 53), 32.5))
     assert [c["id"] for c in claims] == list(range(1, 11))
     for c in claims:
-        if c["id"] in (4, 5, 7, 8, 9, 10):
+        if c["id"] in (4, 5, 7, 8, 9, 10):  # (no study ran in this evaluation)
             assert c["verdict"] == "not yet testable"
             assert "issue" in c["measured"]
