@@ -32,10 +32,12 @@ from __future__ import annotations
 
 import base64
 import json
+import math
 import zlib
 from pathlib import Path
 
 import numpy as np
+from markupsafe import Markup, escape
 
 from scanline.files import write_atomic
 
@@ -95,6 +97,9 @@ def index_html(
         images=images,
         viewers=bool(viewer_data["rows"]),
         viewer_data=viewer_data,
+        psnr_plot=psnr_svg(ev.rows),
+        technique_colours=TECHNIQUE_COLOURS,
+        psnr_top=f"{PSNR_PLOT_TOP_DB:g}",
         measured=list(measured),
         environment=tables.Table(tables.ENVIRONMENT_COLUMNS, list(env.items())),
     )
@@ -178,6 +183,59 @@ def decode_buffer(buffer: dict, *, height: int, width: int) -> np.ndarray:
     steps = ((packed[:n].astype(np.uint16) << 8) | packed[n:]).view(np.int16).astype(np.int64)
     codes = np.cumsum(steps.reshape(3, -1), axis=1)
     return (codes.T * buffer["scale"]).reshape(height, width, 3)
+
+
+#: Colours of the techniques in the PSNR plot (matplotlib's tab10).
+TECHNIQUE_COLOURS = {"flat": "#1f77b4", "gouraud": "#ff7f0e", "phong": "#2ca02c"}
+#: Top of the PSNR plot's axis: higher (and infinite) PSNRs are drawn on it, as triangles.
+PSNR_PLOT_TOP_DB = 100.0
+
+
+def psnr_svg(rows) -> Markup:
+    """An inline SVG plot of every row's LDR PSNR: one column per scene, one mark per row.
+
+    Colour is the technique (:data:`TECHNIQUE_COLOURS`), a filled disc ``same-mesh``, a ring
+    ``true-surface`` (other kinds a square); a PSNR above :data:`PSNR_PLOT_TOP_DB` (or
+    infinite) is a triangle on the top line. Each mark links to its row's images and has the
+    row and its value as its tooltip.
+    """
+    scenes = list(dict.fromkeys(r.scene for r in rows))
+    if not scenes:
+        return Markup("")
+    column, left, top, height, bottom = 40, 44, 12, 200, 150
+    width = left + column * len(scenes) + 120  # room for the last slanted scene name
+    y_of = lambda db: top + height * (1.0 - min(db, PSNR_PLOT_TOP_DB) / PSNR_PLOT_TOP_DB)  # noqa: E731
+    out = [f'<svg id="psnr-plot" xmlns="http://www.w3.org/2000/svg" width="{width}" height="{top + height + bottom}" '
+           f'font-size="11" font-family="sans-serif" role="img" aria-label="LDR PSNR of every row">']  # fmt: skip
+    for db in range(0, int(PSNR_PLOT_TOP_DB) + 1, 20):
+        y = y_of(db)
+        out.append(f'<line x1="{left}" x2="{width - 120}" y1="{y:.1f}" y2="{y:.1f}" stroke="#ddd"/>'
+                   f'<text x="{left - 4}" y="{y + 4:.1f}" text-anchor="end">{db}</text>')  # fmt: skip
+    out.append(f'<text x="10" y="{top + height / 2:.0f}" transform="rotate(-90 10 {top + height / 2:.0f})" '
+               'text-anchor="middle">PSNR dB (LDR)</text>')  # fmt: skip
+    offsets = {t: (k - 1) * 8 for k, t in enumerate(TECHNIQUE_COLOURS)}
+    for k, scene in enumerate(scenes):
+        x0 = left + column * (k + 0.5)
+        out.append(f'<text x="{x0:.1f}" y="{top + height + 14}" transform="rotate(40 {x0:.1f} {top + height + 14})">'
+                   f"{escape(scene)}</text>")  # fmt: skip
+    for r in rows:
+        if not isinstance(r.psnr_db, float) or math.isnan(r.psnr_db):
+            continue
+        x = left + column * (scenes.index(r.scene) + 0.5) + offsets.get(r.technique, 0)
+        y = y_of(r.psnr_db)
+        colour = TECHNIQUE_COLOURS.get(r.technique, "#777")
+        if r.psnr_db > PSNR_PLOT_TOP_DB:
+            mark = f'<path d="M{x:.1f} {y - 5:.1f} l4 7 h-8 z" fill="{colour}"/>'
+        elif r.reference == "same-mesh":
+            mark = f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="{colour}"/>'
+        elif r.reference == "true-surface":
+            mark = f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="white" stroke="{colour}" stroke-width="1.6"/>'
+        else:
+            mark = f'<rect x="{x - 3:.1f}" y="{y - 3:.1f}" width="6" height="6" fill="{colour}"/>'
+        label = escape(f"{r.scene} {r.technique} vs {r.reference}: {tables.fmt(r.psnr_db)} dB")
+        out.append(f'<a class="mark" href="#{escape(tables.row_anchor(r))}"><title>{label}</title>{mark}</a>')
+    out.append("</svg>")
+    return Markup("".join(out))
 
 
 def _magma_b64() -> str:

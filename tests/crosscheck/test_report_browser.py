@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 from crosscheck_testing import ROOT
 
+from crosscheck import tables
 from tests.conftest import unavailable
 
 SIZE = 48
@@ -262,6 +263,13 @@ def test_report_opens_without_errors_and_every_image_decodes(browser, small_repo
         " return hi - lo; })"
     )
     assert len(spread) == len(rows) and min(spread) > 50, spread
+    # the PSNR plot (inline SVG): one mark a row, laid out, each linking to its row's images
+    marks = browser.js(
+        "Array.from(document.querySelectorAll('#psnr-plot a.mark')).map((a) => {"
+        " const b = a.getBBox(); return [a.getAttribute('href'), b.width > 0 && b.height > 0]; })"
+    )
+    assert sorted(href for href, _ in marks) == sorted("#" + tables.row_anchor(r) for r in rows)
+    assert all(shown for _, shown in marks)
     assert browser.errors() == []
 
 
