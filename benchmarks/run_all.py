@@ -21,7 +21,10 @@ from crosscheck.environment import machine_info
 ROOT = Path(__file__).resolve().parent.parent
 
 RESULTS = ROOT / "benchmarks" / "results"
-SUITES = ("thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "write")
+SUITES = (
+    "thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "interpolation",
+    "write",
+)  # fmt: skip
 
 
 def thesis(*, quick: bool) -> dict:
@@ -111,6 +114,16 @@ def markdown(result: dict) -> str:
         times = ", ".join(f"{n}: {ms:.1f}" for n, ms in zip(st["layers"], st["ms"], strict=True))
         out += ["", f"A stack of n transparent quads over half of a {st['size_px']}^2 image, ms by n: {times}; "
                 f"{st['ms_per_layer']:.2f} ms per layer, log-log slope {st['slope_log_log']:.2f} (n >= 4).", ""]  # fmt: skip
+    if "interpolation" in result:
+        t = result["interpolation"]
+        out += [f"## Interpolation inside polygons: cost of each mode ({t['size_px']} x {t['size_px']}, one thread)", "",
+                "| case | faces | scanline (ms) | perspective (ms) | mean-value (ms) |", "|---|---|---|---|---|"]  # fmt: skip
+        for case, r in t["cases"].items():
+            ms, ratio = r["ms"], r["ratio"]
+            out.append(f"| {case} | {r['faces']} | {ms['scanline']:.2f} | {ms['perspective']:.2f} "
+                       f"({100 * (ratio['perspective'] - 1):+.0f}%) | {ms['mean-value']:.2f} "
+                       f"({100 * (ratio['mean-value'] - 1):+.0f}%) |")  # fmt: skip
+        out += ["", t["note"] + ".", ""]
     if "memory" in result and "transparency_peak_rss_mib" in result["memory"]:
         m = result["memory"]
         out += [f"{m['width']} x {m['height']} {m['transparency_scene']}: peak RSS {m['transparency_peak_rss_mib']:.0f} MiB.", ""]
@@ -183,6 +196,7 @@ def main(argv=None) -> int:
         "thesis": thesis, "peers": suites.peers, "error": suites.time_vs_error, "scaling": suites.scaling,
         "cold": suites.cold_start, "features": suites.feature_cost, "memory": suites.memory,
         "kernels": kernel_rules.kernel_ratios, "transparency": suites.transparency,
+        "interpolation": suites.interpolation,
         "write": lambda *, quick: write_memory.measure(side=2048 if quick else 8192),
     }  # fmt: skip
     import numba

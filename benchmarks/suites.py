@@ -388,6 +388,68 @@ def transparency(*, quick: bool) -> dict:
     }
 
 
+STAR_FIELD = ROOT / "scenes" / "technique" / "concave-star.toml"
+INTERPOLATION_MODES = ("scanline", "perspective", "mean-value")
+
+
+def _star_field(n: int):
+    """``n x n`` concave stars (10 corners each) tiling the concave-star scene's view, each with
+    the dome normals of that scene's star: a mesh of concave polygons."""
+    scene = parse_scene(STAR_FIELD.read_text(), source=STAR_FIELD)
+    star = scene.objects[0].mesh
+    size = 2.6 / n
+    offsets = (np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), axis=-1).reshape(-1, 2) + 0.5) * size
+    offsets = np.column_stack([offsets - 1.3, np.zeros(len(offsets))])
+    k = len(star.points)
+    points = (star.points[None] * (size / 2.6) + offsets[:, None]).reshape(-1, 3)
+    mesh = scanline.mesh.Mesh(
+        points, np.arange(0, k * n * n + 1, k, dtype=np.int64), np.arange(k * n * n, dtype=np.int64),
+        normals=np.tile(star.normals, (n * n, 1)),
+    )  # fmt: skip
+    obj = dataclasses.replace(scene.objects[0], mesh=mesh, name=f"{n}x{n} stars")
+    return dataclasses.replace(scene, objects=(obj,))
+
+
+def _frame_timer(scene, options):
+    """A callable: one frame (prepared geometry and buffers reused), its CPU time in ms."""
+    prepared = prepare_scene(scene, shading=options.shading)
+    frame = scanline.render(scene, options, prepared=prepared)
+
+    def timer() -> float:
+        nonlocal frame
+        t0 = time.thread_time()
+        frame = scanline.render(scene, options, prepared=prepared, out=frame)
+        return (time.thread_time() - t0) * 1e3
+
+    return timer
+
+
+def interpolation(*, quick: bool) -> dict:
+    """Issue 13: the cost of ``perspective`` and ``mean-value`` against ``scanline`` (the thesis'),
+    side by side: the timing sphere (quads, 400 x 400) and a field of concave stars, Gouraud and
+    Phong, one thread, a frame loop; best of interleaved rounds, CPU time."""
+    from crosscheck.studies import interleaved_best
+
+    rounds = 10 if quick else 40
+    size = 400
+    cases = {"timing sphere": scanline.load_scene(TIMING_SPHERE), "star field 12x12": _star_field(12)}
+    out = {"size_px": size, "rounds": rounds, "cases": {}}
+    for name, scene in cases.items():
+        for technique in ("gouraud", "phong"):
+            timers = {
+                mode: _frame_timer(scene, scanline.RenderOptions(
+                    width_px=size, height_px=size, shading=technique, interpolation=mode, threads=1))
+                for mode in INTERPOLATION_MODES
+            }  # fmt: skip
+            best = interleaved_best(timers, rounds=rounds)
+            out["cases"][f"{name} {technique}"] = {
+                "faces": scene.face_count, "ms": best,
+                "ratio": {m: best[m] / best["scanline"] for m in INTERPOLATION_MODES},
+            }  # fmt: skip
+    out["note"] = "one-thread CPU time per frame (prepared geometry and buffers reused), best of interleaved rounds"
+    return out
+
+
 def main_json(result: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
