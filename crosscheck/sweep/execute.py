@@ -23,9 +23,9 @@ the report and the wall-time projection (:mod:`.simulate`).
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
+import warnings
 from collections import Counter
 from pathlib import Path
 
@@ -197,12 +197,16 @@ class Runner:
         """Submit everything, then keep results in the order they finish."""
         from distributed import as_completed
 
+        check_workers(client)
         futures, what = {}, {}
         for key in {key for job in todo for _, key in job.references}:
             ref = self.plan.references[key]
             if cached[key] is not None:
-                # the image itself in the graph: recomputable if the worker holding it dies
-                futures[key] = client.submit(_image, cached[key], key=f"cached-reference-{key}", pure=False)
+                # the image itself in the graph: recomputable if the worker holding it dies (scattered
+                # data would be lost with it), at the cost of the scheduler holding it, which Dask warns of
+                with warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message="Sending large graph", category=UserWarning)
+                    futures[key] = client.submit(_image, cached[key], key=f"cached-reference-{key}", pure=False)
             else:
                 fn, args, kwargs = self.reference_call(ref)
                 rendered = client.submit(fn, *args, **kwargs, key=f"reference-{key}", pure=False)
@@ -228,6 +232,35 @@ class Runner:
             client.cancel([f for f in futures.values() if not f.done()])
 
 
+def worker_software() -> dict:
+    """What decides a worker's images: the Mitsuba and Dr.Jit versions and the converter's
+    source (:func:`crosscheck.references.converter_digest`), as the reference cache keys them."""
+    import drjit
+    import mitsuba
+
+    return {"mitsuba": mitsuba.__version__, "drjit": drjit.__version__, "converter": refs.converter_digest()}
+
+
+def check_workers(client) -> None:
+    """Refuse a cluster whose workers would render other images than the client's cache keys say.
+
+    Raises
+    ------
+    InputError
+        A worker has another Mitsuba, Dr.Jit or converter source than the client.
+    """
+    from scanline.errors import InputError
+
+    mine = worker_software()
+    for address, theirs in client.run(worker_software).items():
+        if theirs != mine:
+            differ = ", ".join(
+                f"{k} {theirs.get(k)!s:.12} (client {mine[k]!s:.12})" for k in mine if theirs.get(k) != mine[k]
+            )
+            raise InputError("<command line>", "--scheduler", f"expected workers with the client's software: worker "
+                             f"{address} has {differ}; install the same checkout and versions there")  # fmt: skip
+
+
 def _image(rgb):
     """A cached reference image, as the result of a Dask task."""
     return rgb
@@ -251,7 +284,3 @@ def rows_of(out: Path, plan: Plan) -> tuple[list[dict], list[dict]]:
 def _numbers(row: dict) -> dict:
     """Back from JSON: ``"inf"``/``"nan"`` strings as floats."""
     return {k: (float(v) if isinstance(v, str) and v in ("inf", "-inf", "nan") else v) for k, v in row.items()}
-
-
-def is_finite(value) -> bool:
-    return isinstance(value, int | float) and math.isfinite(value)

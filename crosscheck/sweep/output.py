@@ -261,9 +261,20 @@ def timing_note(rows: list[dict]) -> str:
         f"{len(per_core)} of {len(rows)} rows were timed with at most one task per core (tasks running on the "
         f"host at once x {rows[0]['threads']} thread(s) per task <= the host's usable CPUs); the most tasks "
         f"sharing a host was {most['shared']} on {most['cpus_usable'] or most['cpu_count']} CPUs. "
-        f"Hosts: {', '.join(hosts)}. The load average each task saw at its start (other processes too) is in "
-        "the table of rows; claims should read timings from a pass with one task per core."
+        f"Hosts: {', '.join(hosts)}. {_load_text(rows)} Claims should read timings from a pass with one task "
+        "per core on an otherwise idle machine."
     )
+
+
+def _load_text(rows: list[dict]) -> str:
+    """The busiest load average any task saw at its start, against its host's CPUs."""
+    loaded = [r for r in rows if r["load_1m"] is not None]
+    if not loaded:
+        return "No load average was recorded."
+    top = max(loaded, key=lambda r: r["load_1m"] / (r["cpus_usable"] or r["cpu_count"] or 1))
+    cpus = top["cpus_usable"] or top["cpu_count"]
+    busy = " (more than its CPUs: other processes competed with the tasks)" if top["load_1m"] > cpus else ""
+    return f"The highest 1-minute load average a task saw at its start was {top['load_1m']:.2f} on {cpus} CPUs{busy}."
 
 
 # --- writing -------------------------------------------------------------------------------------

@@ -103,6 +103,7 @@ def test_in_process_rows_hold_the_schema_and_the_report_is_written(in_process):
             assert r["psnr_db"] > one["psnr_db"]
 
 
+@pytest.mark.slow
 def test_cli_two_workers_give_the_in_process_numbers(in_process, cache, tmp_path):
     out = tmp_path / "two"
     env = {**os.environ, "CROSSCHECK_CACHE": str(cache)}
@@ -160,6 +161,7 @@ def test_resume_after_an_interruption_finishes_with_the_same_numbers(in_process,
     assert semantic(rows) == semantic(in_process)  # every row once, the same numbers
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_still_gives_the_same_numbers(in_process, cache, cluster, tmp_path):
     _, client = cluster
     out = tmp_path / "killed"
@@ -308,3 +310,20 @@ def test_every_shipped_sweep_file_loads(mitsuba):
     thesis = load_sweep(ROOT / "sweeps" / "thesis.toml")
     assert set(thesis.scenes) == {f"thesis/{p.stem}" for p in (ROOT / "scenes" / "thesis").glob("*.toml")}
     assert thesis.spp == (1, 4, 16, 64, 256) and len(thesis.settings) == 3
+
+
+def test_a_worker_with_other_software_is_refused(mitsuba):
+    from crosscheck.sweep.execute import check_workers, worker_software
+    from scanline.errors import InputError
+
+    class Cluster:  # what Client.run returns: worker address -> the function's result there
+        def __init__(self, answer):
+            self.answer = answer
+
+        def run(self, fn):
+            return {"tcp://127.0.0.1:1": self.answer}
+
+    mine = worker_software()
+    check_workers(Cluster(mine))  # the same software: accepted
+    with pytest.raises(InputError, match=r"--scheduler: .*worker tcp://127.0.0.1:1 has mitsuba 0.0.1 \(client "):
+        check_workers(Cluster({**mine, "mitsuba": "0.0.1"}))
