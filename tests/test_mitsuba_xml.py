@@ -299,7 +299,7 @@ def test_area_emitter_becomes_point_lights_on_its_surface(tmp_path):
         <emitter type="area"><rgb name="radiance" value="4"/></emitter>
     </shape>"""
     scene = _one(tmp_path, body)
-    lights = scene.lights
+    lights = [light for light in scene.lights if light.kind == "spot"]
     assert len(lights) == AREA_SAMPLES
     area = 1.0 * 0.5
     total = sum(light.intensity for light in lights)
@@ -311,6 +311,23 @@ def test_area_emitter_becomes_point_lights_on_its_surface(tmp_path):
     for light in lights:  # rotate +90 about x takes the rectangle's +z normal to -y
         assert light.kind == "spot" and light.exponent == 1.0 and np.allclose(light.direction, [0, -1, 0])
     assert any("16 point lights" in line for line in scene.load_warnings)
+    (glow,) = [light for light in scene.lights if light.kind == "ambient"]
+    assert np.allclose(glow.intensity, 1.0) and np.allclose(scene.objects[0].material.ka, 4.0)
+
+
+def test_an_emitter_never_sampled_only_glows(tmp_path):
+    """``sampling_weight = 0`` (how the XML export writes an ambient term): no lights, the glow kept."""
+    body = """
+    <shape type="cube"><bsdf type="diffuse"/></shape>
+    <shape type="sphere"><emitter type="area"><rgb name="radiance" value="0.05, 0.1, 0.2"/>
+        <float name="sampling_weight" value="0"/></emitter></shape>
+    <emitter type="constant"><rgb name="radiance" value="0.5, 0.5, 0"/></emitter>"""
+    scene = _one(tmp_path, body)
+    assert [light.kind for light in scene.lights] == ["ambient", "ambient"]
+    assert np.allclose(scene.ambient, [0.5, 0.5, 1.0])  # a unit blue added where the sky had none
+    cube, ball = (o.material for o in scene.objects)
+    assert np.allclose(cube.ka * scene.ambient, [0.25, 0.25, 0.0])  # albedo 0.5 under the sky
+    assert np.allclose(ball.ka * scene.ambient, [0.25 + 0.05, 0.25 + 0.1, 0.2])
 
 
 def test_envmap_is_ambient_with_a_warning(tmp_path):
@@ -362,7 +379,13 @@ def test_cornell_box_from_mitsubas_dictionary(mi, tmp_path):
     assert sorted(names) == sorted(
         ["light", "floor", "ceiling", "back", "green-wall", "red-wall", "small-box", "large-box"]
     )
-    assert len(scene.lights) == AREA_SAMPLES and all(light.kind == "spot" for light in scene.lights)
+    spots = [light for light in scene.lights if light.kind == "spot"]
+    assert len(spots) == AREA_SAMPLES and len(scene.lights) == AREA_SAMPLES + 1
+    # the lamp's glow: its radiance as its ambient term under a unit ambient light (the scene has none)
+    assert np.allclose(scene.ambient, 1.0)
+    lamp = scene.objects[names.index("light")].material
+    assert np.allclose(lamp.ka, [18.387, 13.9873, 6.75357])
+    assert np.allclose(scene.objects[names.index("floor")].material.ka, 0.0)
     red = scene.objects[names.index("red-wall")].material
     assert np.allclose(red.kd, [0.570068, 0.0430135, 0.0443706])
     assert (scene.camera.width_px, scene.camera.height_px) == (256, 256)

@@ -20,6 +20,7 @@ object of a mapped plugin is either read, listed as having no effect on this ren
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,6 +114,7 @@ class Context:
         default_factory=lambda: MeshBudget(faces=MAX_FACES, vertices=MAX_VERTICES, corners=MAX_CORNERS)
     )
     read: dict[int, set[str]] = field(default_factory=dict)
+    glow: dict[int, np.ndarray] = field(default_factory=dict)  # id(SceneObject) -> its area emitter's radiance
 
     def warn(self, node: Node, text: str) -> None:
         self.warnings.append(f"{node.file.name}: {node.where}: {text}")
@@ -484,7 +486,7 @@ def _material(kd, ks, n, kt=0.0, ka=None, name="") -> Material:
     ks = np.broadcast_to(np.asarray(ks, np.float64), (3,)).copy()
     ka = kd + ks if ka is None else np.broadcast_to(np.asarray(ka, np.float64), (3,)).copy()
     kt = np.clip(np.broadcast_to(np.asarray(kt, np.float64), (3,)), 0.0, 1.0).copy()
-    return Material(ka=np.minimum(ka, 1.0), kd=kd, ks=ks, n=float(n), kt=kt, name=name)
+    return Material(ka=ka, kd=kd, ks=ks, n=float(n), kt=kt, name=name)
 
 
 DEFAULT_SURFACE = Surface(_material(0.5, 0.0, 10.0, name="default diffuse 0.5"))
@@ -761,23 +763,35 @@ def shape_objects(
     mesh, world_from_model, primitive, crease = _shape_geometry(ctx, shape)
     world_from_model = parent @ world_from_model
     surface = DEFAULT_SURFACE
+    glow = np.zeros(3)
     for c in shape.children:
         if c.tag == "bsdf":
             ctx.mark(shape, c.name or "bsdf")
             surface = material(ctx, c)
         elif c.tag == "emitter":
             ctx.mark(shape, c.name or "emitter")
-            lights += emitter_lights(ctx, c, mesh=mesh, world_from_model=world_from_model)
+            if c.type != "area":
+                raise c.error("expected only an area emitter inside a <shape>")
+            more, radiance = area_emitter(ctx, c, mesh, world_from_model)
+            lights += more
+            glow = glow + radiance
         elif c.tag in ("medium",):
             ctx.mark(shape, c.name or c.tag)
             ctx.warn(c, "participating media not rendered")
     ctx.leftovers(shape)
-    return [
-        SceneObject(
-            name=name, mesh=mesh, world_from_model=world_from_model, material=surface.material, shading="phong",
-            crease_angle_deg=crease, closed=not surface.two_sided, primitive=primitive,
-        )
-    ]  # fmt: skip
+    obj = SceneObject(
+        name=name,
+        mesh=mesh,
+        world_from_model=world_from_model,
+        material=surface.material,
+        shading="phong",
+        crease_angle_deg=crease,
+        closed=not surface.two_sided,
+        primitive=primitive,
+    )
+    if np.any(glow > 0.0):
+        ctx.glow[id(obj)] = glow
+    return [obj]
 
 
 # --- lights ---------------------------------------------------------------------------------------
@@ -804,8 +818,8 @@ def spot_cone_deg(cutoff_deg: float, beam_deg: float) -> float:
     return 0.5 * (cutoff_deg + min(beam_deg, cutoff_deg))
 
 
-def emitter_lights(ctx: Context, emitter: Node, *, mesh: Mesh | None = None, world_from_model=None) -> list[Light]:
-    """One emitter as thesis lights (an ``area`` emitter needs its shape's mesh and placement)."""
+def emitter_lights(ctx: Context, emitter: Node) -> list[Light]:
+    """One emitter outside a shape as thesis lights (``area`` emitters: :func:`area_emitter`)."""
     check_type(emitter)
     ctx.read.setdefault(id(emitter), set())
     t = emitter.type
@@ -849,18 +863,35 @@ def emitter_lights(ctx: Context, emitter: Node, *, mesh: Mesh | None = None, wor
                  "its directions and shadows are lost")  # fmt: skip
         out.append(Light("ambient", scale * mean))
     elif t == "area":
-        if mesh is None:
-            raise emitter.error("expected an area emitter inside a <shape>")
-        radiance = get_color(ctx, emitter, "radiance", 1.0)
-        out += area_lights(mesh, world_from_model, radiance)
-        ctx.warn(
-            emitter, f"area emitter drawn as {AREA_SAMPLES} point lights on its surface; its own glow is not drawn"
-        )
+        raise emitter.error("expected an area emitter inside a <shape>")
     else:
         ctx.read[id(emitter)] = set(emitter.values) | {c.name or c.tag for c in emitter.children}
         ctx.warn(emitter, f"emitter {t!r} not rendered (no counterpart in the thesis model)")
     ctx.leftovers(emitter)
     return out
+
+
+def area_emitter(
+    ctx: Context, emitter: Node, mesh: Mesh, world_from_model: np.ndarray
+) -> tuple[list[Light], np.ndarray]:
+    """An ``area`` emitter on its shape: the point lights standing for it, and its glow (radiance).
+
+    The glow is what a viewer sees of the emitter itself; :func:`scene_from_tree` draws it as
+    the shape's ambient term (``ka * Ia`` = the radiance). An emitter with ``sampling_weight``
+    0 (Mitsuba never picks it as a light: the export of an ambient term writes one) only glows.
+    """
+    check_type(emitter)
+    ctx.read.setdefault(id(emitter), set())
+    radiance = get_color(ctx, emitter, "radiance", 1.0)
+    weight = get_float(ctx, emitter, "sampling_weight", 1.0, lo=0.0)
+    lights = area_lights(mesh, world_from_model, radiance) if weight > 0.0 else []
+    if lights:
+        ctx.warn(
+            emitter,
+            f"area emitter drawn as {AREA_SAMPLES} point lights on its surface, its glow as the shape's ambient term",
+        )
+    ctx.leftovers(emitter)
+    return lights, radiance
 
 
 def _envmap_mean(ctx: Context, emitter: Node, filename: str | None) -> np.ndarray:
@@ -932,6 +963,30 @@ def area_lights(mesh: Mesh, world_from_model: np.ndarray, radiance: np.ndarray, 
 # --- the whole scene ------------------------------------------------------------------------------
 
 
+def _draw_glow(ctx: Context, objects: list[SceneObject], lights: list[Light]) -> tuple[list[SceneObject], list[Light]]:
+    """The area emitters' own radiance drawn through the ambient term, which no other term can carry.
+
+    Per channel, with ``A`` the ambient light the scene has (its ``constant`` / ``envmap``
+    emitters): ``Ia = A`` where ``A > 0``, else 1 (added as one more ambient light), and every
+    object's ``ka = (albedo * A + glow) / Ia``. A glowing surface then reads its radiance plus
+    what the lights give it, as in Mitsuba (both sides of a two-sided emitter, where Mitsuba's
+    glows on the front only); the others keep ``ka * Ia = albedo * A``.
+    """
+    if not ctx.glow:
+        return objects, lights
+    ambient = sum((light.intensity for light in lights if light.kind == "ambient"), np.zeros(3))
+    ia = np.where(ambient > 0.0, ambient, 1.0)
+    out = []
+    for obj in objects:
+        m = obj.material
+        ka = (m.ka * ambient + ctx.glow.get(id(obj), np.zeros(3))) / ia
+        material = Material(ka=ka, kd=m.kd, ks=m.ks, n=m.n, kt=m.kt, name=m.name)
+        out.append(dataclasses.replace(obj, material=material))
+    if np.any(ia != ambient):
+        lights = [*lights, Light("ambient", ia - ambient)]
+    return out, lights
+
+
 def scene_from_tree(
     root: Node, *, search: list[Path], spectra: list[str], source: Path
 ) -> tuple[Scene, tuple[str, ...]]:
@@ -963,5 +1018,6 @@ def scene_from_tree(
             raise c.error(f"expected at most {MAX_OBJECTS} objects in the scene")
         if len(lights) > MAX_LIGHTS:
             raise c.error(f"expected at most {MAX_LIGHTS} lights (an area emitter gives {AREA_SAMPLES})")
+    objects, lights = _draw_glow(ctx, objects, lights)
     scene = Scene(camera=cam, objects=tuple(objects), lights=tuple(lights), specular="blinn", path=source)
     return scene, tuple(dict.fromkeys(ctx.warnings))

@@ -8,7 +8,9 @@ meshes in PLY (written by Mitsuba), OBJ and serialized; perspective (every ``fov
 kind but diagonal) and orthographic sensors. Each has one light and one centre ray per
 pixel (``stratified``, one sample, no jitter, ``box`` filter), so Mitsuba's render is
 deterministic: its noise floor, Mitsuba against itself at another seed, is infinite PSNR
-(checked below, not assumed). The gap that remains is the model mapping
+(checked below, not assumed). Mitsuba's Cornell box (``mi.cornell_box()`` as XML, the
+``direct`` integrator, 256 samples per pixel, its floor measured) is the one case with
+elements that map only approximately: shadows and an area light. The gap that remains is the model mapping
 (``docs/mitsuba-xml.md``): the tessellated silhouettes of analytic shapes, the Fresnel
 factors of plastic taken at normal incidence, Blinn lobes for microfacet ones, and the Warn
 cone half-way across the spot's linear ramp.
@@ -30,6 +32,9 @@ spot-wall             22.15       inf    0.344       0.07216    0.07223    the s
 spot-wall beam=18     47.19       inf    0.244       0.09092    0.09073    silhouettes
 directional-ortho     41.22       inf    0.093       0.06858    0.06711    rough plastic off normal
                                                                            incidence; disk edges
+cornell-box           21.15       46.9   1.000       0.10192    0.10984    shadows (not drawn), the
+                                                                           area light as 16 points,
+                                                                           Mitsuba's pixel-area AA
 ====================  ==========  =====  ==========  =========  =========  =========================
 
 (max |d| LDR, one pixel; the means are of the linear images.)
@@ -42,10 +47,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.mitsuba_scenes import AGREEMENT_SCENES, write_agreement_scene
+from tests.mitsuba_scenes import AGREEMENT_SCENES, dict_to_xml, write_agreement_scene
 
-#: (scene, $parameters): the cases, each scene as written and the spot's hard-edged variant
-CASES = [(name, {}) for name in AGREEMENT_SCENES] + [("spot-wall", {"beam": "18"})]
+#: (scene, $parameters): the cases, each scene as written, the spot's hard-edged variant, and
+#: Mitsuba's Cornell box (its area light, 16 point lights here, and the shadows the scanline
+#: renderer does not draw)
+CASES = [(name, {}) for name in AGREEMENT_SCENES] + [("spot-wall", {"beam": "18"}), ("cornell-box", {})]
+CORNELL_SPP = 256  # its area light makes Mitsuba's render noisy: the floor is measured
 
 #: Lowest accepted PSNR (LDR, dB) and relative tolerance of the mean linear value, per case
 THRESHOLDS = {
@@ -54,6 +62,7 @@ THRESHOLDS = {
     "spot-wall": (21.0, 0.02),
     "spot-wall beam=18": (46.0, 0.01),
     "directional-ortho": (40.0, 0.04),
+    "cornell-box": (20.0, 0.10),
 }
 
 
@@ -68,11 +77,15 @@ def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
     from scanline.mitsuba_xml import load_xml_scene
     from scanline.pipeline import RenderOptions, render
 
-    path = write_agreement_scene(folder, name)
+    spp = 1
+    if name == "cornell-box":
+        path, spp = cornell_box_xml(mi, folder), CORNELL_SPP
+    else:
+        path = write_agreement_scene(folder, name)
     ours = render(load_xml_scene(path, parameters=parameters), RenderOptions()).rgb.astype(np.float64)
     scene = mi.load_file(str(path), **parameters)
-    ref = np.array(mi.render(scene, spp=1, seed=0), dtype=np.float64)[..., :3]
-    again = np.array(mi.render(scene, spp=1, seed=7), dtype=np.float64)[..., :3]
+    ref = np.array(mi.render(scene, spp=spp, seed=0), dtype=np.float64)[..., :3]
+    again = np.array(mi.render(scene, spp=spp, seed=7), dtype=np.float64)[..., :3]
 
     def ldr(x):
         return np.clip(linear_to_srgb(np.clip(x, 0.0, None)), 0.0, 1.0)
@@ -86,6 +99,17 @@ def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
         "ours": ours,
         "ref": ref,
     }
+
+
+def cornell_box_xml(mi, folder: Path) -> Path:
+    """``mi.cornell_box()`` at 64 x 64 with the ``direct`` integrator and a box filter, as XML."""
+    cbox = mi.cornell_box()
+    cbox["integrator"] = {"type": "direct"}
+    cbox["sensor"]["film"].update(width=64, height=64, rfilter={"type": "box"})
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "cornell-box.xml"
+    path.write_text(dict_to_xml(cbox))
+    return path
 
 
 def _write_evidence(folder: Path, m: dict) -> list[Path]:
@@ -102,7 +126,10 @@ def _write_evidence(folder: Path, m: dict) -> list[Path]:
 def test_xml_scene_agrees_with_mitsuba_direct(mitsuba, tmp_path, name, parameters):
     m = measure(mitsuba, tmp_path, name, parameters)
     lowest, mean_tolerance = THRESHOLDS[case_id(name, parameters)]
-    assert m["floor"] == float("inf"), "Mitsuba's centre-ray render should not depend on the seed"
+    if name == "cornell-box":
+        assert m["floor"] >= 40.0, f"Mitsuba's own noise floor {m['floor']:.1f} dB: too noisy to compare"
+    else:
+        assert m["floor"] == float("inf"), "Mitsuba's centre-ray render should not depend on the seed"
     ok = m["psnr"] >= lowest and abs(m["mean_ours"] / m["mean_ref"] - 1.0) <= mean_tolerance
     if not ok:
         paths = _write_evidence(tmp_path, m)
