@@ -543,7 +543,8 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
         technique = options.shading or obj.shading
         lines.append(
             f"  [{o}] {obj.name!r}: {source}, {len(obj.mesh.points)} points, {obj.mesh.face_count} faces, "
-            f"{obj.mesh.edge_count} edges, {technique}, {'closed' if obj.closed else 'open'}"
+            f"{obj.mesh.edge_count} edges, {technique}, {plan.interpolation[o]} interpolation, "
+            f"{'closed' if obj.closed else 'open'}"
         )
     lines.append(f"lights {len(scene.lights)}:")
     for light in scene.lights:

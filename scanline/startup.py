@@ -29,8 +29,9 @@ FIRST_COMPILE_S = 40  # compiling every kernel into an empty cache, 2 cores (ben
 def process_age_ms() -> float | None:
     """Milliseconds since this process started (Linux ``/proc``; None elsewhere)."""
     try:
-        start_ticks = int(open("/proc/self/stat").read().rsplit(")", 1)[1].split()[19])
-        uptime_s = float(open("/proc/uptime").read().split()[0])
+        with open("/proc/self/stat") as stat, open("/proc/uptime") as uptime:
+            start_ticks = int(stat.read().rsplit(")", 1)[1].split()[19])
+            uptime_s = float(uptime.read().split()[0])
     except (OSError, ValueError, IndexError):
         return None
     return max(0.0, (uptime_s - start_ticks / os.sysconf("SC_CLK_TCK")) * 1e3)

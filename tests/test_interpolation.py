@@ -270,3 +270,39 @@ def test_render_interpolation_takes_only_the_three_modes():
     assert caught.value.key == "render.interpolation"
     with pytest.raises(InputError):
         scanline.RenderOptions(interpolation="smooth")
+
+
+def test_the_command_line_takes_interpolation_and_info_says_it(tmp_path):
+    from scanline.cli import main
+
+    points, normals = _bulging(STAR)
+    path = write_scene(
+        tmp_path, _camera() + polygon_object(points, [list(range(10))], normals=normals) + light("point", position=[0.0, 0.0, 3.0])
+    )  # fmt: skip
+    assert main(["render", str(path), "-o", str(tmp_path / "star.png"), "--interpolation", "mean-value", "-q"]) == 0
+    assert (tmp_path / "star.png").stat().st_size > 0
+
+
+def test_info_names_each_objects_interpolation(tmp_path, capsys):
+    from scanline.cli import main
+
+    points, normals = _bulging(L_SHAPE)
+    path = write_scene(
+        tmp_path, _camera() + polygon_object(points, [list(range(6))], normals=normals, shading="gouraud")
+    )
+    assert main(["info", str(path), "--interpolation", "perspective"]) == 0
+    out = capsys.readouterr().out
+    assert "gouraud, perspective interpolation, closed" in out
+    assert "perspective interpolation for 'object 0'" in out
+
+
+def test_a_bad_interpolation_on_the_command_line_is_one_line_exit_2(tmp_path, capsys):
+    from scanline.cli import main
+
+    path = write_scene(tmp_path, scene_text(polygon_object([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])))
+    with pytest.raises(SystemExit) as caught:
+        main(["render", str(path), "-o", str(tmp_path / "x.png"), "--interpolation", "bilinear"])
+    assert caught.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--interpolation" in err
+    assert not (tmp_path / "x.png").exists()
