@@ -19,6 +19,7 @@ import json
 import re
 import shutil
 import subprocess
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -162,6 +163,9 @@ def _devtools_port(process: subprocess.Popen) -> int:
             break
         seen.append(line)
         if match := re.search(r"DevTools listening on ws://127\.0\.0\.1:(\d+)/", line):
+            # keep reading what chromium prints, so that a full pipe never stalls it
+            process.drain = threading.Thread(target=lambda: [None for _ in process.stderr], daemon=True)
+            process.drain.start()
             return int(match.group(1))
     raise AssertionError("chromium printed no DevTools address: " + "".join(seen)[-2000:])
 
@@ -178,6 +182,8 @@ def _end(process: subprocess.Popen) -> None:
             process.wait(timeout=wait)
         except subprocess.TimeoutExpired:
             continue
+    if (drain := getattr(process, "drain", None)) is not None:
+        drain.join(timeout=10)  # at the end of chromium's output, now that it has ended
     process.stderr.close()
 
 
