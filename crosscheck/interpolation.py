@@ -142,13 +142,12 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(cos))
 
 
-def _render(scene: Scene, technique: str, mode: str, side: int, *, warm: bool = False):
-    """A render with the normal and object AOVs; ``warm``: the second of two (its scan time is the kernel's)."""
+def _render(scene: Scene, technique: str, mode: str, side: int):
+    """A render with the normal and object AOVs (the costs are the benchmark's: ``make bench``)."""
     options = RenderOptions(
         width_px=side, height_px=side, shading=technique, interpolation=mode, aovs=("normal", "object"), threads=1
     )
-    frame = render(scene, options)
-    return render(scene, options, out=frame) if warm else frame
+    return render(scene, options)
 
 
 def _inscribed(side: int) -> np.ndarray:
@@ -172,7 +171,7 @@ def score_scene(scene: Scene, *, side: int) -> dict | None:
     for technique in TECHNIQUES:
         modes = {}
         for mode in INTERPOLATIONS:
-            upright = _render(scene, technique, mode, side, warm=True)
+            upright = _render(scene, technique, mode, side)
             mask = upright.aovs["object"] >= 0
             psnr, _ = metrics.masked_psnr(upright.rgb, truth.rgb, mask)
             normal_error = _angle_deg(upright.aovs["normal"][mask], truth.aovs["normal"][mask])
@@ -195,7 +194,6 @@ def score_scene(scene: Scene, *, side: int) -> dict | None:
                 "roll_floor_psnr_db": min(r["floor_psnr_db"] for r in rolls),
                 "roll_excess_db": excess,
                 "rolls": rolls,
-                "scan_ms": upright.timings_ms["scan"],
             }
         out["techniques"][technique] = modes
     return out
@@ -274,7 +272,7 @@ def settle(study: dict) -> tuple[str, str] | None:
 
 COLUMNS = (
     "scene", "technique", "interpolation", "vs truth PSNR (dB)", "normal error (deg)", "roll change PSNR (dB)",
-    "resampling floor (dB)", "scan (ms)",
+    "resampling floor (dB)",
 )  # fmt: skip
 
 
@@ -290,7 +288,7 @@ def section(study: dict) -> tables.Section | None:
                     (
                         sid + ("" if s["concave"] else " (convex)"), technique, mode, tables.fmt(v["truth_psnr_db"]),
                         tables.fmt(v["normal_error_deg"], 3), tables.fmt(v["roll_change_psnr_db"]),
-                        tables.fmt(v["roll_floor_psnr_db"]), tables.fmt(v["scan_ms"], 3),
+                        tables.fmt(v["roll_floor_psnr_db"]),
                     )
                 )  # fmt: skip
     intro = (
@@ -298,4 +296,23 @@ def section(study: dict) -> tables.Section | None:
         "and the change of the image when the camera rolls (worst over the rolls, after turning it back; the floor is "
         "what the turn back alone costs). Higher is better in every dB column."
     )
-    return tables.Section("Interpolation inside polygons (claim 10)", [intro, tables.simple_table(COLUMNS, rows)])
+    by_roll = []
+    for sid, s in study["scenes"].items():
+        for technique, modes in s["techniques"].items():
+            for mode, v in modes.items():
+                by_roll.append(
+                    (sid, technique, mode, *(f"{tables.fmt(r['change_psnr_db'])} ({tables.fmt(r['floor_psnr_db'])})"
+                                             for r in v["rolls"]))
+                )  # fmt: skip
+    header = ("scene", "technique", "interpolation", *(f"{r:g} deg" for r in study["rolls_deg"]))
+    return tables.Section(
+        "Interpolation inside polygons (claim 10)",
+        [
+            intro,
+            tables.simple_table(COLUMNS, rows),
+            tables.Heading("The change against the roll"),
+            "PSNR (dB) of the render with the camera rolled by each angle, turned back, against the unrolled one; in "
+            "brackets the resampling floor at that angle (a quarter turn resamples nothing: inf).",
+            tables.simple_table(header, by_roll),
+        ],
+    )
