@@ -254,7 +254,13 @@ def _viewer_box(browser) -> list[float]:
 
 def test_report_opens_without_errors_and_every_image_decodes(browser, small_report):
     path, rows = small_report
+    browser.call("Network.enable")
     _open(browser, path)
+    requested = [
+        e["params"]["request"]["url"] for e in browser.events if e.get("method") == "Network.requestWillBeSent"
+    ]
+    # self-contained: the file itself, then data: URLs only (no server, no network)
+    assert requested[0] == path.resolve().as_uri() and all(u.startswith("data:") for u in requested[1:]), requested
     decoded = browser.js(
         "Promise.all(Array.from(document.images).map((i) => i.decode().then(() => [i.alt, i.naturalWidth,"
         " i.naturalHeight], () => [i.alt, 0, 0])))"
