@@ -26,31 +26,31 @@ the ``mask`` BSDF passes or stops a ray at random).
 
 Where the built-in equivalents depart from the thesis model
 -----------------------------------------------------------
-=============================  ===================================================================
-thesis model                   built-in equivalent (``--builtin``)
-=============================  ===================================================================
-``kd * max(N.L, 0)``           ``diffuse`` with reflectance ``kd`` and the lights' power times pi
-                               (Mitsuba's Lambertian divides by pi): exact.
-``ks * spec^n``                ``blendbsdf`` (weight 0.5) of ``diffuse`` (``2 kd``) and a Beckmann
-                               ``roughconductor`` (``2 ks``, no Fresnel) of roughness
-                               ``alpha = sqrt(2 / (n + 2))`` (Walter et al. 2007): the highlight's
-                               width matches, its shape and the shadowing-masking term do not.
-attenuation ``1/(c0+c1 d+c2 d^2)``  ``point`` / ``spot``: inverse square, intensity scaled so the
-                               two agree at the distance from the light to the camera's centre of
-                               interest; exact when ``c = [0, 0, 1]``.
-Phong spot ``cos^c``, Warn cone  ``spot``: full inside ``beam_width`` (where ``cos^c = 1/2``),
-                               smooth to zero at ``cutoff_angle`` (the cone, else where
-                               ``cos^c = 1/100``).
-Warn's flaps                   none: dropped.
-transparency ``kt``            ``mask`` with opacity ``1 - mean(kt)`` (Kay-Greenberg: its ``kt_max``),
-                               grey, stochastic.
-background colour              none: a ``constant`` emitter would light the surfaces too; black.
-closed opaque back faces       not culled: a ray that meets a back face first sees it black.
-no shadows                     ``direct`` casts shadow rays: a surface behind another from a light
-                               loses that light.
-ambient ``ka * Ia``            ``area`` emitter on each shape (never sampled): as the reference, but
-                               on the front side only of an open (two-sided) object.
-=============================  ===================================================================
+====================================  ==============================================================
+thesis model                          built-in equivalent (``--builtin``)
+====================================  ==============================================================
+``kd * max(N.L, 0)``                  ``diffuse`` with reflectance ``kd`` and the lights' power times pi
+                                      (Mitsuba's Lambertian divides by pi): exact.
+``ks * spec^n``                       ``blendbsdf`` (weight 0.5) of ``diffuse`` (``2 kd``) and a Beckmann
+                                      ``roughconductor`` (``2 ks``, no Fresnel) of roughness
+                                      ``alpha = sqrt(2 / (n + 2))`` (Walter et al. 2007): the highlight's
+                                      width matches, its shape and the shadowing-masking term do not.
+attenuation ``1/(c0+c1 d+c2 d^2)``    ``point`` / ``spot``: inverse square, intensity scaled so the
+                                      two agree at the distance from the light to the camera's centre of
+                                      interest; exact when ``c = [0, 0, 1]``.
+Phong spot ``cos^c``, Warn cone       ``spot``: full inside ``beam_width`` (where ``cos^c = 1/2``),
+                                      smooth to zero at ``cutoff_angle`` (the cone, else where
+                                      ``cos^c = 1/100``).
+Warn's flaps                          none: dropped.
+transparency ``kt``                   ``mask`` with opacity ``1 - mean(kt)`` (Kay-Greenberg: its ``kt_max``),
+                                      grey, stochastic.
+background colour                     none: a ``constant`` emitter would light the surfaces too; black.
+closed opaque back faces              not culled: a ray that meets a back face first sees it black.
+no shadows                            ``direct`` casts shadow rays: a surface behind another from a light
+                                      loses that light.
+ambient ``ka * Ia``                   ``area`` emitter on each shape (never sampled): as the reference, but
+                                      on the front side only of an open (two-sided) object.
+====================================  ==============================================================
 
 Output is atomic: every file is built in memory first, the meshes are written (each
 atomically, :func:`scanline.files.write_atomic`) and ``scene.xml`` last, so a ``scene.xml``
