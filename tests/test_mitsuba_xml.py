@@ -547,3 +547,35 @@ def test_head_on_values_are_mitsubas(mi, tmp_path, xml):
     ref = np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(0, 0, 1)), dtype=np.float64).ravel()[:3] * math.pi
     ours = m.kd + (m.ks if m.n != 1000.0 else 0.0)  # a smooth coat's delta lobe has no value here
     assert np.allclose(ours, ref, rtol=2e-3), (ours, ref)
+
+
+def test_mutated_scenes_load_or_fail_in_one_line(mi, tmp_path):
+    """Random edits of the agreement scenes (seeded): each gives a scene or one InputError line."""
+    import random
+    import re
+
+    texts = [write_agreement_scene(tmp_path, name).read_text() for name in AGREEMENT_SCENES]
+    tokens = ["0", "-1", "1e309", "nan", "", "x", "$", "$width", '"', "<", ">", "/>", "</shape>", '<ref id="red"/>',
+              '<shape type="sphere"/>', 'type="cube"', 'value="1 2"', '<include filename="diffuse-point.xml"/>',
+              '<transform name="to_world"><scale value="0"/></transform>', '<emitter type="area"/>',
+              '<bsdf type="twosided"/>', '<integer name="width" value="0"/>', 'name="to_world"']  # fmt: skip
+    rng = random.Random(14)
+    loaded = 0
+    for _ in range(300):
+        text = rng.choice(texts)
+        for _ in range(rng.randint(1, 3)):
+            k = rng.randrange(len(text))
+            if (op := rng.random()) < 0.4:
+                text = text[:k] + rng.choice(tokens) + text[k:]
+            elif op < 0.7:
+                text = text[:k] + text[k + rng.randint(1, 20) :]
+            elif values := list(re.finditer(r'value="[^"]*"', text)):
+                v = rng.choice(values)
+                text = text[: v.start()] + f'value="{rng.choice(tokens)}"' + text[v.end() :]
+        path = write(tmp_path, "mutated.xml", text)
+        try:
+            load_xml_scene(path)
+            loaded += 1
+        except InputError as error:
+            assert "\n" not in str(error) and str(error).startswith(str(path.parent)), str(error)
+    assert 0 < loaded < 300  # both outcomes exercised

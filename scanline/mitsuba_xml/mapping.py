@@ -1002,6 +1002,8 @@ def scene_from_tree(
         ctx.warn(extra, "only the first sensor is rendered")
     objects: list[SceneObject] = []
     lights: list[Light] = []
+    if root.values:  # Mitsuba refuses properties of the scene itself as unused
+        ctx.warn(root, "not mapped, ignored: " + ", ".join(root.values))
     for c in root.children:
         check_type(c)
         if c.tag == "shape":

@@ -96,7 +96,6 @@ class Node:
     line: int
     values: dict[str, Value] = field(default_factory=dict)
     children: list[Node] = field(default_factory=list)
-    refs: list[tuple[str, str | None, int, Path]] = field(default_factory=list)  # (id, name, line, file)
 
     @property
     def where(self) -> str:
@@ -340,7 +339,7 @@ class _Parser:
             )
         return text.replace("\\$", "$")
 
-    def file(self, path: Path, stack: tuple[Path, ...]) -> _Element:
+    def file(self, path: Path) -> _Element:
         root = _read_xml(path)
         if root.tag != "scene":
             raise InputError(path, f"line {root.line} <{root.tag}>", "expected <scene> as the root element")
@@ -357,7 +356,7 @@ class _Parser:
 
     def scene(self, path: Path) -> Node:
         path = Path(path)
-        root_el = self.file(path, ())
+        root_el = self.file(path)
         root = Node("scene", "scene", root_el.attrs.get("id"), None, path, root_el.line)
         self._children(root, root_el, path, (path.resolve(),))
         self._resolve(root, set())
@@ -399,7 +398,6 @@ class _Parser:
         elif tag == "ref":
             if "id" not in el.attrs:
                 raise InputError(file, where, "expected the attribute id")
-            parent.refs.append((el.attrs["id"], name, el.line, file))
             parent.children.append(Node("ref", "", el.attrs["id"], name, file, el.line))
         elif tag == "default":
             if not el.attrs.get("name") or "value" not in el.attrs:
@@ -471,7 +469,7 @@ class _Parser:
             raise InputError(file, where, f"expected includes without a cycle, got {cycle}")
         if len(stack) >= MAX_INCLUDE_DEPTH:
             raise InputError(file, where, f"expected includes nested at most {MAX_INCLUDE_DEPTH} deep")
-        root = self.file(target, stack)
+        root = self.file(target)
         self._children(parent, root, target, (*stack, real))
 
     def _resolve(self, node: Node, active: set[int]) -> None:
