@@ -25,7 +25,7 @@ from .errors import InputError
 from .frame import AOV_NAMES, Frame
 from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, build_light_table
 from .interpolation import InterpolationTable, interpolation_table
-from .prepare import SHADING_CODES, PreparedScene, prepare_scene
+from .prepare import SHADING_CODES, PreparedScene, prepared_for
 from .scan import FrameBuffers, ScanParams, Surfaces, scan
 from .scene.limits import INTERPOLATIONS, MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
 from .scene.model import Scene
@@ -409,7 +409,7 @@ def build_geometry(
     clock = clock or _Stopwatch()
     # prepare: objects to world space, face and corner normals
     if prepared is None:
-        prepared = prepare_scene(scene, shading=options.shading)
+        prepared = prepared_for(scene, shading=options.shading)
     clock.lap("prepare")
     lights = build_light_table(
         scene, prepared, specular=options.specular or scene.specular, transparency=options.transparency == "on"
@@ -470,7 +470,8 @@ def render(
     options : RenderOptions, optional
     prepared : PreparedScene, optional
         The output of :func:`~scanline.prepare.prepare_scene` for this scene and shading
-        override, to skip that stage when rendering the same scene again.
+        override. Without it the prepare stage runs once per scene object and shading
+        (:func:`~scanline.prepare.prepared_for`): rendering the same scene again skips it.
     out : Frame, optional
         A frame of an earlier render with the same size and AOVs: its arrays are overwritten
         (every pixel) instead of allocating new ones, as a real-time loop reuses its

@@ -8,6 +8,7 @@ same per-corner normals, so that a comparison measures the technique and not the
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numba as nb
@@ -72,6 +73,30 @@ class PreparedScene:
     @property
     def face_count(self) -> int:
         return len(self.face_start) - 1
+
+
+#: Prepared scenes kept for the scenes still alive: (scene weak reference, shading, prepared).
+_KEPT: list[tuple[weakref.ref, str | None, PreparedScene]] = []
+KEEP_PREPARED = 4  # the most recent scenes and shadings whose prepared geometry is kept
+
+
+def prepared_for(scene: Scene, *, shading: str | None = None) -> PreparedScene:
+    """:func:`prepare_scene`, once per scene object and shading override.
+
+    A :class:`~scanline.scene.Scene` is an immutable value, so what the prepare stage makes of
+    it cannot change: ``scanline.render(scene, options)`` called again for the same scene (an
+    animation of the camera, a parameter sweep) reuses it instead of transforming every vertex
+    and computing every normal again. Kept for the :data:`KEEP_PREPARED` most recent
+    (scene, shading) pairs, and only while the scene object lives (a weak reference).
+    """
+    for i, (ref, kept_shading, prepared) in enumerate(_KEPT):
+        if ref() is scene and kept_shading == shading:
+            _KEPT.insert(0, _KEPT.pop(i))
+            return prepared
+    prepared = prepare_scene(scene, shading=shading)
+    _KEPT[:] = [entry for entry in _KEPT if entry[0]() is not None][: KEEP_PREPARED - 1]
+    _KEPT.insert(0, (weakref.ref(scene), shading, prepared))
+    return prepared
 
 
 def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
