@@ -427,6 +427,21 @@ def test_serialized_files_mitsuba_reads_and_we_read(mi, tmp_path, version):
         assert np.allclose(lo, p.min(axis=0), atol=1e-5) and np.allclose(hi, p.max(axis=0), atol=1e-5)
 
 
+def test_serialized_normals_are_kept_unless_face_normals(mi, tmp_path):
+    points, triangles = uv_sphere(12, 6)
+    normals = -points  # deliberately not the faces' own: only reading them gives these
+    write_serialized(tmp_path / "n.serialized", [(points, triangles, normals)])
+    assert np.allclose(read_serialized(tmp_path / "n.serialized").normals, normals, atol=1e-6)
+    body = '<shape type="serialized"><string name="filename" value="n.serialized"/>{}</shape>'
+    kept = _one(tmp_path, body.format("")).objects[0]
+    assert np.allclose(kept.mesh.normals, normals, atol=1e-6)
+    flat = _one(tmp_path, body.format('<boolean name="face_normals" value="true"/>')).objects[0]
+    assert flat.mesh.normals is None and flat.crease_angle_deg == 0.0
+    flipped = _one(tmp_path, body.format('<boolean name="flip_normals" value="true"/>')).objects[0]
+    assert np.allclose(flipped.mesh.normals, -normals, atol=1e-6)
+    mi.load_file(str(write(tmp_path, "m.xml", scene_xml(body.format("")))))  # Mitsuba reads the file
+
+
 def test_damaged_serialized_files(tmp_path):
     points, triangles = uv_sphere(8, 4)
     good = write_serialized(tmp_path / "good.serialized", [(points, triangles)]).read_bytes()

@@ -634,7 +634,8 @@ def _tube_mesh(sides: int) -> Mesh:
     points = np.vstack([ring, ring + [0.0, 0.0, 1.0]])
     s = np.arange(sides)
     s1 = (s + 1) % sides
-    return mesh_from_faces(points, np.stack([s, s1, sides + s1, sides + s], axis=1).tolist())
+    normals = np.vstack([ring, ring])  # radial: the tube's own normals, as Mitsuba's
+    return mesh_from_faces(points, np.stack([s, s1, sides + s1, sides + s], axis=1).tolist(), normals)
 
 
 def _frame(d: np.ndarray) -> np.ndarray:
@@ -693,6 +694,8 @@ def _shape_geometry(ctx: Context, shape: Node) -> tuple[Mesh, np.ndarray, dict |
         face_normals = get_bool(ctx, shape, "face_normals", False)
         ctx.mark(shape, "flip_tex_coords", "max_smooth_angle")
         crease = 0.0 if face_normals else get_float(ctx, shape, "max_smooth_angle", 180.0, lo=0.0, hi=180.0)
+        if face_normals and mesh.normals is not None:
+            mesh = dataclasses.replace(mesh, normals=None)  # Mitsuba discards the file's normals then
         if flip:
             mesh = _flipped(mesh)
         return mesh, to_world, None, crease
@@ -700,6 +703,7 @@ def _shape_geometry(ctx: Context, shape: Node) -> tuple[Mesh, np.ndarray, dict |
         centre = get_point(ctx, shape, "center", (0.0, 0.0, 0.0))
         radius = get_float(ctx, shape, "radius", 1.0, lo=0.0, lo_open=True)
         mesh = _take(ctx, shape, PRIMITIVES["sphere"].build(**SPHERE_TESSELLATION))
+        mesh = dataclasses.replace(mesh, normals=mesh.points.copy())  # the sphere's own normals, as Mitsuba's
         world = to_world @ _translated(centre) @ _scaled(2.0 * radius)
         return (_flipped(mesh) if flip else mesh), world, {"kind": "sphere", **SPHERE_TESSELLATION}, 60.0
     if t == "cube":
@@ -728,7 +732,8 @@ def _shape_geometry(ctx: Context, shape: Node) -> tuple[Mesh, np.ndarray, dict |
 def _flipped(mesh: Mesh) -> Mesh:
     """The same faces wound the other way (``flip_normals``)."""
     faces = [f[::-1] for f in mesh.faces()]
-    return Mesh(mesh.points, mesh.face_start, np.concatenate(faces) if faces else mesh.face_vertices)
+    normals = -mesh.normals if mesh.normals is not None else None
+    return Mesh(mesh.points, mesh.face_start, np.concatenate(faces) if faces else mesh.face_vertices, normals)
 
 
 def shape_objects(

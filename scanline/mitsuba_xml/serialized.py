@@ -18,8 +18,9 @@ arrays                   positions ``3V``, normals ``3V``, texture coordinates `
 
 Several meshes follow one another, each with its own header and zlib stream; the file ends
 with a dictionary: the byte offset of each mesh (``uint64`` in version 4, ``uint32`` in
-version 3) and their count (``uint32``). Only positions and triangles are kept (the scanline
-renderer recomputes normals, see :mod:`.mapping`). Version 5 (Mitsuba after 3.9, packed
+version 3) and their count (``uint32``). Positions, triangles and vertex normals are kept
+(the normals as :attr:`Mesh.normals`, unless the face-normal flag is set); texture coordinates
+and colours are skipped. Version 5 (Mitsuba after 3.9, packed
 vertex records) is refused with a message saying so.
 """
 
@@ -138,9 +139,14 @@ def _parse_stream(path: Path, key: str, s: bytes, version: int, budget: MeshBudg
     real = "<f8" if flags & DOUBLE else "<f4"
     width = np.dtype(real).itemsize
     points = np.frombuffer(take(3 * n_vertices * width), dtype=real).astype(np.float64).reshape(-1, 3)
-    for flag, lanes in ((HAS_NORMALS, 3), (HAS_TEXCOORDS, 2), (HAS_COLORS, 3)):
+    normals = None
+    if flags & HAS_NORMALS:
+        normals = np.frombuffer(take(3 * n_vertices * width), dtype=real).astype(np.float64).reshape(-1, 3)
+        if flags & FACE_NORMALS or not np.all(np.isfinite(normals)):
+            normals = None  # face normals asked for (or unusable ones): computed from the faces
+    for flag, lanes in ((HAS_TEXCOORDS, 2), (HAS_COLORS, 3)):
         if flags & flag:
-            take(lanes * n_vertices * width)  # not used: normals are recomputed
+            take(lanes * n_vertices * width)  # not drawn
     index = "<u8" if n_vertices > 2**32 else "<u4"
     faces = np.frombuffer(take(3 * n_faces * np.dtype(index).itemsize), dtype=index).astype(np.int64)
     if not np.all(np.isfinite(points)) or (len(points) and np.abs(points).max() > MAX_COORDINATE):
@@ -148,7 +154,7 @@ def _parse_stream(path: Path, key: str, s: bytes, version: int, budget: MeshBudg
     if faces.max() >= n_vertices:
         raise InputError(path, key, f"expected vertex indices in 0..{n_vertices - 1}, got {int(faces.max())}")
     budget.take(n_vertices, n_faces, 3 * n_faces)
-    return Mesh(points, np.arange(0, 3 * n_faces + 1, 3, dtype=np.int64), faces)
+    return Mesh(points, np.arange(0, 3 * n_faces + 1, 3, dtype=np.int64), faces, normals)
 
 
 def write_serialized(path: str | Path, meshes: list[tuple[np.ndarray, np.ndarray]], *, version: int = 4) -> Path:
@@ -159,19 +165,20 @@ def write_serialized(path: str | Path, meshes: list[tuple[np.ndarray, np.ndarray
 
     Parameters
     ----------
-    meshes : list of ((V, 3) float, (F, 3) int)
+    meshes : list of ((V, 3) float, (F, 3) int) or ((V, 3), (F, 3), (V, 3) normals)
     version : {3, 4}
     """
     out = bytearray()
     offsets = []
-    for i, (points, triangles) in enumerate(meshes):
+    for i, (points, triangles, *rest) in enumerate(meshes):
         offsets.append(len(out))
         points = np.ascontiguousarray(points, dtype="<f4")
         triangles = np.ascontiguousarray(triangles, dtype="<u4")
-        body = struct.pack("<I", SINGLE)
+        normals = np.ascontiguousarray(rest[0], dtype="<f4").tobytes() if rest else b""
+        body = struct.pack("<I", SINGLE | (HAS_NORMALS if rest else 0))
         if version == 4:
             body += f"mesh{i}".encode() + b"\0"
-        body += struct.pack("<QQ", len(points), len(triangles)) + points.tobytes() + triangles.tobytes()
+        body += struct.pack("<QQ", len(points), len(triangles)) + points.tobytes() + normals + triangles.tobytes()
         out += struct.pack("<HH", MAGIC, version) + zlib.compress(body)
     out += struct.pack(f"<{len(offsets)}{'Q' if version == 4 else 'I'}", *offsets) + struct.pack("<I", len(offsets))
     path = Path(path)
