@@ -19,7 +19,7 @@ import numpy as np
 
 from .camera import View, make_view
 from .clip import RasterPolygons, clip_and_project
-from .cull import cull_faces
+from .cull import CHUNK, PARALLEL_MIN_ITEMS, cull_faces
 from .edges import EDGE_ATTR, EdgeTable, build_edge_table
 from .errors import InputError
 from .frame import AOV_NAMES, Frame
@@ -332,18 +332,37 @@ def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, layout: At
     side-flipped world normal of Phong faces (and of Gouraud faces when it has columns of its
     own). Corners of dropped and flat faces stay zero.
     """
-    return _corner_attributes(
+    attr = np.zeros((len(prepared.n_corner_world), layout.width))
+    if layout.width == 0:
+        return attr
+    args = (
         prepared.face_start, face_side, prepared.face_object, prepared.object_shading, corner_rgb,
-        prepared.n_corner_world, layout.width, layout.column("rgb"), layout.column("normal"),
+        prepared.n_corner_world, layout.column("rgb"), layout.column("normal"), attr,
     )  # fmt: skip
+    if len(face_side) < PARALLEL_MIN_ITEMS:
+        _corner_attribute_range(0, len(face_side), *args)
+    else:
+        _corner_attributes_parallel(*args)
+    return attr
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _corner_attributes_parallel(
+    face_start, face_side, face_object, object_shading, corner_rgb, n_corner, rgb, normal, attr
+):
+    n_faces = len(face_side)
+    for chunk in nb.prange((n_faces + CHUNK - 1) // CHUNK):
+        _corner_attribute_range(
+            chunk * CHUNK, min(n_faces, (chunk + 1) * CHUNK), face_start, face_side, face_object, object_shading,
+            corner_rgb, n_corner, rgb, normal, attr,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _corner_attributes(face_start, face_side, face_object, object_shading, corner_rgb, n_corner, n_attr, rgb, normal):
-    attr = np.zeros((len(n_corner), n_attr))
-    if n_attr == 0:
-        return attr
-    for f in range(len(face_side)):
+def _corner_attribute_range(
+    f0, f1, face_start, face_side, face_object, object_shading, corner_rgb, n_corner, rgb, normal, attr
+):
+    for f in range(f0, f1):
         side = face_side[f]
         technique = object_shading[face_object[f]] if side != 0 else 0
         for c in range(face_start[f], face_start[f + 1]):
@@ -352,7 +371,6 @@ def _corner_attributes(face_start, face_side, face_object, object_shading, corne
             if (technique == 2 or (technique == 1 and normal != rgb)) and normal >= 0:
                 nx, ny, nz = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
                 attr[c, normal], attr[c, normal + 1], attr[c, normal + 2] = nx, ny, nz
-    return attr
 
 
 def _frame_buffers(out: Frame | None, plan: RenderPlan) -> FrameBuffers:
@@ -431,7 +449,8 @@ def build_geometry(
         prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
         prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
         view.perspective, lights, flat=shade and "flat" in plan.techniques,
-        gouraud=shade and "gouraud" in plan.techniques,
+        gouraud=shade and "gouraud" in plan.techniques, corner_slot=prepared.corner_slot,
+        slot_corner=prepared.slot_corner, slot_face=prepared.slot_face,
     )  # fmt: skip
     attr = corner_attributes(prepared, face_side, corner_rgb, layout)
     clock.lap("shade vertices")

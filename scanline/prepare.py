@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
@@ -54,6 +54,12 @@ class PreparedScene:
         Object ``o`` owns vertices ``object_vertex_start[o]:object_vertex_start[o + 1]``.
     object_lo_world, object_hi_world : (O, 3) float64
         Axis-aligned bounds of every object (zeros for an empty one).
+    corner_slot : (C,) int64, slot_corner, slot_face : (S,) int64
+        Gouraud objects' shading slots: corners at one vertex with bit-identical normals get
+        the same colour, so the shade stage evaluates each slot once (``slot_corner[s]`` is a
+        corner of slot ``s``, ``slot_face[s]`` its face) and hands it to its corners; a smooth
+        mesh has one slot per vertex instead of one per corner. -1 for the corners of other
+        objects; empty arrays when no object is Gouraud-shaded.
     """
 
     p_world: np.ndarray
@@ -69,6 +75,9 @@ class PreparedScene:
     object_vertex_start: np.ndarray
     object_lo_world: np.ndarray
     object_hi_world: np.ndarray
+    corner_slot: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    slot_corner: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    slot_face: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def face_count(self) -> int:
@@ -152,6 +161,12 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
     )  # fmt: skip
     for first, n_given in given_normals:
         n_corner[first : first + len(n_given)] = n_given
+    object_shading = np.asarray(shading_codes, np.int32)
+    corner_slot, slot_corner, slot_face = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if np.any(object_shading == SHADING_CODES["gouraud"]):
+        gouraud = object_shading[face_object] == SHADING_CODES["gouraud"]
+        corner_slot, slot_corner = shading_slots(p_world.shape[0], face_start, corner_vertex, n_corner, gouraud)
+        slot_face = np.searchsorted(face_start, slot_corner, side="right") - 1
     return PreparedScene(
         p_world=p_world,
         face_start=face_start,
@@ -161,12 +176,63 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         n_face_world=n_face,
         p_centroid_world=centroid,
         n_corner_world=n_corner,
-        object_shading=np.asarray(shading_codes, np.int32),
+        object_shading=object_shading,
         object_closed=np.asarray(closed, np.bool_),
         object_vertex_start=np.asarray(vertex_starts, np.int64),
         object_lo_world=np.array([pts.min(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
         object_hi_world=np.array([pts.max(axis=0) if len(pts) else np.zeros(3) for pts in points]).reshape(-1, 3),
+        corner_slot=corner_slot,
+        slot_corner=slot_corner,
+        slot_face=slot_face,
     )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def shading_slots(n_vertices, face_start, corner_vertex, n_corner, face_gouraud):
+    """The Gouraud corners' shading slots (see :class:`PreparedScene`): ``(corner_slot, slot_corner)``.
+
+    Corners are grouped by vertex; within a vertex, a corner joins the first slot whose normal
+    is bit for bit its own (a crease gives a vertex one slot per side of it).
+    """
+    n_corners = len(corner_vertex)
+    corner_slot = np.full(n_corners, -1, np.int64)
+    # the corners of Gouraud faces, grouped by vertex (counting sort)
+    start = np.zeros(n_vertices + 1, np.int64)
+    for f in range(len(face_start) - 1):
+        if face_gouraud[f]:
+            for c in range(face_start[f], face_start[f + 1]):
+                start[corner_vertex[c] + 1] += 1
+    for v in range(n_vertices):
+        start[v + 1] += start[v]
+    grouped = np.empty(start[n_vertices], np.int64)
+    fill = start[:-1].copy()
+    for f in range(len(face_start) - 1):
+        if face_gouraud[f]:
+            for c in range(face_start[f], face_start[f + 1]):
+                grouped[fill[corner_vertex[c]]] = c
+                fill[corner_vertex[c]] += 1
+    slot_corner = np.empty(len(grouped), np.int64)
+    n_slots = 0
+    for v in range(n_vertices):
+        first_slot = n_slots
+        for k in range(start[v], start[v + 1]):
+            c = grouped[k]
+            slot = -1
+            for s in range(first_slot, n_slots):
+                r = slot_corner[s]
+                if (
+                    n_corner[r, 0] == n_corner[c, 0]
+                    and n_corner[r, 1] == n_corner[c, 1]
+                    and n_corner[r, 2] == n_corner[c, 2]
+                ):
+                    slot = s
+                    break
+            if slot < 0:
+                slot = n_slots
+                slot_corner[slot] = c
+                n_slots += 1
+            corner_slot[c] = slot
+    return corner_slot, slot_corner[:n_slots].copy()
 
 
 def technique_of(obj, shading: str | None) -> str:

@@ -2,8 +2,11 @@
 
 Flat (Bouknight): one evaluation per face, at its barycentre, with its Newell normal.
 Gouraud: one evaluation per face corner, with the corner's crease-averaged normal; the
-scan then interpolates the colours in screen space. Phong is evaluated per pixel inside the
-scan kernel (see ``scan.py``), with the same :func:`~scanline.illumination.illuminate`.
+scan then interpolates the colours in screen space. Corners that share a vertex and a normal
+(every corner of a smooth mesh's vertex) share one evaluation: the prepared scene's shading
+slots (:func:`~scanline.prepare.shading_slots`), evaluated once per side they are seen from.
+Phong is evaluated per pixel inside the scan kernel (see ``scan.py``), with the same
+:func:`~scanline.illumination.illuminate`.
 
 References
 ----------
@@ -26,6 +29,7 @@ from .illumination import illuminate
 def shade_faces_and_corners(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
     centroid, n_corner, eye, forward, perspective, lights, *, flat=True, gouraud=True,
+    corner_slot=None, slot_corner=None, slot_face=None,
 ):  # fmt: skip
     """Colours of flat faces and of Gouraud corners, linear RGB.
 
@@ -38,27 +42,155 @@ def shade_faces_and_corners(
         For kept flat faces (zeros elsewhere).
     corner_rgb : (C, 3) float64
         For the corners of kept Gouraud faces (zeros elsewhere).
+
+    ``corner_slot`` / ``slot_corner`` / ``slot_face`` (:class:`~scanline.prepare.PreparedScene`): with them
+    each Gouraud slot is evaluated once per side and handed to its corners, bit for bit what
+    evaluating every corner gives.
     """
     n_faces = len(face_side)
     face_rgb = np.zeros((n_faces if flat else 0, 3))
     corner_rgb = np.zeros((len(corner_vertex) if gouraud else 0, 3))
     if not (flat or gouraud):
         return face_rgb, corner_rgb
+    by_slot = gouraud and corner_slot is not None and len(corner_slot) == len(corner_vertex)
     args = (
-        face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
-        centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+        face_side,
+        face_object,
+        object_shading,
+        face_start,
+        corner_vertex,
+        p_world,
+        n_face,
+        centroid,
+        n_corner,
+        eye,
+        forward,
+        perspective,
+        lights,
+        face_rgb,
+        corner_rgb,
+        not by_slot,
     )
     if n_faces < PARALLEL_MIN_ITEMS:
         _shade_range(0, n_faces, *args)
     else:
         _shade_parallel(*args)
+    if by_slot:
+        _shade_slots(
+            face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_corner, corner_slot,
+            slot_corner, slot_face, eye, forward, perspective, lights, corner_rgb, n_faces >= PARALLEL_MIN_ITEMS,
+        )  # fmt: skip
     return face_rgb, corner_rgb
+
+
+def _shade_slots(
+    face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_corner, corner_slot,
+    slot_corner, slot_face, eye, forward, perspective, lights, corner_rgb, parallel,
+):  # fmt: skip
+    """Gouraud corners by slot: which (slot, side) a kept face needs, each evaluated once, handed out."""
+    need = _needed_slots(face_side, face_object, object_shading, face_start, corner_slot, len(slot_corner))
+    wanted = np.flatnonzero(need.ravel())  # slot * 2 + (0 front, 1 back)
+    slot_object = face_object[slot_face]
+    slot_rgb = np.empty((len(slot_corner), 2, 3))
+    args = (
+        wanted,
+        slot_corner,
+        corner_vertex,
+        p_world,
+        n_corner,
+        slot_object,
+        eye,
+        forward,
+        perspective,
+        lights,
+        slot_rgb,
+    )
+    if parallel:
+        _evaluate_slots_parallel(*args)
+    else:
+        _evaluate_slots(0, len(wanted), *args)
+    hand = (face_side, face_object, object_shading, face_start, corner_slot, slot_rgb, corner_rgb)
+    if parallel:
+        _hand_out_parallel(*hand)
+    else:
+        _hand_out_range(0, len(face_side), *hand)
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _hand_out_parallel(face_side, face_object, object_shading, face_start, corner_slot, slot_rgb, corner_rgb):
+    """Every kept Gouraud corner's colour from its slot (and the side its face is seen from)."""
+    n_faces = len(face_side)
+    for chunk in nb.prange((n_faces + CHUNK - 1) // CHUNK):
+        _hand_out_range(
+            chunk * CHUNK, min(n_faces, (chunk + 1) * CHUNK), face_side, face_object, object_shading, face_start,
+            corner_slot, slot_rgb, corner_rgb,
+        )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _needed_slots(face_side, face_object, object_shading, face_start, corner_slot, n_slots):
+    need = np.zeros((n_slots, 2), np.bool_)
+    for f in range(len(face_side)):
+        side = face_side[f]
+        if side != 0 and object_shading[face_object[f]] == 1:
+            back = 1 if side < 0 else 0
+            for c in range(face_start[f], face_start[f + 1]):
+                need[corner_slot[c], back] = True
+    return need
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _evaluate_slots(
+    k0, k1, wanted, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective,
+    lights, slot_rgb,
+):  # fmt: skip
+    """The model at the (slot, side) pairs ``wanted[k0:k1]`` (code ``slot * 2 + back``)."""
+    light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
+    object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
+    ex, ey, ez, fx, fy, fz = eye[0], eye[1], eye[2], forward[0], forward[1], forward[2]
+    for k in range(k0, k1):
+        s, back = wanted[k] // 2, wanted[k] % 2
+        c = slot_corner[s]
+        side = -1.0 if back else 1.0
+        v = corner_vertex[c]
+        px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+        vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
+        r, g, b = illuminate(
+            px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2], vx, vy, vz,
+            slot_object[s], light_rows, materials, ambient, object_lights, light_index, specular_phong,
+        )  # fmt: skip
+        slot_rgb[s, back, 0], slot_rgb[s, back, 1], slot_rgb[s, back, 2] = r, g, b
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _evaluate_slots_parallel(
+    wanted, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective, lights, slot_rgb
+):  # fmt: skip
+    n_chunks = (len(wanted) + CHUNK - 1) // CHUNK
+    for chunk in nb.prange(n_chunks):
+        _evaluate_slots(
+            chunk * CHUNK, min(len(wanted), (chunk + 1) * CHUNK), wanted, slot_corner, corner_vertex, p_world,
+            n_corner, slot_object, eye, forward, perspective, lights, slot_rgb,
+        )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _hand_out_range(f0, f1, face_side, face_object, object_shading, face_start, corner_slot, slot_rgb, corner_rgb):
+    for f in range(f0, f1):
+        side = face_side[f]
+        if side != 0 and object_shading[face_object[f]] == 1:
+            back = 1 if side < 0 else 0
+            for c in range(face_start[f], face_start[f + 1]):
+                s = corner_slot[c]
+                corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2] = (
+                    slot_rgb[s, back, 0], slot_rgb[s, back, 1], slot_rgb[s, back, 2],
+                )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _shade_parallel(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_face,
-    centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+    centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb, corners,
 ):  # fmt: skip
     n_faces = len(face_side)
     n_chunks = (n_faces + CHUNK - 1) // CHUNK
@@ -66,15 +198,16 @@ def _shade_parallel(
         _shade_range(
             c * CHUNK, min(n_faces, (c + 1) * CHUNK), face_side, face_object, object_shading,
             face_start, corner_vertex, p_world, n_face, centroid, n_corner, eye, forward,
-            perspective, lights, face_rgb, corner_rgb,
+            perspective, lights, face_rgb, corner_rgb, corners,
         )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _shade_range(
     f0, f1, face_side, face_object, object_shading, face_start, corner_vertex, p_world,
-    n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb,
+    n_face, centroid, n_corner, eye, forward, perspective, lights, face_rgb, corner_rgb, corners,
 ):  # fmt: skip
+    """Flat faces of ``[f0, f1)``, and their Gouraud corners when ``corners`` (not by slot)."""
     # the light table's arrays, once, outside the loops (see illuminate)
     light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
     object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
@@ -91,7 +224,7 @@ def _shade_range(
                 vx, vy, vz, obj, light_rows, materials, ambient, object_lights, light_index, specular_phong,
             )  # fmt: skip
             face_rgb[f, 0], face_rgb[f, 1], face_rgb[f, 2] = r, g, b
-        elif technique == 1:
+        elif technique == 1 and corners:
             for c in range(face_start[f], face_start[f + 1]):
                 v = corner_vertex[c]
                 px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]

@@ -115,7 +115,10 @@ def test_interrupted_render_leaves_no_partial_image(tmp_path, trigger, sig):
         assert status in (130, 0, -signal.SIGINT), stderr
         assert _temp_files(output) == []
         if status == 130:
-            assert "interrupted" in stderr and len(stderr.strip().splitlines()) == 1
+            # one line, beside the notice that the kernels are being compiled (a cache left
+            # stale by an edited source prints it: not this test's business)
+            lines = [line for line in stderr.strip().splitlines() if "compiling the renderer's kernels" not in line]
+            assert lines == ["scanline: interrupted, nothing written"], stderr
 
 
 @pytest.mark.slow
