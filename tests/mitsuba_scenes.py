@@ -236,6 +236,28 @@ AGREEMENT_SCENES = {
     </shape>
     <emitter type="directional"><vector name="direction" x="-0.3" y="-0.5" z="-1"/><rgb name="irradiance" value="3"/></emitter>
 </scene>""",
+    # a lone diffuse sphere under a uniform sky (a constant emitter): Mitsuba's reflected
+    # radiance is rho L exactly (a convex object sees the whole sky), the ambient term's
+    # ka Ia; the sky is the background. Mitsuba samples the sky, with its samples spread over
+    # each pixel (``independent``): a noisy, antialiased reference, compared inside the silhouettes
+    "constant-sphere": """<scene version="3.0.0">
+    <default name="width" value="64"/>
+    <default name="height" value="48"/>
+    <integrator type="direct"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"/>
+        <film type="hdrfilm">
+            <integer name="width" value="$width"/><integer name="height" value="$height"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <shape type="sphere"><float name="radius" value="1"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.4, 0.2"/></bsdf>
+    </shape>
+    <emitter type="constant"><rgb name="radiance" value="0.8, 0.9, 1.0"/></emitter>
+</scene>""",
 }
 
 _PLASTICS = """<scene version="3.0.0">

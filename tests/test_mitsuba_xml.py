@@ -290,6 +290,18 @@ def test_emitters_map_to_thesis_lights(tmp_path):
         sun.kind == "directional" and np.allclose(sun.direction, [0, -1, 0]) and np.allclose(sun.intensity, 2 / math.pi)
     )
     assert ambient.kind == "ambient" and np.allclose(ambient.intensity, 0.25)
+    assert np.allclose(_one(tmp_path, body).camera.background_linear, 0.25)  # the sky seen directly
+
+
+def test_hide_emitters_hides_the_sky_and_the_glow(tmp_path):
+    body = """
+    <integrator type="direct"><boolean name="hide_emitters" value="{}"/></integrator>
+    <shape type="sphere"><emitter type="area"><rgb name="radiance" value="3"/></emitter></shape>
+    <emitter type="constant"><rgb name="radiance" value="0.5"/></emitter>"""
+    shown, hidden = (_one(tmp_path, body.format(flag)) for flag in ("false", "true"))
+    assert np.allclose(shown.camera.background_linear, 0.5) and np.allclose(hidden.camera.background_linear, 0)
+    assert np.allclose(shown.objects[0].material.ka * shown.ambient, 0.5 * 0.5 + 3.0)
+    assert np.allclose(hidden.objects[0].material.ka * hidden.ambient, 0.5 * 0.5)
 
 
 def test_area_emitter_becomes_point_lights_on_its_surface(tmp_path):
@@ -520,7 +532,8 @@ def test_agreement_scenes_load_without_warnings(mi, tmp_path):
         path = write_agreement_scene(tmp_path, name)
         scene = load_xml_scene(path)
         assert scene.objects and scene.lights
-        assert scene.load_warnings == (), (name, scene.load_warnings)
+        expected = 1 if name == "constant-sphere" else 0  # the sky's "drawn as ambient light" line
+        assert len(scene.load_warnings) == expected, (name, scene.load_warnings)
 
 
 # --- the plastic and microfacet numbers against Mitsuba's own BSDFs -------------------------------

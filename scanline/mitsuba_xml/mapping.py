@@ -71,7 +71,7 @@ NO_EFFECT = {
     "sensor": ("far_clip", "sample_count", "shutter_open", "shutter_close", "srf"),
     "film": ("pixel_format", "component_format", "file_format", "compensate", "sample_border", "banner"),
     "shape": ("id",),
-    "integrator": ("max_depth", "rr_depth", "hide_emitters", "emitter_samples", "bsdf_samples", "shading_samples"),
+    "integrator": ("max_depth", "rr_depth", "emitter_samples", "bsdf_samples", "shading_samples"),
     "rfilter": ("radius", "stddev", "B", "C", "lobes"),
 }
 
@@ -115,6 +115,8 @@ class Context:
     )
     read: dict[int, set[str]] = field(default_factory=dict)
     glow: dict[int, np.ndarray] = field(default_factory=dict)  # id(SceneObject) -> its area emitter's radiance
+    background: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the environment seen directly
+    hide_emitters: bool = False  # the integrator's hide_emitters: no glow, no background
 
     def warn(self, node: Node, text: str) -> None:
         self.warnings.append(f"{node.file.name}: {node.where}: {text}")
@@ -857,16 +859,19 @@ def emitter_lights(ctx: Context, emitter: Node) -> list[Light]:
             d = to_world[:3, 2]
         out.append(Light("directional", irradiance / math.pi, direction=d / np.linalg.norm(d)))
     elif t == "constant":
-        out.append(Light("ambient", get_color(ctx, emitter, "radiance", 1.0)))
+        radiance = get_color(ctx, emitter, "radiance", 1.0)
+        out.append(Light("ambient", radiance))
+        ctx.background = ctx.background + radiance
         ctx.warn(emitter, "constant emitter drawn as ambient light Ia = its radiance (unoccluded, no shadows)")
     elif t == "envmap":
         scale = get_float(ctx, emitter, "scale", 1.0, lo=0.0)
         filename = get_string(ctx, emitter, "filename", None)
         mean = _envmap_mean(ctx, emitter, filename)
         ctx.mark(emitter, "to_world", "mis_compensation")
-        ctx.warn(emitter, f"envmap drawn as ambient light Ia = {_show(scale * mean)} (scale x its mean radiance): "
-                 "its directions and shadows are lost")  # fmt: skip
+        ctx.warn(emitter, f"envmap drawn as ambient light Ia = {_show(scale * mean)} (scale x its mean radiance) "
+                 "and as the background: its directions and shadows are lost")  # fmt: skip
         out.append(Light("ambient", scale * mean))
+        ctx.background = ctx.background + scale * mean
     elif t == "area":
         raise emitter.error("expected an area emitter inside a <shape>")
     else:
@@ -977,7 +982,7 @@ def _draw_glow(ctx: Context, objects: list[SceneObject], lights: list[Light]) ->
     what the lights give it, as in Mitsuba (both sides of a two-sided emitter, where Mitsuba's
     glows on the front only); the others keep ``ka * Ia = albedo * A``.
     """
-    if not ctx.glow:
+    if not ctx.glow or ctx.hide_emitters:
         return objects, lights
     ambient = sum((light.intensity for light in lights if light.kind == "ambient"), np.zeros(3))
     ia = np.where(ambient > 0.0, ambient, 1.0)
@@ -1016,6 +1021,7 @@ def scene_from_tree(
         elif c.tag == "emitter":
             lights += emitter_lights(ctx, c)
         elif c.tag == "integrator":
+            ctx.hide_emitters = get_bool(ctx, c, "hide_emitters", False)
             ctx.read[id(c)] = set(c.values)
             if c.type != "direct":
                 ctx.warn(c, f"integrator {c.type!r}: only direct light (and ambient) is rendered")
@@ -1026,5 +1032,7 @@ def scene_from_tree(
         if len(lights) > MAX_LIGHTS:
             raise c.error(f"expected at most {MAX_LIGHTS} lights (an area emitter gives {AREA_SAMPLES})")
     objects, lights = _draw_glow(ctx, objects, lights)
+    if not ctx.hide_emitters:  # the environment is seen where no surface is, as in Mitsuba
+        cam = dataclasses.replace(cam, background_linear=ctx.background.copy())
     scene = Scene(camera=cam, objects=tuple(objects), lights=tuple(lights), specular="blinn", path=source)
     return scene, tuple(dict.fromkeys(ctx.warnings))

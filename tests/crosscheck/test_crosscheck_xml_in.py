@@ -2,42 +2,48 @@
 ``direct`` integrator on the very same file.
 
 The scenes (``tests/mitsuba_scenes.py``, ``AGREEMENT_SCENES``) use only what the thesis model
-maps: point, spot and directional lights; ``diffuse``, ``plastic``, ``roughplastic`` and a
-``twosided`` diffuse; shapes ``sphere``, ``cube``, ``rectangle``, ``disk``, ``cylinder`` and
-meshes in PLY (written by Mitsuba), OBJ and serialized; perspective (every ``fov_axis``
-kind but diagonal) and orthographic sensors. Each has one light and one centre ray per
-pixel (``stratified``, one sample, no jitter, ``box`` filter), so Mitsuba's render is
-deterministic: its noise floor, Mitsuba against itself at another seed, is infinite PSNR
-(checked below, not assumed). Mitsuba's Cornell box (``mi.cornell_box()`` as XML, the
-``direct`` integrator, 256 samples per pixel, its floor measured) is the one case with
-elements that map only approximately: shadows and an area light. The gap that remains is the model mapping
-(``docs/mitsuba-xml.md``): the tessellated silhouettes of analytic shapes, the Fresnel
-factors of plastic taken at normal incidence, Blinn lobes for microfacet ones, and the Warn
-cone half-way across the spot's linear ramp.
+maps: point, spot and directional lights and a ``constant`` sky; ``diffuse``, ``plastic``,
+``roughplastic`` and a ``twosided`` diffuse; shapes ``sphere``, ``cube``, ``rectangle``,
+``disk``, ``cylinder`` and meshes in PLY (written by Mitsuba), OBJ and serialized;
+perspective (every ``fov_axis`` kind but diagonal) and orthographic sensors. Those with one
+direct light have one centre ray per pixel (``stratified``, one sample, no jitter, ``box``
+filter), so Mitsuba's render is deterministic: its noise floor, Mitsuba against itself at
+another seed, is infinite PSNR (checked, not assumed). The noisy cases (:data:`NOISY`: the
+sky of ``constant-sphere``, and Mitsuba's Cornell box, ``mi.cornell_box()`` written as XML
+with the ``direct`` integrator, whose area light and shadows map only approximately) take
+256 samples spread over each pixel; they are scored inside the silhouettes (:func:`interior`:
+the one-pixel band where those samples blend both sides is left out), with Mitsuba's floor
+measured on the same pixels. The gap that remains is the model mapping
+(``docs/mitsuba-xml.md``): the tessellated silhouettes of analytic shapes, plastic's Fresnel
+factors taken at normal incidence, Blinn lobes for microfacet ones, the Warn cone half-way
+across the spot's linear ramp, and for the Cornell box the shadows.
 
-Tolerance model: PSNR of the sRGB-encoded, clipped images (LDR) at least the floor in
-:data:`THRESHOLDS`, and the mean of the linear images within a relative tolerance. Measured
-with ``.venv/bin/python -m tests.crosscheck.test_crosscheck_xml_in`` (it prints this table;
-llvm_ad_rgb, Mitsuba 3.9.1, 2026-12-16); each floor sits about 1 dB under the measurement:
+Tolerance model: PSNR of the sRGB-encoded, clipped images (LDR), whole image (inside the
+silhouettes for the noisy cases), at least the floor in :data:`THRESHOLDS`, and the mean of
+the linear images within a relative tolerance. Measured with
+``.venv/bin/python -m tests.crosscheck.test_crosscheck_xml_in`` (it prints this table;
+llvm_ad_rgb, Mitsuba 3.9.1, 2026-12-16); each floor sits 1 dB or so under the measurement:
 
-====================  ==========  =====  ==========  =========  =========  =========================
-case                  PSNR (dB)   floor  max |d|     mean ours  mean ref   what is left
-====================  ==========  =====  ==========  =========  =========  =========================
-diffuse-point         53.07       inf    0.239       0.04485    0.04488    silhouettes (64 x 32
-                                                                           sphere, PLY mesh)
-plastic-point         39.96       inf    0.137       0.03094    0.02966    Fresnel off normal
-                                                                           incidence, Blinn lobes
-spot-wall             22.15       inf    0.344       0.07216    0.07223    the spot's ramp 14-18
-                                                                           deg drawn as a cone at 16
-spot-wall beam=18     47.19       inf    0.244       0.09092    0.09073    silhouettes
-directional-ortho     41.22       inf    0.093       0.06858    0.06711    rough plastic off normal
-                                                                           incidence; disk edges
-cornell-box           21.15       46.9   1.000       0.10192    0.10984    shadows (not drawn), the
-                                                                           area light as 16 points,
-                                                                           Mitsuba's pixel-area AA
-====================  ==========  =====  ==========  =========  =========  =========================
+==================  =====  ======  ======  =======  =======  ========  ==========================
+case                PSNR   inside  floor   inside   max |d|  ours/ref  what is left
+                    (dB)   (dB)    (dB)    (dB)     (LDR)    (mean)
+==================  =====  ======  ======  =======  =======  ========  ==========================
+diffuse-point       53.07  73.67   inf     inf      0.239    0.9993    silhouettes (64 x 32
+                                                                       sphere, PLY mesh)
+plastic-point       39.96  46.69   inf     inf      0.137    1.043     Fresnel off normal
+                                                                       incidence, Blinn lobes
+spot-wall           22.15  21.98   inf     inf      0.344    0.999     the ramp 14-18 deg drawn
+                                                                       as a cone at 16
+spot-wall beam=18   47.19  57.94   inf     inf      0.244    1.002     silhouettes
+directional-ortho   41.22  44.20   inf     inf      0.093    1.022     rough plastic off normal
+                                                                       incidence; tube edges
+constant-sphere     31.54  49.58   45.1    46.6     0.311    0.9987    Mitsuba's noise (below
+                                                                       its own floor)
+cornell-box         21.15  25.47   46.9    47.4     1.000    0.928     shadows (not drawn), the
+                                                                       area light as 16 points
+==================  =====  ======  ======  =======  =======  ========  ==========================
 
-(max |d| LDR, one pixel; the means are of the linear images.)
+(max |d|: the largest difference of one pixel's channel; the means are of the linear images.)
 """
 
 from __future__ import annotations
@@ -53,7 +59,8 @@ from tests.mitsuba_scenes import AGREEMENT_SCENES, dict_to_xml, write_agreement_
 #: Mitsuba's Cornell box (its area light, 16 point lights here, and the shadows the scanline
 #: renderer does not draw)
 CASES = [(name, {}) for name in AGREEMENT_SCENES] + [("spot-wall", {"beam": "18"}), ("cornell-box", {})]
-CORNELL_SPP = 256  # its area light makes Mitsuba's render noisy: the floor is measured
+NOISY = ("constant-sphere", "cornell-box")  # Mitsuba samples their sky or area light
+NOISY_SPP = 256  # the Cornell box's samples per pixel; the floor of both (Mitsuba against itself) is measured
 
 #: Lowest accepted PSNR (LDR, dB) and relative tolerance of the mean linear value, per case
 THRESHOLDS = {
@@ -62,7 +69,8 @@ THRESHOLDS = {
     "spot-wall": (21.0, 0.02),
     "spot-wall beam=18": (46.0, 0.01),
     "directional-ortho": (40.0, 0.04),
-    "cornell-box": (20.0, 0.10),
+    "constant-sphere": (48.0, 0.01),
+    "cornell-box": (24.5, 0.10),
 }
 
 
@@ -77,12 +85,10 @@ def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
     from scanline.mitsuba_xml import load_xml_scene
     from scanline.pipeline import RenderOptions, render
 
-    spp = 1
-    if name == "cornell-box":
-        path, spp = cornell_box_xml(mi, folder), CORNELL_SPP
-    else:
-        path = write_agreement_scene(folder, name)
-    ours = render(load_xml_scene(path, parameters=parameters), RenderOptions()).rgb.astype(np.float64)
+    spp = NOISY_SPP if name in NOISY else 1
+    path = cornell_box_xml(mi, folder) if name == "cornell-box" else write_agreement_scene(folder, name)
+    frame = render(load_xml_scene(path, parameters=parameters), RenderOptions(aovs=("object",)))
+    ours = frame.rgb.astype(np.float64)
     scene = mi.load_file(str(path), **parameters)
     ref = np.array(mi.render(scene, spp=spp, seed=0), dtype=np.float64)[..., :3]
     again = np.array(mi.render(scene, spp=spp, seed=7), dtype=np.float64)[..., :3]
@@ -90,15 +96,33 @@ def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
     def ldr(x):
         return np.clip(linear_to_srgb(np.clip(x, 0.0, None)), 0.0, 1.0)
 
+    inside = interior(frame.aovs["object"])
     return {
         "psnr": psnr(ldr(ours), ldr(ref), data_range=1.0),
+        "psnr_inside": psnr(ldr(ours)[inside][None], ldr(ref)[inside][None], data_range=1.0),
         "floor": psnr(ldr(again), ldr(ref), data_range=1.0),
+        "floor_inside": psnr(ldr(again)[inside][None], ldr(ref)[inside][None], data_range=1.0),
         "max": float(np.abs(ldr(ours) - ldr(ref)).max()),
         "mean_ours": float(ours.mean()),
         "mean_ref": float(ref.mean()),
         "ours": ours,
         "ref": ref,
     }
+
+
+def interior(object_id: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels whose 8 neighbours show the same object (or background) as they do.
+
+    The rest is the one-pixel band along silhouettes, where a reference that spreads its
+    samples over the pixel (the noisy cases) blends the two sides and a centre sample does not.
+    """
+    padded = np.pad(object_id, 1, mode="edge")
+    h, w = object_id.shape
+    same = np.ones((h, w), dtype=bool)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            same &= padded[dy : dy + h, dx : dx + w] == object_id
+    return same
 
 
 def cornell_box_xml(mi, folder: Path) -> Path:
@@ -126,15 +150,17 @@ def _write_evidence(folder: Path, m: dict) -> list[Path]:
 def test_xml_scene_agrees_with_mitsuba_direct(mitsuba, tmp_path, name, parameters):
     m = measure(mitsuba, tmp_path, name, parameters)
     lowest, mean_tolerance = THRESHOLDS[case_id(name, parameters)]
-    if name == "cornell-box":
-        assert m["floor"] >= 40.0, f"Mitsuba's own noise floor {m['floor']:.1f} dB: too noisy to compare"
+    score = m["psnr_inside"] if name in NOISY else m["psnr"]
+    if name in NOISY:
+        floor = m["floor_inside"]
+        assert floor >= 40.0, f"Mitsuba's own noise floor {floor:.1f} dB inside the silhouettes: too noisy to compare"
     else:
         assert m["floor"] == float("inf"), "Mitsuba's centre-ray render should not depend on the seed"
-    ok = m["psnr"] >= lowest and abs(m["mean_ours"] / m["mean_ref"] - 1.0) <= mean_tolerance
+    ok = score >= lowest and abs(m["mean_ours"] / m["mean_ref"] - 1.0) <= mean_tolerance
     if not ok:
         paths = _write_evidence(tmp_path, m)
         pytest.fail(
-            f"{case_id(name, parameters)}: PSNR {m['psnr']:.2f} dB (floor {lowest}), mean {m['mean_ours']:.5f} "
+            f"{case_id(name, parameters)}: PSNR {score:.2f} dB (floor {lowest}), mean {m['mean_ours']:.5f} "
             f"against Mitsuba's {m['mean_ref']:.5f} (tolerance {mean_tolerance:.0%}); evidence: "
             + ", ".join(map(str, paths))
         )
@@ -147,12 +173,16 @@ def main() -> int:
     import crosscheck.plugins as plugins
 
     plugins.register()
-    print(f"{'case':22s} {'PSNR LDR dB':>11s} {'floor':>6s} {'max |d| LDR':>11s} {'mean ours':>10s} {'mean ref':>10s}")
+    print(
+        f"{'case':22s} {'PSNR LDR dB':>11s} {'inside':>7s} {'floor':>6s} {'inside':>7s} {'max |d| LDR':>11s} "
+        f"{'mean ours':>10s} {'mean ref':>10s}"
+    )
     with tempfile.TemporaryDirectory() as folder:
         for name, parameters in CASES:
             m = measure(plugins.mi, Path(folder) / case_id(name, parameters).replace(" ", "_"), name, parameters)
             print(
-                f"{case_id(name, parameters):22s} {m['psnr']:11.2f} {m['floor']:6.1f} {m['max']:11.3f} "
+                f"{case_id(name, parameters):22s} {m['psnr']:11.2f} {m['psnr_inside']:7.2f} {m['floor']:6.1f} {m['floor_inside']:7.1f} "
+                f"{m['max']:11.3f} "
                 f"{m['mean_ours']:10.5f} {m['mean_ref']:10.5f}"
             )
     return 0
