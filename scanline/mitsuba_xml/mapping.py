@@ -68,7 +68,7 @@ PLUGINS = {
 
 #: Properties that change nothing in a scanline render (sampling, storage, clipping far away).
 NO_EFFECT = {
-    "sensor": ("far_clip", "sample_count", "shutter_open", "shutter_close", "srf"),
+    "sensor": ("far_clip", "sample_count", "shutter_open", "shutter_close", "srf", "focus_distance"),
     "film": ("pixel_format", "component_format", "file_format", "compensate", "sample_border", "banner"),
     "shape": ("id",),
     "integrator": ("max_depth", "rr_depth", "emitter_samples", "bsdf_samples", "shading_samples"),
