@@ -64,6 +64,7 @@ def in_process(mitsuba, cache, tmp_path_factory) -> list[dict]:
     out = tmp_path_factory.mktemp("sweep") / "in-process"
     run = run_sweep(EXAMPLE, out=out, quick=True, cache=cache, progress=False)
     assert run.mode.startswith("in-process")
+    assert len(read(out / "references.jsonl")) == len(run.plan.references) == 6  # each rendered once
     return read(out / RESULTS)
 
 
@@ -104,9 +105,9 @@ def test_in_process_rows_hold_the_schema_and_the_report_is_written(in_process):
 
 
 @pytest.mark.slow
-def test_cli_two_workers_give_the_in_process_numbers(in_process, cache, tmp_path):
+def test_cli_two_workers_give_the_in_process_numbers(in_process, tmp_path):
     out = tmp_path / "two"
-    env = {**os.environ, "CROSSCHECK_CACHE": str(cache)}
+    env = {**os.environ, "CROSSCHECK_CACHE": str(tmp_path / "empty-cache")}  # the workers render every reference
     process = subprocess.Popen(
         [sys.executable, "-m", "crosscheck.cli", "sweep", str(EXAMPLE), "--quick", "-o", str(out), "--workers", "2",
          "-q"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
@@ -121,6 +122,11 @@ def test_cli_two_workers_give_the_in_process_numbers(in_process, cache, tmp_path
     assert "Dask dashboard at http://127.0.0.1:" in stderr
     rows = read(out / RESULTS)
     assert semantic(rows) == semantic(in_process)
+    # each reference rendered once on the cluster, and shared by the 2 to 4 rows that need it
+    references = read(out / "references.jsonl")
+    assert len(references) == len({r["id"] for r in references}) == 6
+    assert {r["reference_key"] for r in rows} == {r["id"] for r in references}
+    assert len(list((tmp_path / "empty-cache").glob("*.npy"))) == 6  # the client wrote them into its cache
     assert len({r["worker"] for r in rows}) == 2  # both workers took tasks
     assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in rows)
     html = (out / "index.html").read_text()
