@@ -252,7 +252,12 @@ def check_workers(client) -> None:
     from scanline.errors import InputError
 
     mine = worker_software()
-    for address, theirs in client.run(worker_software).items():
+    try:
+        answers = client.run(worker_software)
+    except Exception as error:  # a worker without the project (or Mitsuba) cannot even run the question
+        raise InputError("<command line>", "--scheduler", "expected workers with this project and the crosscheck "
+                         f"extra installed ({type(error).__name__}: {error})") from None  # fmt: skip
+    for address, theirs in answers.items():
         if theirs != mine:
             differ = ", ".join(
                 f"{k} {theirs.get(k)!s:.12} (client {mine[k]!s:.12})" for k in mine if theirs.get(k) != mine[k]

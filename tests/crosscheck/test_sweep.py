@@ -333,3 +333,10 @@ def test_a_worker_with_other_software_is_refused(mitsuba):
     check_workers(Cluster(mine))  # the same software: accepted
     with pytest.raises(InputError, match=r"--scheduler: .*worker tcp://127.0.0.1:1 has mitsuba 0.0.1 \(client "):
         check_workers(Cluster({**mine, "mitsuba": "0.0.1"}))
+
+    class Bare:  # a worker that cannot import the project
+        def run(self, fn):
+            raise ModuleNotFoundError("No module named 'crosscheck'")
+
+    with pytest.raises(InputError, match=r"expected workers with this project .*No module named 'crosscheck'"):
+        check_workers(Bare())
