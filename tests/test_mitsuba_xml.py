@@ -269,6 +269,11 @@ def test_bsdfs_map_to_the_thesis_coefficients(tmp_path):
     assert glass.transparent and np.allclose(glass.kt, 1 - fresnel_f0(1.5046 / 1.000277))
     mask = material('<bsdf type="mask"><float name="opacity" value="0.3"/><bsdf type="diffuse"/></bsdf>').material
     assert np.allclose(mask.kt, 0.7) and np.allclose(mask.kd, 0.5)
+    srgb = material(
+        '<bsdf type="diffuse"><texture type="srgb" name="reflectance"><vector name="color" x="1.5" y="0.2" z="0.1"/>'
+        '<boolean name="unbounded" value="true"/></texture></bsdf>'
+    ).material  # how the XML export writes a colour above 1
+    assert np.allclose(srgb.kd, [1.5, 0.2, 0.1])
     default = _one(tmp_path, '<shape type="cube"/>').objects[0].material
     assert np.allclose(default.kd, 0.5)
 

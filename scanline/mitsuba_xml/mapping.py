@@ -237,9 +237,15 @@ def texture_mean(ctx: Context, texture: Node, name: str) -> np.ndarray:
         mean = 0.5 * (c0 + c1)
         ctx.warn(texture, f"{name}: checkerboard texture drawn as its mean {_show(mean)}")
         return mean
-    if texture.type in ("uniform", "srgb"):
-        key = "value" if texture.type == "uniform" else "color"
-        return get_color(ctx, texture, key, 1.0)
+    if texture.type == "uniform":
+        return get_color(ctx, texture, "value", 1.0)
+    if texture.type == "srgb":  # its colour as rgb, or as a vector (the XML export writes one)
+        ctx.mark(texture, "unbounded")  # no effect: the thesis model's coefficients are unbounded
+        v = texture.values.get("color")
+        if v is not None and v.tag in ("vector", "point"):
+            ctx.mark(texture, "color")
+            return np.asarray(v.value, dtype=np.float64).copy()
+        return get_color(ctx, texture, "color", 1.0)
     if texture.type == "bitmap":
         path = get_string(ctx, texture, "filename", "")
         ctx.warn(texture, f"{name}: bitmap texture {path!r} not read, drawn as 0.5 grey")
