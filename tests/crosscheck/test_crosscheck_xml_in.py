@@ -41,6 +41,10 @@ constant-sphere     31.54  49.58   45.1    46.6     0.311    0.9987    Mitsuba's
                                                                        its own floor)
 cornell-box         21.15  25.47   46.9    47.4     1.000    0.928     shadows (not drawn), the
                                                                        area light as 16 points
+exported-spheres    37.81  37.72   inf     inf      0.338    0.960     the PLY files' normals
+                                                                       (not read: flat facets),
+exported-cylinder-  32.56  32.45   inf     inf      0.304    0.993     blendbsdf's mixed lobes
+point                                                                  as one Blinn lobe
 ==================  =====  ======  ======  =======  =======  ========  ==========================
 
 (max |d|: the largest difference of one pixel's channel; the means are of the linear images.)
@@ -55,10 +59,22 @@ import pytest
 
 from tests.mitsuba_scenes import AGREEMENT_SCENES, dict_to_xml, write_agreement_scene
 
+ROOT = Path(__file__).resolve().parents[2]
+
 #: (scene, $parameters): the cases, each scene as written, the spot's hard-edged variant, and
 #: Mitsuba's Cornell box (its area light, 16 point lights here, and the shadows the scanline
 #: renderer does not draw)
 CASES = [(name, {}) for name in AGREEMENT_SCENES] + [("spot-wall", {"beam": "18"}), ("cornell-box", {})]
+#: and scenes of the project written by the XML export with built-in plugins only
+#: (``crosscheck export --builtin``: blendbsdf, srgb colours, inverse-square lights, ambient as a
+#: never-sampled area emitter), read back here: what Mitsuba renders of the file, not the
+#: original scene (the export's own approximations are measured by its tests)
+EXPORTED = {
+    "exported-spheres": "scenes/thesis/spheres.toml",
+    "exported-cylinder-point": "scenes/thesis/cylinder-point.toml",
+}
+CASES += [(name, {}) for name in EXPORTED]
+EXPORT_SIDE_PX = 160
 NOISY = ("constant-sphere", "cornell-box")  # Mitsuba samples their sky or area light
 NOISY_SPP = 256  # the Cornell box's samples per pixel; the floor of both (Mitsuba against itself) is measured
 
@@ -71,6 +87,8 @@ THRESHOLDS = {
     "directional-ortho": (40.0, 0.04),
     "constant-sphere": (48.0, 0.01),
     "cornell-box": (24.5, 0.10),
+    "exported-spheres": (36.5, 0.06),
+    "exported-cylinder-point": (31.5, 0.02),
 }
 
 
@@ -86,7 +104,12 @@ def measure(mi, folder: Path, name: str, parameters: dict) -> dict:
     from scanline.pipeline import RenderOptions, render
 
     spp = NOISY_SPP if name in NOISY else 1
-    path = cornell_box_xml(mi, folder) if name == "cornell-box" else write_agreement_scene(folder, name)
+    if name == "cornell-box":
+        path = cornell_box_xml(mi, folder)
+    elif name in EXPORTED:
+        path = exported_xml(folder, EXPORTED[name])
+    else:
+        path = write_agreement_scene(folder, name)
     frame = render(load_xml_scene(path, parameters=parameters), RenderOptions(aovs=("object",)))
     ours = frame.rgb.astype(np.float64)
     scene = mi.load_file(str(path), **parameters)
@@ -123,6 +146,23 @@ def interior(object_id: np.ndarray) -> np.ndarray:
         for dx in (0, 1, 2):
             same &= padded[dy : dy + h, dx : dx + w] == object_id
     return same
+
+
+def exported_xml(folder: Path, scene: str) -> Path:
+    """The scene exported with built-in plugins, its film cut to ``EXPORT_SIDE_PX`` square."""
+    import re
+
+    from crosscheck.export import export_scene
+
+    path = export_scene(ROOT / scene, folder / "export", plugin_set="builtin")["xml"]
+    text = path.read_text()
+    for key in ("width", "height"):
+        text, count = re.subn(
+            rf'<integer name="{key}" value="\d+"/>', f'<integer name="{key}" value="{EXPORT_SIDE_PX}"/>', text
+        )
+        assert count == 1, f"the exported film's {key}"
+    path.write_text(text)
+    return path
 
 
 def cornell_box_xml(mi, folder: Path) -> Path:
