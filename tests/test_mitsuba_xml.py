@@ -612,3 +612,32 @@ def test_mutated_scenes_load_or_fail_in_one_line(mi, tmp_path):
         except InputError as error:
             assert "\n" not in str(error) and str(error).startswith(str(path.parent)), str(error)
     assert 0 < loaded < 300  # both outcomes exercised
+
+
+def test_hostile_nesting_and_sharing_stay_bounded(tmp_path):
+    """Deep nesting, ref cycles, refs that share objects and instances of instances: bounded work, one line."""
+    sensor = '<sensor type="perspective"><float name="fov" value="40"/></sensor>'
+
+    def scene(body: str) -> Path:
+        return write(tmp_path, "h.xml", f'<scene version="3.0.0">{sensor}{body}</scene>')
+
+    deep = '<shape type="cube">' + '<bsdf type="twosided">' * 100 + '<bsdf type="diffuse"/>' + "</bsdf>" * 100
+    with pytest.raises(InputError, match="expected elements nested at most 64 deep"):
+        load_xml_scene(scene(deep + "</shape>"))
+    cycle = '<bsdf type="twosided" id="x"><ref id="y"/></bsdf><bsdf type="twosided" id="y"><ref id="x"/></bsdf>'
+    with pytest.raises(InputError, match="expected objects that do not contain themselves through <ref>"):
+        load_xml_scene(scene(cycle + '<shape type="cube"><ref id="x"/></shape>'))
+    # 40 levels of blends of the next level twice: 2^40 paths, each BSDF mapped once
+    dag = "".join(
+        f'<bsdf type="blendbsdf" id="b{i}"><ref id="b{i + 1}"/><ref id="b{i + 1}"/></bsdf>' for i in range(40)
+    )
+    shared = load_xml_scene(scene(dag + '<bsdf type="diffuse" id="b40"/><shape type="cube"><ref id="b0"/></shape>'))
+    assert np.allclose(shared.objects[0].material.kd, 0.5)
+    assert sum("blendbsdf" in line for line in shared.load_warnings) == 40  # once per BSDF, not per path
+    groups = '<shape type="shapegroup" id="g0"><shape type="cube"/></shape>' + "".join(
+        f'<shape type="shapegroup" id="g{i + 1}"><shape type="instance"><ref id="g{i}"/></shape>'
+        f'<shape type="instance"><ref id="g{i}"/></shape></shape>'
+        for i in range(30)
+    )
+    with pytest.raises(InputError, match="expected at most 4096 objects"):
+        load_xml_scene(scene(groups + '<shape type="instance"><ref id="g30"/></shape>'))

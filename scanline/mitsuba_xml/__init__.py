@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from ..errors import InputError
 from ..scene.model import Scene
 from .mapping import AREA_SAMPLES, SMOOTH_EXPONENT, SPHERE_TESSELLATION
 from .parse import parse_file
@@ -63,6 +64,9 @@ def load_xml_scene(path: str | Path, *, parameters: dict[str, str] | None = None
     path = Path(path)
     from .mapping import scene_from_tree
 
-    root, parser = parse_file(path, parameters=parameters)
-    scene, warnings = scene_from_tree(root, search=parser.search, spectra=parser.spectra_approximated, source=path)
+    try:
+        root, parser = parse_file(path, parameters=parameters)
+        scene, warnings = scene_from_tree(root, search=parser.search, spectra=parser.spectra_approximated, source=path)
+    except RecursionError:  # nesting within the limits of each file, multiplied by includes and refs
+        raise InputError(path, "", "expected objects nested less deeply (through includes and refs)") from None
     return dataclasses.replace(scene, load_warnings=warnings)

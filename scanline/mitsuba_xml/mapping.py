@@ -115,6 +115,8 @@ class Context:
     )
     read: dict[int, set[str]] = field(default_factory=dict)
     glow: dict[int, np.ndarray] = field(default_factory=dict)  # id(SceneObject) -> its area emitter's radiance
+    surfaces: dict[int, Surface] = field(default_factory=dict)  # id(bsdf.values) -> its mapping, done once
+    objects_made: int = 0
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the environment seen directly
     hide_emitters: bool = False  # the integrator's hide_emitters: no glow, no background
 
@@ -326,8 +328,9 @@ def camera(ctx: Context, sensor: Node) -> Camera:
                 "each pixel is the sample at its centre (a box filter)",
             )
         ctx.leftovers(film)
-    else:
-        ctx.warn(sensor, "no <film>: Mitsuba's default 768 x 576")
+    else:  # Mitsuba's default film: 768 x 576 with a gaussian filter
+        ctx.warn(sensor, "reconstruction filter 'gaussian' (Mitsuba default) not applied: "
+                 "each pixel is the sample at its centre (a box filter)")  # fmt: skip
     sampler = next((c for c in sensor.children if c.tag == "sampler"), None)
     if sampler is not None:
         check_type(sampler)
@@ -503,6 +506,8 @@ DEFAULT_SURFACE = Surface(_material(0.5, 0.0, 10.0, name="default diffuse 0.5"))
 
 def material(ctx: Context, bsdf: Node) -> Surface:
     """One BSDF as a thesis material; see ``docs/mitsuba-xml.md`` for the table."""
+    if id(bsdf.values) in ctx.surfaces:  # a BSDF used through several refs is mapped (and warns) once
+        return ctx.surfaces[id(bsdf.values)]
     check_type(bsdf)
     ctx.read.setdefault(id(bsdf), set())
     name = bsdf.id or f"{bsdf.type} (line {bsdf.line})"
@@ -603,6 +608,7 @@ def material(ctx: Context, bsdf: Node) -> Surface:
         ctx.warn(bsdf, f"BSDF {t!r} has no counterpart in the thesis model: drawn as diffuse 0.5")
         surface = Surface(_material(0.5, 0.0, 10.0, name=name))
     ctx.leftovers(bsdf)
+    ctx.surfaces[id(bsdf.values)] = surface
     return surface
 
 
@@ -792,6 +798,9 @@ def shape_objects(
             ctx.mark(shape, c.name or c.tag)
             ctx.warn(c, "participating media not rendered")
     ctx.leftovers(shape)
+    ctx.objects_made += 1
+    if ctx.objects_made > MAX_OBJECTS:  # instances of groups could multiply them without end
+        raise shape.error(f"expected at most {MAX_OBJECTS} objects in the scene")
     obj = SceneObject(
         name=name,
         mesh=mesh,

@@ -44,7 +44,8 @@ from ..mesh_io import read_bounded, regular_file_problem
 from ..scene.limits import MAX_ABS, MAX_SCENE_BYTES
 
 MAX_INCLUDE_DEPTH = 15  # Mitsuba's ParserConfig::max_include_depth
-MAX_ELEMENTS = 200_000  # elements in a scene and its includes together
+MAX_ELEMENTS = 200_000  # elements in one file
+MAX_NESTING = 64  # elements inside one another in one file (a scene needs a handful)
 
 OBJECT_TAGS = frozenset(
     ("scene", "sensor", "film", "rfilter", "sampler", "integrator", "shape", "bsdf", "emitter",
@@ -140,6 +141,10 @@ def _read_xml(path: Path) -> _Element:
         count[0] += 1
         if count[0] > MAX_ELEMENTS:
             raise InputError(path, f"line {parser.CurrentLineNumber}", f"expected at most {MAX_ELEMENTS} elements")
+        if len(stack) >= MAX_NESTING:
+            raise InputError(
+                path, f"line {parser.CurrentLineNumber}", f"expected elements nested at most {MAX_NESTING} deep"
+            )
         element = _Element(tag, dict(attrs), parser.CurrentLineNumber)
         (stack[-1].children if stack else root).append(element)
         stack.append(element)
@@ -322,6 +327,7 @@ class _Parser:
     def __init__(self, parameters: dict[str, str]) -> None:
         self.parameters = dict(parameters)  # the caller's, then <default>s
         self.ids: dict[str, Node] = {}
+        self.resolved: set[int] = set()
         self.search: list[Path] = []
         self.spectra_approximated: list[str] = []
 
@@ -473,15 +479,24 @@ class _Parser:
         self._children(parent, root, target, (*stack, real))
 
     def _resolve(self, node: Node, active: set[int]) -> None:
-        """Replace ``ref`` placeholders by the nodes they name (a cycle of refs is an error)."""
+        """Replace ``ref`` placeholders by the nodes they name (a cycle of refs is an error).
+
+        Each node is resolved once however often it is referenced (``resolved``), so that refs
+        sharing objects cannot multiply the work.
+        """
         if id(node) in active:
             raise node.error("expected objects that do not contain themselves through <ref>")
+        if id(node) in self.resolved:
+            return
         active = active | {id(node)}
         for i, child in enumerate(node.children):
             if child.tag == "ref":
                 target = self.ids.get(child.id)
                 if target is None:
-                    known = ", ".join(sorted(self.ids)) or "none declared"
+                    ids = sorted(self.ids)
+                    known = (
+                        ", ".join(ids[:10]) + (f" and {len(ids) - 10} more" if len(ids) > 10 else "") or "none declared"
+                    )
                     raise InputError(
                         child.file,
                         f'line {child.line} <ref id="{child.id}">',
@@ -491,6 +506,7 @@ class _Parser:
                 self._resolve(target, active)
             else:
                 self._resolve(child, active)
+        self.resolved.add(id(node))
 
 
 def _Named(target: Node, name: str | None) -> Node:
