@@ -387,6 +387,21 @@ def test_unmapped_elements_warn_once_each(tmp_path):
     assert all(line.startswith("one.xml: line ") for line in lines[:-1])
 
 
+def test_spectra(tmp_path):
+    body = """
+    <shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="400:0.2, 500:0.4, 600:0.6"/></bsdf></shape>
+    <shape type="cube"><bsdf type="diffuse"><spectrum name="reflectance" value="0.25"/></bsdf></shape>
+    <shape type="sphere"><emitter type="area">
+        <spectrum type="blackbody" name="radiance"><float name="temperature" value="3000"/></spectrum>
+    </emitter></shape>"""
+    scene = _one(tmp_path, body)
+    pairs, grey, _ = (o.material for o in scene.objects)
+    assert np.allclose(pairs.kd, 0.4) and np.allclose(grey.kd, 0.25)
+    lines = scene.load_warnings
+    assert sum(x.startswith('one.xml: line 8 <spectrum name="reflectance">: wavelength:value') for x in lines) == 1
+    assert sum("texture 'blackbody' not evaluated" in x for x in lines) == 1
+
+
 def test_cornell_box_from_mitsubas_dictionary(mi, tmp_path):
     """``mi.cornell_box()`` written out as XML: its walls, boxes and light, read and rendered."""
     cbox = mi.cornell_box()

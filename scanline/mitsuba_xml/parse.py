@@ -8,10 +8,12 @@ does and returns its root :class:`Node`; it knows nothing of what the plugins me
   ``shape``, ``bsdf``, ``emitter``, ``texture``, ``medium``, ``phase``, ``volume``) need a
   ``type`` (the root ``<scene>`` a ``version``); properties are ``float``, ``integer``,
   ``boolean``, ``string``, ``rgb`` (one or three numbers), ``spectrum``, ``point`` and
-  ``vector`` (``x``/``y``/``z`` or ``value``), and ``transform``.
+  ``vector`` (``x``/``y``/``z`` or ``value``), and ``transform``; a ``<spectrum type=...>`` is
+  a spectrum plugin, an object of the texture kind, as Mitsuba takes it.
 - ``<transform>`` children apply in the order written: each is multiplied on the left of what
   came before (``translate``, ``rotate`` axis and angle in degrees, ``scale``, ``matrix`` of 16
   or 9 numbers in row order, ``lookat`` origin/target/up).
+- Elements nest at most 64 deep in a file (:data:`MAX_NESTING`).
 - ``<default name value>`` sets ``$name`` unless the caller gave it; every attribute value has
   its ``$name`` replaced, longest names first; ``\\$`` is a literal dollar; an undefined ``$name``
   is an error.
@@ -384,6 +386,8 @@ class _Parser:
             el.attrs[k] = self.substitute(v, el, file)
         name = el.attrs.get("name")
         where = f"line {el.line} <{tag}" + (f' name="{name}"' if name else "") + ">"
+        if tag == "spectrum" and "type" in el.attrs:  # a spectrum plugin: Mitsuba takes it as a texture
+            tag = "texture"
         if tag in OBJECT_TAGS:
             if tag == "scene":
                 raise InputError(file, where, "expected <scene> only as the root element")
@@ -443,7 +447,7 @@ class _Parser:
         if tag == "spectrum":
             rgb, exact = _spectrum(el, file, where)
             if not exact:
-                self.spectra_approximated.append(f"{file.name} {where}")
+                self.spectra_approximated.append(f"{file.name}: {where}")
             return rgb
         if "value" not in a:
             raise InputError(file, where, "expected the attribute value")
