@@ -511,7 +511,7 @@ MALFORMED = [
     ("step outside a transform", GOOD.replace('<shape type="cube"/>', '<shape type="cube"><translate x="1"/></shape>'), "line 7 <translate>: expected <translate> only inside a <transform>"),
     ("bad number", GOOD.replace('value="45"', 'value="4.5.1"'), "bad.xml: line 3 <float name=\"fov\">: expected a number for value, got '4.5.1'"),
     ("nan", GOOD.replace('value="45"', 'value="nan"'), "expected a finite number of magnitude at most"),
-    ("bad integer", GOOD.replace('value="32"', 'value="32.0"'), "line 5 <integer name=\"width\">: expected an integer for value, got '32.0'"),
+    ("bad integer", GOOD.replace('value="32"', 'value="32.0"'), "line 5 <integer name=\"width\">: expected an integer (of at most 18 digits) for value, got '32.0'"),
     ("bad rgb", GOOD.replace('<shape type="cube"/>', '<shape type="cube"><bsdf type="diffuse"><rgb name="reflectance" value="1 2"/></bsdf></shape>'), "expected 1 or 3 numbers in value, got 2"),
     ("undefined parameter", GOOD.replace('value="45"', 'value="$fov"'), "line 3 <float>: expected a value for $fov"),
     ("unknown id", GOOD.replace('<shape type="cube"/>', '<shape type="cube"><ref id="nothing"/></shape>'), "<ref id=\"nothing\">: expected the id of a declared object"),

@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..mesh import Mesh, mesh_from_faces
 from ..mesh_io import MeshBudget, read_mesh
 from ..primitives import PRIMITIVES
-from ..scene.limits import MAX_CORNERS, MAX_FACES, MAX_LIGHTS, MAX_OBJECTS, MAX_VERTICES, check_image_size
+from ..scene.limits import MAX_CORNERS, MAX_FACES, MAX_LIGHTS, MAX_OBJECTS, MAX_SIDE_PX, MAX_VERTICES, check_image_size
 from ..scene.messages import KeyedError
 from ..scene.model import Camera, Light, Material, Scene, SceneObject
 from .microfacet import rough_internal_reflectance, rough_transmittance
@@ -303,8 +303,8 @@ def camera(ctx: Context, sensor: Node) -> Camera:
         ctx.read.setdefault(id(sensor), set()).add(film.name or "film")
         ctx.read.setdefault(id(film), set())
         check_type(film)
-        width = get_int(ctx, film, "width", width, lo=1, hi=2**31)
-        height = get_int(ctx, film, "height", height, lo=1, hi=2**31)
+        width = get_int(ctx, film, "width", width, lo=1, hi=MAX_SIDE_PX)
+        height = get_int(ctx, film, "height", height, lo=1, hi=MAX_SIDE_PX)
         try:
             check_image_size(width, height)
         except KeyedError as error:

@@ -181,11 +181,11 @@ def parse_number(text: str, file: Path, where: str, attribute: str) -> float:
     """A finite number within ``MAX_ABS`` from attribute text, else an :class:`InputError`."""
     text = text.strip()
     if not _NUMBER.fullmatch(text):
-        raise InputError(file, where, f"expected a number for {attribute}, got {text!r}")
+        raise InputError(file, where, f"expected a number for {attribute}, got {text[:40]!r}")
     value = float(text)
     if not math.isfinite(value) or abs(value) > MAX_ABS:
         raise InputError(
-            file, where, f"expected a finite number of magnitude at most {MAX_ABS:g} for {attribute}, got {text!r}"
+            file, where, f"expected a finite number of magnitude at most {MAX_ABS:g} for {attribute}, got {text[:40]!r}"
         )
     return value
 
@@ -356,8 +356,10 @@ class _Parser:
                 path, f"line {root.line} <scene>", 'expected the attribute version (for example version="3.0.0")'
             )
         version = root.attrs["version"].strip()
-        if not re.fullmatch(r"\d+(\.\d+){0,2}", version):
-            raise InputError(path, f"line {root.line} <scene>", f"expected a version such as 3.0.0, got {version!r}")
+        if not re.fullmatch(r"\d{1,4}(\.\d{1,4}){0,2}", version):
+            raise InputError(
+                path, f"line {root.line} <scene>", f"expected a version such as 3.0.0, got {version[:40]!r}"
+            )
         if int(version.split(".")[0]) < 2:
             _upgrade_names(root)
         return root
@@ -455,12 +457,14 @@ class _Parser:
         if tag == "float":
             return parse_number(text, file, where, "value")
         if tag == "integer":
-            if not re.fullmatch(r"\s*[+-]?\d+\s*", text):
-                raise InputError(file, where, f"expected an integer for value, got {text!r}")
+            if not re.fullmatch(r"\s*[+-]?\d{1,18}\s*", text):  # 64-bit, as Mitsuba's
+                raise InputError(
+                    file, where, f"expected an integer (of at most 18 digits) for value, got {text[:40]!r}"
+                )
             return int(text)
         if tag == "boolean":
             if text.strip().lower() not in ("true", "false"):
-                raise InputError(file, where, f'expected "true" or "false" for value, got {text!r}')
+                raise InputError(file, where, f'expected "true" or "false" for value, got {text[:40]!r}')
             return text.strip().lower() == "true"
         if tag == "rgb":
             v = _numbers(text, file, where, "value", (1, 3))
