@@ -46,7 +46,7 @@ from ..mesh_io import read_bounded, regular_file_problem
 from ..scene.limits import MAX_ABS, MAX_SCENE_BYTES
 
 MAX_INCLUDE_DEPTH = 15  # Mitsuba's ParserConfig::max_include_depth
-MAX_ELEMENTS = 200_000  # elements in one file
+MAX_ELEMENTS = 200_000  # elements in a scene file and every file it includes, each time included, together
 MAX_NESTING = 64  # elements inside one another in one file (a scene needs a handful)
 
 OBJECT_TAGS = frozenset(
@@ -123,7 +123,7 @@ class _Element:
     children: list[_Element] = field(default_factory=list)
 
 
-def _read_xml(path: Path) -> _Element:
+def _read_xml(path: Path, count: list[int]) -> _Element:
     """Parse one XML file into elements (expat, line numbers kept, no DTD)."""
     problem = regular_file_problem(path)
     if problem:
@@ -137,12 +137,13 @@ def _read_xml(path: Path) -> _Element:
     parser = xml.parsers.expat.ParserCreate()
     stack: list[_Element] = []
     root: list[_Element] = []
-    count = [0]
 
     def start(tag, attrs):
         count[0] += 1
         if count[0] > MAX_ELEMENTS:
-            raise InputError(path, f"line {parser.CurrentLineNumber}", f"expected at most {MAX_ELEMENTS} elements")
+            raise InputError(
+                path, f"line {parser.CurrentLineNumber}", f"expected at most {MAX_ELEMENTS} elements with the includes"
+            )
         if len(stack) >= MAX_NESTING:
             raise InputError(
                 path, f"line {parser.CurrentLineNumber}", f"expected elements nested at most {MAX_NESTING} deep"
@@ -330,6 +331,7 @@ class _Parser:
         self.parameters = dict(parameters)  # the caller's, then <default>s
         self.ids: dict[str, Node] = {}
         self.resolved: set[int] = set()
+        self.elements = [0]  # elements read so far, all files together (MAX_ELEMENTS)
         self.search: list[Path] = []
         self.spectra_approximated: list[str] = []
 
@@ -348,7 +350,7 @@ class _Parser:
         return text.replace("\\$", "$")
 
     def file(self, path: Path) -> _Element:
-        root = _read_xml(path)
+        root = _read_xml(path, self.elements)
         if root.tag != "scene":
             raise InputError(path, f"line {root.line} <{root.tag}>", "expected <scene> as the root element")
         if "version" not in root.attrs:
