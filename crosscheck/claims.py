@@ -331,6 +331,12 @@ def _claim_7(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     return None if found is None else (found["measured"], found["verdict"])
 
 
+def _claim_8(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
+    from .antialias import settle
+
+    return settle(ev.antialias)
+
+
 def _claim_10(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     from .interpolation import settle
 
@@ -371,7 +377,9 @@ CLAIMS: dict[int, Claim] = {
             8,
             "Subpixel antialiasing smooths slanted edges and saves small objects from vanishing, "
             "at a cost that grows with the number of subpixels.",
-            not_yet="needs subpixel antialiasing and the area-coverage reference (a later issue, not yet filed)",
+            _claim_8,
+            not_yet="needs the antialiasing scenes (scenes/technique/slanted-edges.toml, slivers.toml) and their "
+            "study against the area-coverage reference (crosscheck/antialias.py, issue 10)",
         ),
         Claim(
             9,

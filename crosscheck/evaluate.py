@@ -89,6 +89,7 @@ class Evaluation:
     timing: dict = field(default_factory=dict)  # claims 3 and 4's study
     transparency: dict = field(default_factory=dict)  # claim 5's study (crosscheck.physical)
     interpolation: dict = field(default_factory=dict)  # claim 10's study (crosscheck.interpolation)
+    antialias: dict = field(default_factory=dict)  # claim 8's study (crosscheck.antialias)
     notes: list[str] = field(default_factory=list)
 
 
@@ -242,6 +243,9 @@ def evaluate(
     from . import interpolation
 
     interpolation_study = interpolation.interpolation_study(scenes, quick=quick)
+    from . import antialias
+
+    antialias_study = antialias.antialias_study(scenes, quick=quick, cache=cache)
     timing = {}
     if timing_study:
         from . import studies  # here: studies reads this module's sizes and techniques
@@ -250,7 +254,7 @@ def evaluate(
         timing["speed"] = studies.speed_study(scenes, quick=quick)
     return Evaluation(
         rows, scenes, quick, raytraced=raytraced, timing=timing, transparency=transparency,
-        interpolation=interpolation_study, notes=notes,
+        interpolation=interpolation_study, antialias=antialias_study, notes=notes,
     )  # fmt: skip
 
 
