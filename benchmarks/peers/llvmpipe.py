@@ -105,7 +105,7 @@ from scanline.triangulate import triangulate
 
 #: interpolation -> the GLSL qualifier of the interpolated shading attributes
 INTERPOLATIONS = {"screen": "smooth", "noperspective": "noperspective", "perspective": "smooth"}
-MSAA_SAMPLES = (0, 4)
+MSAA_SAMPLES = (0, 2, 4, 8)  # what a context offers is its max_samples: llvmpipe 4 (PeerUnavailable above)
 MAX_LIGHTS = 64  # lights are unrolled into the shaders; beyond this, compile time explodes
 _FLAT, _GOURAUD, _PHONG = SHADING_CODES["flat"], SHADING_CODES["gouraud"], SHADING_CODES["phong"]
 _BIG = 3.0e38  # stands in for an unbounded flap (uniforms are float32)
@@ -517,8 +517,9 @@ class LlvmpipeRenderer:
         Image size in pixels; None takes the scene camera's.
     shading : {"flat", "gouraud", "phong"} or None
         Override every object's technique (None keeps the scene's).
-    msaa : {0, 4}
-        Samples per pixel of multisample antialiasing (0: one sample at the pixel centre).
+    msaa : {0, 2, 4, 8}
+        Samples per pixel of multisample antialiasing (0: one sample at the pixel centre);
+        more than the context's ``max_samples`` (llvmpipe: 4) is :class:`PeerUnavailable`.
     interpolation : {"screen", "noperspective", "perspective"}
         Screen-space interpolation of the shading attributes, like the thesis and the
         scanline renderer (by w-weighting, or by the ``noperspective`` qualifier), or
@@ -560,6 +561,10 @@ class LlvmpipeRenderer:
 
         # Create the context
         self.ctx = create_context()
+        if msaa > self.ctx.max_samples:
+            offered = self.ctx.max_samples
+            self.ctx.release()
+            raise PeerUnavailable(f"{msaa}x MSAA: this OpenGL context offers at most {offered} samples per pixel")
         setup["context_s"], clock = lap(clock)
 
         # Prepare the geometry on the CPU (the stage the scanline renderer shares)
