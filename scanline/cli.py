@@ -3,7 +3,7 @@
     scanline render SCENE -o OUT.png|OUT.exr [--mkdir] [--width W] [--height H] [--shading S]
                     [--specular M] [--aov depth,normal,object,face,coverage] [--threads N]
                     [--transparency on|off] [--interpolation scanline|perspective|mean-value]
-                    [--explain]
+                    [--aa MxN] [--aa-shading centre|centroid|per-sample] [--explain]
     scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...] [--transparency on|off]
                   [--interpolation ...]
 
@@ -23,7 +23,7 @@ from pathlib import Path
 from .commands import OneLineParser, output_folder, print_warnings, run_command
 from .errors import InputError
 from .frame import AOV_NAMES
-from .scene.limits import INTERPOLATIONS
+from .scene.limits import AA_SHADINGS, INTERPOLATIONS
 
 PROG = "scanline"
 
@@ -33,7 +33,9 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     def common(sub: argparse.ArgumentParser) -> None:
-        sub.add_argument("scene", type=Path, help="scene file (TOML, see docs/scene-format.md)")
+        sub.add_argument(
+            "scene", type=Path, help="scene file: TOML (docs/scene-format.md) or Mitsuba 3 XML (docs/mitsuba-xml.md)"
+        )
         sub.add_argument("--width", type=int, help="image width in pixels (default: the scene's)")
         sub.add_argument("--height", type=int, help="image height in pixels (default: the scene's)")
         sub.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="shade every object so")
@@ -44,6 +46,13 @@ def _parser() -> argparse.ArgumentParser:
             "--transparency", choices=("on", "off"), default="on",
             help="off: render transparent materials as opaque (for comparison and timing)",
         )  # fmt: skip
+        sub.add_argument(
+            "--aa", type=_subpixels, metavar="MxN",
+            help="antialiasing: M columns by N rows of subpixels on edge pixels (1x1: off; default: the scene's)",
+        )  # fmt: skip
+        sub.add_argument(
+            "--aa-shading", choices=AA_SHADINGS, help="where an edge pixel's surfaces are shaded (default: the scene's)"
+        )
         sub.add_argument(
             "--interpolation", choices=INTERPOLATIONS,
             help="interpolate every object's colours and normals inside its faces so (default: the scene's)",
@@ -60,6 +69,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subpixels(text: str) -> tuple[int, int]:
+    """``--aa MxN``: two whole numbers joined by ``x`` (their range is checked with the options)."""
+    columns, sep, rows = text.lower().partition("x")
+    if not (sep and columns.strip().isdigit() and rows.strip().isdigit()):
+        raise argparse.ArgumentTypeError(f"expected MxN, such as 4x4, got {text!r}")
+    return int(columns), int(rows)
+
+
 def _options(args):
     from .pipeline import RenderOptions
 
@@ -67,10 +84,11 @@ def _options(args):
         return RenderOptions(
             width_px=args.width, height_px=args.height, shading=args.shading,
             specular=args.specular, aovs=args.aov, threads=args.threads, transparency=args.transparency,
-            interpolation=args.interpolation,
+            interpolation=args.interpolation, antialias=args.aa, antialias_shading=args.aa_shading,
         )  # fmt: skip
     except InputError as error:
-        raise InputError("<command line>", "--" + error.key.replace("_px", ""), error.expected) from None
+        flag = {"antialias": "aa", "antialias_shading": "aa-shading"}.get(error.key, error.key.replace("_px", ""))
+        raise InputError("<command line>", "--" + flag, error.expected) from None
 
 
 def _load(args):

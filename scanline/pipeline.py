@@ -10,6 +10,7 @@ content, so a scene pays only for what it uses.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -27,7 +28,16 @@ from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, bui
 from .interpolation import InterpolationTable, interpolation_table
 from .prepare import SHADING_CODES, PreparedScene, prepared_for
 from .scan import FrameBuffers, ScanParams, Surfaces, scan
-from .scene.limits import INTERPOLATIONS, MAX_PIXELS, MAX_SIDE_PX, SHADING_TECHNIQUES, SPECULAR_MODELS
+from .scene.limits import (
+    AA_SHADINGS,
+    INTERPOLATIONS,
+    MAX_AA_SAMPLES,
+    MAX_AA_SIDE,
+    MAX_PIXELS,
+    MAX_SIDE_PX,
+    SHADING_TECHNIQUES,
+    SPECULAR_MODELS,
+)
 from .scene.model import Scene
 from .shade import shade_faces_and_corners
 
@@ -60,6 +70,11 @@ class RenderOptions:
     interpolation : {"scanline", "perspective", "mean-value"} or None
         Interpolate every object's attributes so (None: each object's own, see
         :mod:`scanline.interpolation`).
+    antialias : (int, int) or None
+        ``(m, n)`` subpixels per pixel, m columns by n rows (``(1, 1)``: off; None: the
+        scene's ``[render] antialias``).
+    antialias_shading : {"centre", "centroid", "per-sample"} or None
+        Where an edge pixel's surfaces are shaded (None: the scene's).
     """
 
     width_px: int | None = None
@@ -71,6 +86,8 @@ class RenderOptions:
     band_height: int | None = None
     transparency: str = "on"
     interpolation: str | None = None
+    antialias: tuple[int, int] | None = None
+    antialias_shading: str | None = None
 
     def __post_init__(self) -> None:
         where = "<options>"
@@ -99,10 +116,26 @@ class RenderOptions:
             raise InputError(where, "band_height", f"expected at least 1, got {self.band_height}")
         if self.transparency not in ("on", "off"):
             raise InputError(where, "transparency", f"expected on or off, got {self.transparency!r}")
+        if self.antialias is not None:
+            aa = tuple(self.antialias) if isinstance(self.antialias, list | tuple) else ()
+            sides = len(aa) == 2 and all(_whole(v) and 1 <= v <= MAX_AA_SIDE for v in aa)
+            if not sides or aa[0] * aa[1] > MAX_AA_SAMPLES:
+                expected = f"expected m x n subpixels, each 1..{MAX_AA_SIDE}, at most {MAX_AA_SAMPLES} in all"
+                raise InputError(where, "antialias", f"{expected}, got {self.antialias!r}")
+            object.__setattr__(self, "antialias", (int(aa[0]), int(aa[1])))
+        if self.antialias_shading is not None and self.antialias_shading not in AA_SHADINGS:
+            raise InputError(
+                where, "antialias_shading", f"expected one of {', '.join(AA_SHADINGS)}, got {self.antialias_shading!r}"
+            )
         if self.interpolation is not None and self.interpolation not in INTERPOLATIONS:
             raise InputError(
                 where, "interpolation", f"expected one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}"
             )
+
+
+def _whole(value) -> bool:
+    """An integer, and not a bool (which Python counts as one)."""
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -163,6 +196,10 @@ class RenderPlan:
         Shading techniques present.
     lights_per_object : tuple of int
         Direct lights evaluated for each object (those that cannot reach it are skipped).
+    antialias : (int, int)
+        ``(m, n)`` subpixels of the edge pixels; ``(1, 1)``: no antialiasing pass.
+    antialias_shading : str
+        Where an edge pixel's surfaces are shaded (``"centre"``, ``"centroid"``, ``"per-sample"``).
     interpolation : tuple of str
         How each object's attributes are interpolated inside its faces, as the scan runs it:
         ``"scanline"`` for flat objects (nothing to interpolate) and for ``"perspective"``
@@ -182,6 +219,8 @@ class RenderPlan:
     threads: int
     band_height: int
     interpolation: tuple[str, ...] = ()
+    antialias: tuple[int, int] = (1, 1)
+    antialias_shading: str = "centroid"
     reasons: tuple[str, ...] = field(default=())
 
     @property
@@ -235,6 +274,16 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         reasons.append("no phong object: the illumination model never runs per pixel")
     interpolation = object_interpolation(scene, prepared, options)
     reasons += _interpolation_reasons(scene, interpolation, options)
+    antialias = options.antialias or scene.antialias
+    aa_shading = options.antialias_shading or scene.antialias_shading
+    if antialias != (1, 1):
+        m, n = antialias
+        reasons.append(
+            f"antialiasing {m} x {n}: the polygons are also scanned {n} sub-lines per scanline on {m} samples per "
+            f"pixel (visibility per sample); a pixel whose samples all see what its centre sees keeps its one "
+            f"sample, the others blend their surfaces by their share of the samples, each shaded once "
+            f"({aa_shading})"
+        )
     starts = lights.object_light_start
     per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
     direct = len(lights.rows)
@@ -272,6 +321,8 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         threads=threads,
         band_height=band,
         interpolation=interpolation,
+        antialias=antialias,
+        antialias_shading=aa_shading,
         reasons=tuple(reasons),
     )
 
@@ -409,6 +460,7 @@ class Geometry:
     polygons: RasterPolygons
     edges: EdgeTable
     interpolation: InterpolationTable
+    subsamples: EdgeTable | None  # antialiasing's finer edge table (None without antialiasing)
 
 
 def build_geometry(
@@ -469,8 +521,16 @@ def build_geometry(
 
     # the Y-bucket of edges, split into bands
     edges = build_edge_table(polygons, height_px=plan.height_px, band_height=plan.band_height)
+    subsamples = None
+    if plan.antialias != (1, 1) and shade:
+        # antialiasing: the same polygons in a raster m x n times finer, bands on the same lines
+        m, n = plan.antialias
+        finer = dataclasses.replace(polygons, x_raster=polygons.x_raster * m, y_raster=polygons.y_raster * n)
+        subsamples = build_edge_table(finer, height_px=plan.height_px * n, band_height=plan.band_height * n)
     clock.lap("edge table")
-    return Geometry(prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation)
+    return Geometry(
+        prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation, subsamples
+    )
 
 
 def render(
@@ -521,11 +581,12 @@ def render(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
         normal_column=plan.layout.edge_column("normal"), fragments_per_pixel=1,
         layer_pool=4 * plan.width_px if plan.transparent_objects else None, samples_per_pixel=1,
-        background=scene.camera.background_linear,
+        background=scene.camera.background_linear, aa_columns=plan.antialias[0], aa_rows=plan.antialias[1],
+        aa_shading=AA_SHADINGS.index(plan.antialias_shading),
     )  # fmt: skip
     scan(
         g.edges, surfaces, g.lights, g.view.as_array(), params, buffers,
-        g.interpolation.object_mode, g.interpolation.corners,
+        g.interpolation.object_mode, g.interpolation.corners, g.subsamples,
     )  # fmt: skip
     clock.lap("scan")
 

@@ -63,6 +63,8 @@ DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
 # (a constant: read at a runtime column, the colour costs 5% more per Gouraud frame)
 FLAT, GOURAUD, PHONG = 0, 1, 2  # object_shading codes (prepare.SHADING_CODES)
+AA_CENTRE, AA_CENTROID, AA_PER_SAMPLE = 0, 1, 2  # ScanParams.aa_shading (scene.limits.AA_SHADINGS' order)
+MAX_SAMPLES = 64  # m x n subpixels at most
 SCANLINE, PERSPECTIVE, MEAN_VALUE = 0, 1, 2  # object_mode codes (scene.limits.INTERPOLATIONS' order)
 
 
@@ -153,6 +155,11 @@ class ScanParams(NamedTuple):
         its whole pixel; up to 64 give each fragment a mask of that many bits.
     background : (3,) float64
         Linear RGB where nothing is seen.
+    aa_columns, aa_rows : int
+        Antialiasing's ``m`` x ``n`` subpixel samples (1, 1: off; the scan's ``subsamples``
+        edge table is then None).
+    aa_shading : int
+        AA_CENTRE, AA_CENTROID or AA_PER_SAMPLE: where an edge pixel's surfaces are shaded.
     """
 
     band_height: int
@@ -163,6 +170,9 @@ class ScanParams(NamedTuple):
     layer_pool: int | None
     samples_per_pixel: int
     background: np.ndarray
+    aa_columns: int = 1
+    aa_rows: int = 1
+    aa_shading: int = 1
 
 
 class FrameBuffers(NamedTuple):
@@ -289,6 +299,7 @@ def scan(
     out: FrameBuffers,
     object_mode: np.ndarray | None = None,
     corners: CornerFrames | None = None,
+    subsamples: EdgeTable | None = None,
 ):
     """Resolve visibility and shade every pixel of the image, band by band.
 
@@ -299,29 +310,33 @@ def scan(
     arguments, not one record: a record nested in another cannot cross Numba's parallel loop,
     and the perspective-only kernel stays free of the mean-value code).
 
+    ``subsamples``: antialiasing's edge table, the same polygons in a raster ``m`` x ``n`` times
+    finer (``params.aa_columns``, ``aa_rows``), walked alongside (:func:`antialias_row`); None
+    without antialiasing.
+
     Every pixel of ``out.rgb`` and of the AOVs asked for is written, so they may come
     uninitialised or hold a previous frame; ``out.coverage`` accumulates and must come
     zeroed. Runs on ``params.n_threads`` threads (on the calling thread alone when 1: no
     thread wake-up for small images).
     """
     kernel = scan_bands if params.n_threads > 1 else scan_bands_serial
-    kernel(edges, surfaces, lights, view, params, out, object_mode, corners)
+    kernel(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def scan_bands(edges, surfaces, lights, view, params, out, object_mode, corners):
+def scan_bands(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
     """:func:`scan` on ``params.n_threads`` threads: worker ``w`` takes every ``n``-th band."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in nb.prange(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners)
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def scan_bands_serial(edges, surfaces, lights, view, params, out, object_mode, corners):
+def scan_bands_serial(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
     """:func:`scan` on the calling thread."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in range(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners)
+        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -330,7 +345,7 @@ def _band_count(height, band_height):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners):
+def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
     """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
     height = out.rgb.shape[0]
     band_height = params.band_height
@@ -339,11 +354,26 @@ def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, 
     for band in range(worker, _band_count(height, band_height), n_workers):
         line_begin = band * band_height
         line_end = min(height, line_begin + band_height)
-        _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners)
+        _scan_band(
+            line_begin,
+            line_end,
+            open_slot,
+            edges,
+            surfaces,
+            lights,
+            view,
+            params,
+            out,
+            object_mode,
+            corners,
+            subsamples,
+        )
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners):
+def _scan_band(
+    line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples
+):
     """Scanlines ``[line_begin, line_end)``: the six phases per line, on per-band scratch."""
     width = out.rgb.shape[1]
     n_columns = edges.start.shape[1]
@@ -365,10 +395,14 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
         np.zeros(width, np.int64),
     )  # fmt: skip
     layers = new_layers(width, params.layer_pool)
+    if subsamples is not None:
+        rows = sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out)
     n_active = 0
+    n_sub = 0
     for j in range(line_begin, line_end):
         n_old = n_active
         n_active = enter_edges(j, edges, active, n_active)  # 1.
+        n_active_before = n_active
         if n_active == 0:
             _clear_line(j, params.background, out)
         else:
@@ -378,8 +412,13 @@ def _scan_band(line_begin, line_end, open_slot, edges, surfaces, lights, view, p
             n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
             layers = _grown(width, layers, needed)
             place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
-            shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out)  # 5.
+            shade_line(j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out)  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
+        if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
+            rows, n_sub = antialias_row(
+                j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners,
+                surfaces, lights, params, out,
+            )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -705,8 +744,11 @@ def _weighted(corner_attr, scratch, first, n, column):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out):
-    """Shade line ``j`` from its fragment buffer into the frame buffers, every pixel once.
+def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out):
+    """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every pixel once.
+
+    ``row`` is ``j`` but for the antialiasing pass, which shades chosen samples of a
+    supersampled line ``j`` (a view ``m`` x ``n`` times the image's) into its own scratch rows.
 
     Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
     0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
@@ -855,10 +897,10 @@ def shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, ligh
                 if nearest:  # the AOVs are the nearest surface's
                     nearest = False
                     if want_depth:
-                        out_depth[j, i] = depth
+                        out_depth[row, i] = depth
                     if want_ids:
-                        out_object[j, i] = obj
-                        out_face[j, i] = face
+                        out_object[row, i] = obj
+                        out_face[row, i] = face
                     if want_normal:
                         # the shading normal in camera space
                         vnx = c00 * nx + c01 * ny + c02 * nz
@@ -866,7 +908,7 @@ def shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, ligh
                         vnz = c20 * nx + c21 * ny + c22 * nz
                         length2 = vnx * vnx + vny * vny + vnz * vnz
                         inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
-                        out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = (
+                        out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = (
                             vnx * inv, vny * inv, vnz * inv,
                         )  # fmt: skip
                 if layers is not None and is_layer:
@@ -896,17 +938,17 @@ def shade_line(j, spans, fragments, layers, object_mode, corners, surfaces, ligh
                     acc_g += through_g * g
                     acc_b += through_b * b
                     more = False
-            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = acc_r, acc_g, acc_b
+            out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = acc_r, acc_g, acc_b
         else:
             # nothing seen: background colour, depth 0, normal 0, ids -1
-            out_rgb[j, i, 0], out_rgb[j, i, 1], out_rgb[j, i, 2] = bg_r, bg_g, bg_b
+            out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = bg_r, bg_g, bg_b
             if want_depth:
-                out_depth[j, i] = 0.0
+                out_depth[row, i] = 0.0
             if want_ids:
-                out_object[j, i] = -1
-                out_face[j, i] = -1
+                out_object[row, i] = -1
+                out_face[row, i] = -1
             if want_normal:
-                out_normal[j, i, 0], out_normal[j, i, 1], out_normal[j, i, 2] = 0.0, 0.0, 0.0
+                out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = 0.0, 0.0, 0.0
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -921,6 +963,320 @@ def _clear_line(j, background, out):
         out.face[j, :] = -1
     if out.normal.shape[0] > 0:
         out.normal[j, :, :] = 0.0
+
+
+class SampleRows(NamedTuple):
+    """Antialiasing's per-band scratch: the ``n`` sub-lines of one pixel row, ``m * W`` samples each.
+
+    The sub-lines are scanlines of the polygons in a raster ``m`` x ``n`` times finer (the scan's
+    ``subsamples`` edge table): sample ``(k, u)`` of pixel row ``j`` sits at ``x = (u + 0.5) / m``,
+    ``y = j + (k + 0.5) / n`` (CONVENTIONS.md), and the main scan's phases apply to it unchanged:
+    the same fill rule at subpixel level, the same depth ties, the same shading.
+    """
+
+    active: ActiveEdges
+    open_slot: np.ndarray  # (P,) int64
+    span_poly: np.ndarray  # (n, S) int64: each sub-line's spans, as Spans
+    span_left: np.ndarray  # (n, S, C)
+    span_right: np.ndarray  # (n, S, C)
+    span_inv_width: np.ndarray  # (n, S)
+    span_layer: np.ndarray  # (n, S) int64, (n, 0) in the opaque kernel
+    span_layer_key: np.ndarray  # (n, S) or (n, 0)
+    depth: np.ndarray  # (n, 1, mW): each sample's nearest opaque fragment, as Fragments
+    span: np.ndarray  # (n, 1, mW) int64
+    count: np.ndarray  # (n, mW) int64
+    coverage: np.ndarray  # (n, mW) int32, or (0, 0) without the coverage AOV
+    layer_head: np.ndarray  # (n, mW) int64, (n, 0) in the opaque kernel
+    layer_depth: np.ndarray  # (n, pool)
+    layer_span: np.ndarray  # (n, pool) int64
+    layer_next: np.ndarray  # (n, pool) int64
+    shaded: FrameBuffers  # rgb (n, mW, 3): the chosen samples' colours; no AOVs
+    fine_view: np.ndarray  # the view of the finer raster
+    chosen: np.ndarray  # (n, mW) bool: the samples to shade
+    groups: np.ndarray  # (W,) int64: per pixel its groups of samples; 0: an interior pixel
+    group_sample: np.ndarray  # (W, MAX_SAMPLES) int64: the sample shaded for each group (k * m + q),
+    # GROUP_CENTRE: the main pass's value, GROUP_BACKGROUND: nothing seen
+    group_count: np.ndarray  # (W, MAX_SAMPLES) int64: the group's samples
+    sample_group: np.ndarray  # (MAX_SAMPLES,) int64: scratch, the group of each sample of a pixel
+    group_x: np.ndarray  # (MAX_SAMPLES,) float64: scratch, a group's summed sample positions
+    group_y: np.ndarray  # (MAX_SAMPLES,) float64
+
+
+GROUP_CENTRE, GROUP_BACKGROUND = -2, -1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out):
+    """A band's :class:`SampleRows` (lines ``[line_begin, line_end)``)."""
+    m, n = params.aa_columns, params.aa_rows
+    sub_width = width * m
+    capacity = subsamples.line_start[line_end * n] - subsamples.line_start[line_begin * n]
+    active = ActiveEdges(
+        np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+        np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+    )  # fmt: skip
+    span_cap = capacity // 2 + 1
+    layered = layers is not None
+    layer_cap = span_cap if layered else 0
+    pool = 4 * sub_width if layered else 0
+    shaded = FrameBuffers(
+        np.zeros((n, sub_width, 3), np.float32), np.empty((0, 0), np.float32), np.empty((0, 0, 3), np.float32),
+        np.empty((0, 0), np.int32), np.empty((0, 0), np.int32), np.empty((0, 0), np.int32),
+    )  # fmt: skip
+    fine = view.copy()
+    fine[V_WIDTH] *= m
+    fine[V_HEIGHT] *= n
+    coverage_shape = (n, sub_width) if out.coverage.shape[0] > 0 else (0, 0)
+    return SampleRows(
+        active, np.full(params.n_polys, -1, np.int64),
+        np.empty((n, span_cap), np.int64), np.empty((n, span_cap, n_columns)), np.empty((n, span_cap, n_columns)),
+        np.empty((n, span_cap)), np.empty((n, layer_cap), np.int64), np.empty((n, layer_cap)),
+        np.empty((n, 1, sub_width)), np.empty((n, 1, sub_width), np.int64), np.zeros((n, sub_width), np.int64),
+        np.zeros(coverage_shape, np.int32),
+        np.full((n, sub_width if layered else 0), -1, np.int64), np.empty((n, pool)), np.empty((n, pool), np.int64),
+        np.empty((n, pool), np.int64), shaded, fine, np.zeros((n, sub_width), np.bool_),
+        np.zeros(width, np.int64), np.empty((width, MAX_SAMPLES), np.int64), np.empty((width, MAX_SAMPLES), np.int64),
+        np.empty(MAX_SAMPLES, np.int64), np.empty(MAX_SAMPLES), np.empty(MAX_SAMPLES),
+    )  # fmt: skip
+
+
+def row_layers(rows, k, layers):
+    """Sub-line ``k``'s :class:`Layers` from the :class:`SampleRows` (None in the opaque kernel:
+    ``layers`` None, chosen by its type as :func:`new_layers` is)."""
+    raise NotImplementedError  # only called from compiled code: see _row_layers
+
+
+@overload(row_layers, jit_options={"cache": True})
+def _row_layers(rows, k, layers):
+    if isinstance(layers, types.NoneType):
+        return lambda rows, k, layers: None
+    return lambda rows, k, layers: Layers(
+        rows.layer_head[k], rows.layer_depth[k], rows.layer_span[k], rows.layer_next[k]
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _pools_grown(rows, pool):
+    """``rows`` with layer pools of ``pool`` entries per sub-line, the lists already made kept."""
+    n, old = rows.layer_depth.shape
+    depth, span, nxt = np.empty((n, pool)), np.empty((n, pool), np.int64), np.empty((n, pool), np.int64)
+    depth[:, :old], span[:, :old], nxt[:, :old] = rows.layer_depth, rows.layer_span, rows.layer_next
+    r = rows
+    return SampleRows(
+        r.active, r.open_slot, r.span_poly, r.span_left, r.span_right, r.span_inv_width, r.span_layer,
+        r.span_layer_key, r.depth, r.span, r.count, r.coverage, r.layer_head, depth, span, nxt, r.shaded, r.fine_view,
+        r.chosen, r.groups, r.group_sample, r.group_count, r.sample_group, r.group_x, r.group_y,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _same_layers(a, b, span_a, next_a, poly_a, span_b, next_b, poly_b, poly_face):
+    """Whether two layer lists (heads ``a`` and ``b`` in their pools) hold the same faces in order."""
+    same = True
+    while same and a >= 0 and b >= 0:
+        same = poly_face[poly_a[span_a[a]]] == poly_face[poly_b[span_b[b]]]
+        a, b = next_a[a], next_b[b]
+    return same and a < 0 and b < 0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def antialias_row(
+    j, has_line, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners, surfaces, lights,
+    params, out,
+):  # fmt: skip
+    """Pixel row ``j``'s edge pixels from its ``m`` x ``n`` samples; returns ``(rows, n_sub)``: the
+    scratch (its layer pools may have grown) and the sub-lines' active edge count.
+
+    1. Each of the row's ``n`` sub-lines runs the main scan's phases 1-4 on its ``m * W``
+       samples: per sample the nearest opaque fragment and the transparent layers in front of it
+       (an A-buffer of samples, in the spirit of Carpenter 1984).
+    2. A pixel whose samples all see what its centre sees (the same base face, the same layers'
+       faces) is interior: it keeps the main pass's value, bit for bit. Any other is an edge
+       pixel: its samples fall into groups that see the same surfaces, and each group is shaded
+       once (``params.aa_shading``): AA_CENTRE uses the main pass's value for the centre's group
+       and, for the others, the group's sample nearest the pixel centre; AA_CENTROID the
+       group's sample nearest the group's centroid (inside the group's surfaces, never
+       extrapolated); AA_PER_SAMPLE shades every sample.
+    3. The chosen samples are shaded by :func:`shade_line` on the finer raster, and the pixel is
+       the mean over its samples (a box filter): each group's colour weighted by its share.
+
+    The AOVs stay the pixel centre's, but ``coverage``: the spans covering each sample, summed
+    over the pixel's samples (``m * n`` where one surface covers the whole pixel).
+    """
+    m, n, mode = params.aa_columns, params.aa_rows, params.aa_shading
+    width = out.rgb.shape[1]
+    total = m * n
+    poly_face = surfaces.poly_face
+    count, depth, span, chosen = rows.count, rows.depth, rows.span, rows.chosen
+    no_masks = np.empty((0, count.shape[1]), np.uint64)
+    # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
+    for k in range(n):
+        line = j * n + k
+        spans_k = Spans(
+            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
+            rows.span_layer_key[k],
+        )  # fmt: skip
+        frags_k = Fragments(depth[k], span[k], no_masks, count[k])
+        n_old = n_sub
+        n_sub = enter_edges(line, subsamples, rows.active, n_sub)
+        n_spans = 0
+        if n_sub > 0:
+            sort_active(rows.active, n_old, n_sub)
+            n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
+        if rows.coverage.shape[0] > 0:
+            rows.coverage[k, :] = 0
+        resolve_visibility(k, spans_k, n_spans, surfaces, frags_k, rows.coverage)
+        if layers is not None:
+            n_layers, needed = layer_spans(spans_k, n_spans, surfaces, count.shape[1], row_layers(rows, k, layers))
+            if needed > rows.layer_depth.shape[1]:
+                rows = _pools_grown(rows, max(needed, 2 * rows.layer_depth.shape[1]))
+            place_layers(spans_k, n_layers, poly_face, frags_k, row_layers(rows, k, layers))
+        n_sub = advance_active(line, subsamples, rows.active, n_sub)
+    # 2. per pixel: interior, or groups of samples that see the same surfaces
+    sample_group, gx, gy = rows.sample_group, rows.group_x, rows.group_y
+    groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
+    chosen[:, :] = False
+    for i in range(width):
+        centre_face, centre_head = -1, -1
+        if has_line:
+            if fragments.count[i] > 0:
+                centre_face = poly_face[spans.poly[fragments.span[0, i]]]
+            if layers is not None:
+                centre_head = layers.head[i]
+        interior = True
+        for k in range(n):
+            for q in range(m):
+                u = i * m + q
+                face = poly_face[rows.span_poly[k, span[k, 0, u]]] if count[k, u] > 0 else -1
+                same = face == centre_face
+                if layers is not None:
+                    same = same and _same_layers(
+                        centre_head, rows.layer_head[k, u], layers.span, layers.next, spans.poly, rows.layer_span[k],
+                        rows.layer_next[k], rows.span_poly[k], poly_face,
+                    )  # fmt: skip
+                interior = interior and same
+        groups[i] = 0
+        if not interior:
+            n_groups = 0
+            for k in range(n):
+                for q in range(m):
+                    u = i * m + q
+                    face = poly_face[rows.span_poly[k, span[k, 0, u]]] if count[k, u] > 0 else -1
+                    head = rows.layer_head[k, u] if layers is not None else -1
+                    g = -1
+                    h = 0
+                    while g < 0 and h < n_groups:
+                        r = group_sample[i, h]  # (the group's first sample, for now)
+                        rk, ru = r // m, i * m + r % m
+                        r_face = poly_face[rows.span_poly[rk, span[rk, 0, ru]]] if count[rk, ru] > 0 else -1
+                        same = face == r_face
+                        if layers is not None:
+                            same = same and _same_layers(
+                                head, rows.layer_head[rk, ru], rows.layer_span[k], rows.layer_next[k],
+                                rows.span_poly[k], rows.layer_span[rk], rows.layer_next[rk], rows.span_poly[rk],
+                                poly_face,
+                            )  # fmt: skip
+                        if same:
+                            g = h
+                        h += 1
+                    if g < 0:
+                        g = n_groups
+                        n_groups += 1
+                        group_sample[i, g] = k * m + q
+                        group_count[i, g] = 0
+                        gx[g] = gy[g] = 0.0
+                    sample_group[k * m + q] = g
+                    group_count[i, g] += 1
+                    gx[g] += q + 0.5
+                    gy[g] += k + 0.5
+            # the sample to shade for each group
+            for g in range(n_groups):
+                first = group_sample[i, g]
+                fk, fu = first // m, i * m + first % m
+                background = count[fk, fu] == 0
+                if layers is not None:
+                    background = background and rows.layer_head[fk, fu] < 0
+                centre_seen = has_line and (centre_face >= 0 or centre_head >= 0)
+                is_centre = False
+                if centre_seen and mode == AA_CENTRE:
+                    r_face = poly_face[rows.span_poly[fk, span[fk, 0, fu]]] if count[fk, fu] > 0 else -1
+                    is_centre = r_face == centre_face
+                    if layers is not None:
+                        is_centre = is_centre and _same_layers(
+                            centre_head, rows.layer_head[fk, fu], layers.span, layers.next, spans.poly,
+                            rows.layer_span[fk], rows.layer_next[fk], rows.span_poly[fk], poly_face,
+                        )  # fmt: skip
+                if background:
+                    group_sample[i, g] = GROUP_BACKGROUND
+                elif is_centre:
+                    group_sample[i, g] = GROUP_CENTRE
+                elif mode == AA_PER_SAMPLE:
+                    for s in range(total):
+                        if sample_group[s] == g:
+                            chosen[s // m, i * m + s % m] = True
+                else:
+                    # the group's sample nearest its centroid, or nearest the pixel centre
+                    tx, ty = (gx[g] / group_count[i, g], gy[g] / group_count[i, g]) if mode == AA_CENTROID else (
+                        0.5 * m, 0.5 * n)  # fmt: skip
+                    best, best_d2 = first, math.inf
+                    for s in range(total):
+                        if sample_group[s] == g:
+                            d2 = (s % m + 0.5 - tx) ** 2 + (s // m + 0.5 - ty) ** 2
+                            if d2 < best_d2:
+                                best, best_d2 = s, d2
+                    group_sample[i, g] = best
+                    chosen[best // m, i * m + best % m] = True
+            groups[i] = n_groups
+    # 3. shade the chosen samples on the finer raster (the others: nothing to shade)
+    for k in range(n):
+        for u in range(count.shape[1]):
+            if not chosen[k, u]:
+                count[k, u] = 0
+                if layers is not None:
+                    rows.layer_head[k, u] = -1
+        spans_k = Spans(
+            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
+            rows.span_layer_key[k],
+        )  # fmt: skip
+        frags_k = Fragments(depth[k], span[k], no_masks, count[k])
+        shade_line(
+            j * n + k, k, spans_k, frags_k, row_layers(rows, k, layers), object_mode, corners, surfaces, lights,
+            rows.fine_view, params, rows.shaded,
+        )  # fmt: skip
+    # the edge pixels: the mean of their samples' colours
+    shaded = rows.shaded.rgb
+    bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
+    for i in range(width):
+        if groups[i] > 0:
+            acc_r = acc_g = acc_b = 0.0
+            if mode == AA_PER_SAMPLE:
+                for s in range(total):
+                    k, u = s // m, i * m + s % m
+                    acc_r += shaded[k, u, 0]
+                    acc_g += shaded[k, u, 1]
+                    acc_b += shaded[k, u, 2]
+            else:
+                centre_r, centre_g, centre_b = out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2]
+                for g in range(groups[i]):
+                    s = group_sample[i, g]
+                    weight = group_count[i, g]
+                    if s == GROUP_BACKGROUND:
+                        r, gg, b = bg_r, bg_g, bg_b
+                    elif s == GROUP_CENTRE:
+                        r, gg, b = centre_r, centre_g, centre_b
+                    else:
+                        k, u = s // m, i * m + s % m
+                        r, gg, b = shaded[k, u, 0], shaded[k, u, 1], shaded[k, u, 2]
+                    acc_r += weight * r
+                    acc_g += weight * gg
+                    acc_b += weight * b
+            out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2] = acc_r / total, acc_g / total, acc_b / total
+        if rows.coverage.shape[0] > 0:
+            covered = 0
+            for s in range(total):
+                covered += rows.coverage[s // m, i * m + s % m]
+            out.coverage[j, i] = covered
+    return rows, n_sub
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")

@@ -150,6 +150,8 @@ def scene_from_spec(spec: SceneSpec, *, base: Path, source: Path | str) -> Scene
         objects=tuple(objects),
         lights=tuple(_light(light) for light in spec.lights),
         specular=spec.render.specular,
+        antialias=tuple(spec.render.antialias),
+        antialias_shading=spec.render.antialias_shading,
         path=source,
     )
 

@@ -28,6 +28,12 @@ SPECULAR_MODELS = ("blinn", "phong")
 # how attributes are interpolated inside a polygon: the thesis' screen-space spans, spans corrected
 # for perspective, or mean value coordinates of the face's corners (Floater 2003)
 INTERPOLATIONS = ("scanline", "perspective", "mean-value")
+# antialiasing: m x n subpixels (each 1..MAX_AA_SIDE, m * n <= MAX_AA_SAMPLES: a pixel's samples fit
+# the scan's per-pixel scratch); where an edge pixel's surfaces are shaded
+MAX_AA_SIDE = 8
+MAX_AA_SAMPLES = 64
+AA_SHADINGS = ("centre", "centroid", "per-sample")
+DEFAULT_AA_SHADING = "centroid"  # closer to the area-coverage reference at silhouettes (docs/scene-format.md)
 TRANSPARENCY_MODELS = ("linear", "kay-greenberg")  # a material's kt: constant, or by the normal's slant
 PRIMITIVE_KINDS = tuple(PRIMITIVES)  # the registry's order: sphere, cylinder, cone, cube, plane
 LIGHT_KINDS = ("ambient", "point", "directional", "spot")

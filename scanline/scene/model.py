@@ -176,6 +176,8 @@ class Scene:
     specular: str = "blinn"
     path: Path | None = None
     load_warnings: tuple[str, ...] = ()
+    antialias: tuple[int, int] = (1, 1)  # [render] antialias: m x n subpixels (1, 1: off)
+    antialias_shading: str = "centroid"  # [render] antialias_shading
 
     @property
     def face_count(self) -> int:

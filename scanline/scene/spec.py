@@ -32,7 +32,11 @@ from .fields import (
     Vec3,
 )
 from .limits import (
+    AA_SHADINGS,
+    DEFAULT_AA_SHADING,
     INTERPOLATIONS,
+    MAX_AA_SAMPLES,
+    MAX_AA_SIDE,
     MAX_ABS,
     MAX_CORNERS,
     MAX_FACES,
@@ -339,6 +343,22 @@ class RenderSpec(_Strict):
         description="Every object's interpolation inside its faces, unless the object sets its own "
         '("scanline", "perspective" or "mean-value").',
     )
+    antialias: tuple[Int(1, MAX_AA_SIDE), Int(1, MAX_AA_SIDE)] = Field(
+        (1, 1),
+        description="Subpixels [m, n]: m columns by n rows per pixel on edge pixels (box filter); [1, 1] is off.",
+    )
+    antialias_shading: Literal[AA_SHADINGS] = Field(
+        DEFAULT_AA_SHADING,
+        description='Where an edge pixel\'s surfaces are shaded: "centre", "centroid" (of the samples each covers) '
+        'or "per-sample".',
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> RenderSpec:
+        m, n = self.antialias
+        if m * n > MAX_AA_SAMPLES:
+            raise KeyedError(("antialias",), f"expected at most {MAX_AA_SAMPLES} subpixels (m x n), got {m} x {n}")
+        return self
 
 
 class SceneSpec(_Strict):
