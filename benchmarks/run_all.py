@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 SUITES = (
     "thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "interpolation",
-    "write",
+    "antialias", "write",
 )  # fmt: skip
 
 
@@ -124,6 +124,8 @@ def markdown(result: dict) -> str:
                        f"({100 * (ratio['perspective'] - 1):+.0f}%) | {ms['mean-value']:.2f} "
                        f"({100 * (ratio['mean-value'] - 1):+.0f}%) |")  # fmt: skip
         out += ["", t["note"] + ".", ""]
+    if "antialias" in result:
+        out += [antialias_markdown(result["antialias"]), ""]
     if "memory" in result and "transparency_peak_rss_mib" in result["memory"]:
         m = result["memory"]
         out += [f"{m['width']} x {m['height']} {m['transparency_scene']}: peak RSS {m['transparency_peak_rss_mib']:.0f} MiB.", ""]
@@ -138,6 +140,38 @@ def markdown(result: dict) -> str:
             out.append(f"| {name} | {check['ratio']:.2f} | {lo:g}..{hi:g} | {'ok' if check['ok'] else 'OUT OF RANGE'} |")
         times = ", ".join(f"{t} {ms:.3f} ms" for t, ms in k["scan_ms"].items())
         out += ["", f"Median scan-stage times, {k['size_px']} x {k['size_px']} {k['scene']}: {times}.", ""]
+    return "\n".join(out)
+
+
+def antialias_markdown(t: dict) -> str:
+    """The antialias suite's section: times and ratios per size, llvmpipe, the 400 x 400 errors."""
+    title = f"## Antialiasing: adaptive m x n, supersampling and MSAA ({t['scene']}, {t['shading']}, one thread)"
+    out = [title, ""]
+    for size, case in t["cases"].items():
+        out += [f"{size}:", "", "| case | ms | x no antialiasing |", "|---|---|---|"]
+        out += [f"| {k} | {v:.2f} | {case['ratio_to_aliased'][k]:.2f} |" for k, v in case["ms"].items()]
+        for samples in (0, 4):
+            label = f"llvmpipe {samples}x MSAA" if samples else "llvmpipe no MSAA"
+            ms = case.get(f"llvmpipe_msaa{samples}_ms")
+            out.append(f"| {label} | {ms:.2f} | |" if ms is not None else f"| {label} | n/a | |")
+        extra = [case[k] for k in ("llvmpipe_msaa0", "llvmpipe_msaa4") if k in case]
+        if "adaptive_vs_supersample_4x4_max_abs" in case:
+            extra.append(f"4x4 adaptive vs supersample: max abs {case['adaptive_vs_supersample_4x4_max_abs']:.2g}")
+        if case["not_timed"]:
+            extra.append("not timed: " + ", ".join(case["not_timed"]))
+        out += ["", "; ".join(extra) + ("." if extra else ""), ""]
+    e = t["error_400"]
+    scores = "; ".join(
+        f"{k} {v['edge_psnr_db']:.1f} / {v['psnr_db']:.1f} dB" for k, v in e.items() if isinstance(v, dict)
+    )
+    out.append(
+        f"Against the area-coverage reference at 400 x 400 ({e['grid']}x{e['grid']} rays per pixel, "
+        f"{e['edge_pixels']} edge pixels), LDR PSNR edge / whole: {scores}. Peak RSS of an 8x8 render at "
+        f"7680 x 4320: {t['peak_rss_8x8_7680x4320_mib']} MiB. {t['note']}."
+    )
+    out += ["", "| issue 10 target | measured | target | |", "|---|---|---|---|"]
+    out += [f"| {k} | {v['measured']:.2f} | {v['target']} | {'met' if v['met'] else 'NOT MET'} |"
+            for k, v in t.get("targets", {}).items()]  # fmt: skip
     return "\n".join(out)
 
 
@@ -197,6 +231,7 @@ def main(argv=None) -> int:
         "cold": suites.cold_start, "features": suites.feature_cost, "memory": suites.memory,
         "kernels": kernel_rules.kernel_ratios, "transparency": suites.transparency,
         "interpolation": suites.interpolation,
+        "antialias": suites.antialias,
         "write": lambda *, quick: write_memory.measure(side=2048 if quick else 8192),
     }  # fmt: skip
     import numba

@@ -450,6 +450,162 @@ def interpolation(*, quick: bool) -> dict:
     return out
 
 
+AA_SETTINGS = ((2, 2), (4, 4), (8, 8))
+#: Full supersamples beyond this many pixels are not timed (8x8 of 1920 x 1080 is 133 Mpx).
+SUPERSAMPLE_MAX_PIXELS = 40_000_000
+
+AA_PEAK = """
+import resource, scanline
+options = scanline.RenderOptions(width_px=7680, height_px=4320, shading="phong", antialias=(8, 8))
+frame = scanline.render(scanline.load_scene({scene!r}), options)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def box_downsample(rgb: np.ndarray, m: int, n: int) -> np.ndarray:
+    """An (n H, m W, 3) image box-filtered to (H, W, 3): the mean of each n x m block."""
+    h, w = rgb.shape[0] // n, rgb.shape[1] // m
+    return rgb.reshape(h, n, w, m, 3).mean(axis=(1, 3), dtype=np.float32)
+
+
+def _supersample_timer(scene, *, width: int, height: int, m: int, n: int):
+    """A callable: one one-thread frame at m W x n H without antialiasing, box-downsampled; its
+    CPU time in ms (the downsampling included); and a one-element list holding the last image."""
+    options = scanline.RenderOptions(width_px=m * width, height_px=n * height, shading="phong", threads=1,
+                                     antialias=(1, 1))  # fmt: skip
+    prepared = prepare_scene(scene, shading="phong")
+    frame = scanline.render(scene, options, prepared=prepared)
+    image = [box_downsample(frame.rgb, m, n)]
+
+    def timer() -> float:
+        nonlocal frame
+        t0 = time.thread_time()
+        frame = scanline.render(scene, options, prepared=prepared, out=frame)
+        image[0] = box_downsample(frame.rgb, m, n)
+        return (time.thread_time() - t0) * 1e3
+
+    return timer, image
+
+
+def antialias(*, quick: bool) -> dict:
+    """Issue 10: adaptive m x n antialiasing against no antialiasing, against a full supersample
+    of the same kernel (m W x n H, antialiasing off, box-downsampled) and against llvmpipe's 4x
+    MSAA, on the timing sphere (Phong) at 400 x 400 and 1920 x 1080. One thread; the scanline
+    cases timed side by side, best of interleaved rounds (CPU time), llvmpipe's median frame in a
+    process of its own. At 400 x 400 the edge-pixel error of 4x4 and of 4x MSAA against the
+    area-coverage reference (:mod:`crosscheck.antialias`), and the peak memory of an 8x8 render
+    at 7680 x 4320 in a fresh process."""
+    from benchmarks.peers import PeerFailed, run_peer
+    from crosscheck.studies import interleaved_best
+
+    rounds = 5 if quick else 20
+    scene = scanline.load_scene(TIMING_SPHERE)
+    out = {"scene": TIMING_SPHERE.stem, "shading": "phong", "rounds": rounds, "cases": {}}
+    for width, height in ((400, 400), (1920, 1080)):
+        timers, images = {}, {}
+        timers["no antialiasing"] = _frame_timer(scene, scanline.RenderOptions(
+            width_px=width, height_px=height, shading="phong", threads=1, antialias=(1, 1)))  # fmt: skip
+        for m, n in AA_SETTINGS:
+            options = scanline.RenderOptions(width_px=width, height_px=height, shading="phong", threads=1,
+                                             antialias=(m, n))  # fmt: skip
+            timers[f"{m}x{n} adaptive"] = _frame_timer(scene, options)
+            if m * n * width * height <= SUPERSAMPLE_MAX_PIXELS:
+                timers[f"{m}x{n} supersample"], images[f"{m}x{n} supersample"] = _supersample_timer(
+                    scene, width=width, height=height, m=m, n=n
+                )
+        best = interleaved_best(timers, rounds=rounds)
+        case = {"ms": best, "ratio_to_aliased": {k: v / best["no antialiasing"] for k, v in best.items()}}
+        adaptive = scanline.render(scene, scanline.RenderOptions(width_px=width, height_px=height, shading="phong",
+                                                                 antialias=(4, 4)))  # fmt: skip
+        if "4x4 supersample" in images:
+            difference = np.abs(adaptive.rgb - images["4x4 supersample"][0])
+            case["adaptive_vs_supersample_4x4_max_abs"] = float(difference.max())
+        case["not_timed"] = [f"{m}x{n} supersample ({m * n * width * height / 1e6:.0f} Mpx)" for m, n in AA_SETTINGS
+                             if m * n * width * height > SUPERSAMPLE_MAX_PIXELS]  # fmt: skip
+        for samples in (0, 4):
+            try:
+                record = run_peer("llvmpipe", str(TIMING_SPHERE), "--width", str(width), "--height", str(height),
+                                  "--shading", "phong", "--msaa", str(samples), "--threads", "1",
+                                  "--repeats", "10" if quick else "40")  # fmt: skip
+                case[f"llvmpipe_msaa{samples}_ms"] = 1e3 * record["frame"]["median_s"]
+            except PeerFailed as error:
+                case[f"llvmpipe_msaa{samples}"] = f"unavailable: {error}"
+        out["cases"][f"{width}x{height}"] = case
+    out["error_400"] = _antialias_error(scene)
+    try:
+        done = subprocess.run([sys.executable, "-c", AA_PEAK.format(scene=str(TIMING_SPHERE))], capture_output=True,
+                              text=True, check=True, cwd=ROOT)  # fmt: skip
+        out["peak_rss_8x8_7680x4320_mib"] = round(int(done.stdout.split()[-1]) / 1024, 1)
+    except subprocess.CalledProcessError as error:
+        out["peak_rss_8x8_7680x4320_mib"] = f"failed: {error.stderr.strip().splitlines()[-1:]}"
+    out["targets"] = antialias_targets(out)
+    out["note"] = (
+        "one-thread CPU time per frame (prepared geometry and buffers reused), best of interleaved rounds; a "
+        "supersample's time includes its box downsampling; llvmpipe: median frame, one rasteriser thread"
+    )
+    return out
+
+
+#: Issue 10's targets: 4x4 adaptive at most this many times the aliased render ...
+AA_COST_TARGET = 2.5
+#: ... and a render of 7680 x 4320 at 8x8 under this peak (MiB).
+AA_PEAK_TARGET_MIB = 2048
+
+
+def antialias_targets(out: dict) -> dict:
+    """Issue 10's benchmark targets, each ``{"measured", "target", "met"}`` (absent where not measured)."""
+    targets = {}
+    for size, case in out["cases"].items():
+        ratio = case["ratio_to_aliased"]["4x4 adaptive"]
+        targets[f"4x4 adaptive / aliased, {size}"] = {"measured": ratio, "target": f"<= {AA_COST_TARGET:g}",
+                                                      "met": ratio <= AA_COST_TARGET}  # fmt: skip
+        if "llvmpipe_msaa4_ms" in case:
+            ours, msaa = case["ms"]["4x4 adaptive"], case["llvmpipe_msaa4_ms"]
+            targets[f"4x4 adaptive ms / llvmpipe 4x MSAA ms, {size}"] = {
+                "measured": ours / msaa, "target": "<= 1", "met": ours <= msaa}  # fmt: skip
+    e = out.get("error_400", {})
+    if "scanline 4x4" in e and "llvmpipe 4x MSAA" in e:
+        ours, msaa = e["scanline 4x4"]["edge_psnr_db"], e["llvmpipe 4x MSAA"]["edge_psnr_db"]
+        targets["edge PSNR 4x4 adaptive - 4x MSAA (dB), 400x400"] = {"measured": ours - msaa, "target": "> 0",
+                                                                     "met": ours > msaa}  # fmt: skip
+    peak = out.get("peak_rss_8x8_7680x4320_mib")
+    if isinstance(peak, float):
+        targets["peak RSS MiB, 8x8 at 7680x4320"] = {"measured": peak, "target": f"< {AA_PEAK_TARGET_MIB}",
+                                                     "met": peak < AA_PEAK_TARGET_MIB}  # fmt: skip
+    return targets
+
+
+def _antialias_error(scene) -> dict:
+    """Edge-pixel and whole-image LDR PSNR at 400 x 400 of no antialiasing, 4x4 adaptive and
+    llvmpipe 4x MSAA against the area-coverage reference (from the user's reference cache)."""
+    from benchmarks.peers import PeerFailed, run_peer
+    from crosscheck import antialias as aa
+    from crosscheck import metrics
+
+    size = 400
+    with tempfile.TemporaryDirectory() as tmp:
+        reference = aa.area_coverage(scene, width_px=size, height_px=size)
+        edges = aa.edge_mask(aa.fine_aovs(scene, width_px=size, height_px=size)["object"], aa.GRID)
+        images = {
+            f"scanline {m}x{n}": scanline.render(scene, scanline.RenderOptions(
+                width_px=size, height_px=size, shading="phong", antialias=(m, n))).rgb
+            for m, n in ((1, 1), (4, 4))
+        }  # fmt: skip
+        for samples in (0, 4):
+            image = Path(tmp) / f"msaa{samples}.npy"
+            try:
+                run_peer("llvmpipe", str(TIMING_SPHERE), "--width", str(size), "--height", str(size), "--shading",
+                         "phong", "--msaa", str(samples), "--repeats", "1", "--image", str(image))  # fmt: skip
+                images[f"llvmpipe {samples}x MSAA" if samples else "llvmpipe no MSAA"] = np.load(image)
+            except PeerFailed:
+                pass  # its timing case records why
+    out = {"edge_pixels": int(np.count_nonzero(edges)), "grid": aa.GRID}
+    for name, rgb in images.items():
+        out[name] = {"edge_psnr_db": metrics.masked_psnr(rgb, reference.rgb, edges)[0],
+                     "psnr_db": metrics.masked_psnr(rgb, reference.rgb, np.ones_like(edges))[0]}  # fmt: skip
+    return out
+
+
 def main_json(result: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
