@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -44,15 +45,23 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     folder = path.parent
     remove_orphans(path)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=path.suffix, dir=folder)
-    os.close(fd)
-    temp = Path(name)
+    temp = None
+    # Ctrl-C is held while the file is made and named: an interrupt between mkstemp and the
+    # name being known would leave the file behind (a test that signals as soon as the file
+    # appears caught it). It lands as soon as the mask is lifted, inside the try.
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=path.suffix, dir=folder)
+        temp = Path(name)
+        os.close(fd)
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
         yield temp
         os.chmod(temp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual mode
         os.replace(temp, path)
     finally:
-        temp.unlink(missing_ok=True)  # only still there when something failed
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        if temp is not None:
+            temp.unlink(missing_ok=True)  # only still there when something failed
 
 
 def remove_orphans(path: str | Path) -> None:
