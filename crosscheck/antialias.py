@@ -590,3 +590,46 @@ def section(study: dict, *, images: Path | None = None) -> tables.Section | None
         path = plot(study, Path(images) / PLOT_NAME)
         blocks.append(tables.Figure("Run time against edge-pixel error (antialiasing, claim 8)", path))
     return tables.Section("Antialiasing (claim 8)", blocks)
+
+
+# --- command line --------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m crosscheck.antialias [--quick] [SCENE ...]``: the study alone, as Markdown.
+
+    Prints the report's section and claim 8's verdict; with no scene, the scenes of
+    :data:`SCENES` in the checkout's ``scenes/``. References come from the usual cache.
+    """
+    import argparse
+
+    from scanline.commands import run_command
+    from scanline.scene import load_scene
+
+    from .evaluate import scene_ids
+
+    parser = argparse.ArgumentParser(prog="python -m crosscheck.antialias", description=main.__doc__.splitlines()[0])
+    parser.add_argument("scenes", nargs="*", type=Path, help="scene files (default: the study's scenes)")
+    parser.add_argument("--quick", action="store_true", help="the quick report's image sizes")
+    args = parser.parse_args(argv)
+
+    def work() -> int:
+        folder = locations.scenes_folder()
+        paths = args.scenes or ([folder / f"{sid}.toml" for sid in SCENES] if folder is not None else [])
+        scenes = {sid: load_scene(path) for sid, path in scene_ids(paths).items()}
+        study = antialias_study(scenes, quick=args.quick)
+        if not study:
+            given, wanted = ", ".join(scenes) or "none", ", ".join(SCENES)
+            sys.stderr.write(f"crosscheck: error: expected one of the study's scenes ({wanted}), got {given}\n")
+            return 2
+        print(tables.section_markdown(section(study)), end="")
+        verdict = settle(study)
+        settled = "not settled (no antialiased render)" if verdict is None else f"{verdict[1]}. {verdict[0]}"
+        print(f"\nClaim 8: {settled}")
+        return 0
+
+    return run_command("crosscheck", work)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

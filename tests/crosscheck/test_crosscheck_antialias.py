@@ -247,3 +247,12 @@ def test_llvmpipe_refuses_more_samples_than_its_context_offers():
         pytest.skip(f"this context offers {offered} samples: every MSAA setting of the study runs")
     with pytest.raises(PeerUnavailable, match=f"at most {offered} samples"):
         llvmpipe.LlvmpipeRenderer(_half_covered_scene(), msaa=max(study.MSAA), threads=1)
+
+
+def test_the_command_line_refuses_a_missing_file_and_a_scene_outside_the_study(capsys, tmp_path):
+    assert study.main([str(tmp_path / "missing.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "missing.toml" in err
+    assert study.main([str(scenes_folder() / "technique" / "concave-l.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "expected one of the study's scenes" in err and "technique/concave-l" in err
