@@ -63,6 +63,17 @@ def test_bit_identical_across_runs_and_threads(path):
 
 
 @pytest.mark.parametrize("path", SCENES)
+@pytest.mark.parametrize("aa", [(2, 2), (3, 2)], ids=["aa2x2", "aa3x2"])
+def test_antialiased_renders_bit_identical_across_runs_threads_and_bands(path, aa):
+    """The antialiasing pass's per-band scratch and finer edge table re-seeded at band starts:
+    the thread count and the band height change no bit either."""
+    reference = _render(path, threads=2, band_height=16, antialias=aa)
+    assert _identical(reference, _render(path, threads=1, band_height=16, antialias=aa))
+    for band in (1, 7):
+        assert _identical(reference, _render(path, threads=2, band_height=band, antialias=aa)), band
+
+
+@pytest.mark.parametrize("path", SCENES)
 def test_band_height_changes_no_output_bit_on_ordinary_scenes(path):
     reference = _render(path, threads=2, band_height=64)
     for band in (1, 7, SIZE[1]):

@@ -15,8 +15,9 @@ Render modes: the suite is parametrised over :data:`RENDER_MODES`. The opaque ke
 coverage AOV (spans per pixel centre); the layers kernel renders the mesh transparent
 (``kt = 1/2``, colour 1, on a black background) and reads the coverage back from the image, so
 a pixel the layer list holds twice (a seam: ``0.75`` instead of ``0.5``) or never counts as
-such. When antialiasing arrives it adds an entry with its own way to read a sample's coverage,
-and every strategy runs through it unchanged.
+such. The antialiased modes (``antialias = (m, n)``) read the coverage AOV, which then sums
+the spans covering each of a pixel's ``m * n`` samples, against the exact coverage of the
+samples summed the same way: every strategy runs through them unchanged.
 """
 
 from __future__ import annotations
@@ -62,19 +63,29 @@ RENDER_MODES = [
     pytest.param({"band_height": 5, "threads": 2}, id="opaque-1x1-bands5"),
     pytest.param({"threads": 1}, id="opaque-1x1-default-bands"),
     pytest.param({"band_height": 5, "threads": 2, "layers": True}, id="layers-1x1-bands5"),
+    pytest.param({"band_height": 5, "threads": 2, "antialias": (2, 2)}, id="opaque-2x2-bands5"),
+    pytest.param({"threads": 1, "antialias": (3, 2)}, id="opaque-3x2"),
 ]
+
+
+def _samples(options) -> tuple[int, int]:
+    return tuple(options.get("antialias", (1, 1)))
 
 
 # --- exact coverage ----------------------------------------------------------------------
 
 
-def exact_coverage(points, faces) -> np.ndarray:
-    """Pixel centres covered by each face, summed: rational arithmetic, top-left rule."""
-    cover = np.zeros((SIZE, SIZE), np.int64)
+def exact_coverage(points, faces, m: int = 1, rows: int = 1) -> np.ndarray:
+    """Samples covered by each face, summed per pixel: rational arithmetic, top-left rule.
+
+    ``m`` x ``rows`` samples per pixel at ``(i + (a + 1/2)/m, j + (b + 1/2)/rows)``: the pixel
+    centres of the image ``m`` x ``rows`` times finer, summed back over each pixel's block.
+    """
+    cover = np.zeros((SIZE * rows, SIZE * m), np.int64)
     for face in faces:
-        poly = [points[v] for v in face]
+        poly = [(points[v][0] * m, points[v][1] * rows) for v in face]
         n = len(poly)
-        for j in range(SIZE):
+        for j in range(SIZE * rows):
             y = j + HALF
             xs = []
             for k in range(n):
@@ -86,14 +97,15 @@ def exact_coverage(points, faces) -> np.ndarray:
             xs.sort()
             for xl, xr in zip(xs[0::2], xs[1::2], strict=True):
                 # pixel i is in [xl, xr) when xl <= i + 1/2 < xr
-                i0, i1 = max(math.ceil(xl - HALF), 0), min(math.ceil(xr - HALF), SIZE)
+                i0, i1 = max(math.ceil(xl - HALF), 0), min(math.ceil(xr - HALF), SIZE * m)
                 if i1 > i0:
                     cover[j, i0:i1] += 1
-    return cover
+    return cover.reshape(SIZE, rows, SIZE, m).sum(axis=(1, 3))
 
 
-def outline_samples(points, faces) -> np.ndarray:
-    """Pixel centres lying exactly on the mesh's outline (edges used by one face only).
+def outline_samples(points, faces, m: int = 1, rows: int = 1) -> np.ndarray:
+    """Pixels with a sample (their centre when ``m = n = 1``) exactly on the mesh's outline (edges
+    used by one face only).
 
     There the top-left rule decides, and the scan decides it on rounded values (an edge's
     ``dx`` is a rounded quotient, a clipped vertex an interpolated one): such a sample may go
@@ -104,24 +116,24 @@ def outline_samples(points, faces) -> np.ndarray:
         for k in range(len(face)):
             key = frozenset((face[k], face[(k + 1) % len(face)]))
             count[key] = count.get(key, 0) + 1
-    on = np.zeros((SIZE, SIZE), bool)
+    on = np.zeros((SIZE * rows, SIZE * m), bool)
     for key, n in count.items():
         if n != 1:
             continue
-        (x0, y0), (x1, y1) = (points[v] for v in key)
-        for j in range(SIZE):
+        (x0, y0), (x1, y1) = ((points[v][0] * m, points[v][1] * rows) for v in key)
+        for j in range(SIZE * rows):
             y = j + HALF
             if not min(y0, y1) <= y <= max(y0, y1):
                 continue
             if y0 == y1:  # horizontal, on this scanline: every centre between its ends
-                for i in range(SIZE):
+                for i in range(SIZE * m):
                     on[j, i] |= min(x0, x1) <= i + HALF <= max(x0, x1)
                 continue
             x = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
             i = x - HALF
-            if i.denominator == 1 and 0 <= i < SIZE:
+            if i.denominator == 1 and 0 <= i < SIZE * m:
                 on[j, int(i)] = True
-    return on
+    return on.reshape(SIZE, rows, SIZE, m).any(axis=(1, 3))
 
 
 def cross(o, a, b):
@@ -278,14 +290,15 @@ def test_every_pixel_inside_is_covered_exactly_once(kind, options):
     @given(mesh=MESHES[kind])
     def check(mesh):
         points, faces = mesh
-        expected = exact_coverage(points, faces)
-        assert expected.max() <= 1, "the generator made overlapping faces"  # a test bug
+        m, n = _samples(options)
+        expected = exact_coverage(points, faces, m, n)
+        assert expected.max() <= m * n, "the generator made overlapping faces"  # a test bug
         got = render_coverage(points, faces, options)
-        outline = outline_samples(points, faces)
+        outline = outline_samples(points, faces, m, n)
         # no double hit anywhere, no crack and the exact fill rule everywhere else: inside,
-        # on shared edges (even exactly through pixel centres) and outside
-        doubles = np.argwhere(got > 1)
-        cracks = np.argwhere((expected == 1) & (got == 0) & ~outline)
+        # on shared edges (even exactly through pixel centres and samples) and outside
+        doubles = np.argwhere(got > m * n)
+        cracks = np.argwhere((expected == m * n) & (got < m * n) & ~outline)
         wrong = np.argwhere((got != expected) & ~outline)
         assert len(doubles) == 0, f"double hits at (row, col) {doubles[:5].tolist()}"
         assert len(cracks) == 0, f"cracks at (row, col) {cracks[:5].tolist()}"
@@ -304,7 +317,8 @@ def test_shared_vertex_on_a_pixel_centre_is_covered_once():
     expected = exact_coverage(points, faces)
     assert expected[16, 16] == 1 and expected.sum() == 100
     for mode in RENDER_MODES:
-        assert (render_coverage(points, faces, mode.values[0]) == expected).all()
+        m, n = _samples(mode.values[0])
+        assert (render_coverage(points, faces, mode.values[0]) == exact_coverage(points, faces, m, n)).all()
 
 
 def test_shared_edge_clipped_at_the_border_stays_watertight():
@@ -323,6 +337,7 @@ def test_shared_edge_clipped_at_the_border_stays_watertight():
     expected = exact_coverage(points, faces)
     assert expected[0, 2] == 1 and expected.max() == 1
     for mode in RENDER_MODES:
+        m, n = _samples(mode.values[0])
         got = render_coverage(points, faces, mode.values[0])
-        assert got[0, 2] == 1
-        assert (got <= 1).all()
+        assert got[0, 2] == exact_coverage(points, faces, m, n)[0, 2]
+        assert (got <= m * n).all()
