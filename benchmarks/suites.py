@@ -116,7 +116,7 @@ def peers(*, quick: bool) -> dict:
             record = run_peer("llvmpipe", str(TIMING_SPHERE), "--shading", "phong", "--msaa", "4",
                               "--repeats", str(repeats))  # fmt: skip
             msaa = {"llvmpipe_msaa4_phong_400_ms": 1e3 * record["frame"]["median_s"],
-                    "scanline": "antialiasing not implemented yet (a later issue)"}  # fmt: skip
+                    "scanline": "4x4 adaptive against it: the antialias suite"}  # fmt: skip
         except PeerFailed as error:
             msaa = {"llvmpipe": f"unavailable: {error}"}
         mitsuba = {}
