@@ -35,6 +35,9 @@ def reason(scene, sid: str, technique: str, reference: str) -> str:
     text = _reason(scene, sid, technique, reference)
     if any(o.material.transparent for o in scene.objects):
         text += "; through transparent layers"
+    m, n = scene.antialias
+    if m * n > 1:  # the references have one ray per pixel: the antialiased edges differ first
+        text = f"{m}x{n} antialiased edges vs one ray; " + text
     return text
 
 
