@@ -256,3 +256,33 @@ def test_the_command_line_refuses_a_missing_file_and_a_scene_outside_the_study(c
     assert study.main([str(scenes_folder() / "technique" / "concave-l.toml")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "expected one of the study's scenes" in err and "technique/concave-l" in err
+
+
+# --- the benchmark suite's own arithmetic --------------------------------------------------------
+
+
+def test_the_bench_supersample_downsamples_m_columns_by_n_rows():
+    from benchmarks.suites import box_downsample
+
+    image = np.zeros((2 * 3, 4 * 5, 3), np.float32)  # n = 2 rows, m = 4 columns of a 5 x 3 image
+    image[0, :4] = 1.0  # the top row of pixel (0, 0)'s 4 x 2 block: half its samples
+    out = box_downsample(image, 4, 2)
+    assert out.shape == (3, 5, 3)
+    np.testing.assert_array_equal(out[0, 0], 0.5)
+    assert np.count_nonzero(out) == 3  # that pixel's three channels, no other
+
+
+def test_the_bench_targets_are_met_or_not_from_the_numbers():
+    from benchmarks.suites import AA_COST_TARGET, antialias_targets
+
+    case = {"ms": {"4x4 adaptive": 12.0}, "ratio_to_aliased": {"4x4 adaptive": 2.4}, "llvmpipe_msaa4_ms": 10.0}
+    out = {
+        "cases": {"400x400": case},
+        "error_400": {"scanline 4x4": {"edge_psnr_db": 33.0}, "llvmpipe 4x MSAA": {"edge_psnr_db": 27.0}},
+        "peak_rss_8x8_7680x4320_mib": 2100.0,
+    }
+    targets = antialias_targets(out)
+    assert targets["4x4 adaptive / aliased, 400x400"]["met"] is (2.4 <= AA_COST_TARGET)
+    assert targets["4x4 adaptive ms / llvmpipe 4x MSAA ms, 400x400"]["met"] is False
+    assert targets["edge PSNR 4x4 adaptive - 4x MSAA (dB), 400x400"]["met"] is True
+    assert targets["peak RSS MiB, 8x8 at 7680x4320"]["met"] is False
