@@ -412,7 +412,9 @@ def _scan_band(
             n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
             layers = _grown(width, layers, needed)
             place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
-            shade_line(j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out)  # 5.
+            shade_line(
+                j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0, width
+            )  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
         if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
             rows, n_sub = antialias_row(
@@ -744,11 +746,12 @@ def _weighted(corner_attr, scratch, first, n, column):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out):
+def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1):
     """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every pixel once.
 
     ``row`` is ``j`` but for the antialiasing pass, which shades chosen samples of a
-    supersampled line ``j`` (a view ``m`` x ``n`` times the image's) into its own scratch rows.
+    supersampled line ``j`` (a view ``m`` x ``n`` times the image's) into its own scratch rows,
+    and pixels ``[i0, i1)`` only (the main pass: the whole line).
 
     Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
     0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
@@ -765,7 +768,6 @@ def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces,
     object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
     out_rgb, out_depth, out_normal = out.rgb, out.depth, out.normal
     out_object, out_face = out.object, out.face
-    width = out_rgb.shape[1]
     want_depth = out_depth.shape[0] > 0
     want_normal = out_normal.shape[0] > 0
     want_ids = out_object.shape[0] > 0
@@ -795,7 +797,7 @@ def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces,
 
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
-    for i in range(width):
+    for i in range(i0, i1):
         layer = -1
         if layers is not None:
             layer = layer_head[i]
@@ -992,7 +994,8 @@ class SampleRows(NamedTuple):
     layer_next: np.ndarray  # (n, pool) int64
     shaded: FrameBuffers  # rgb (n, mW, 3): the chosen samples' colours; no AOVs
     fine_view: np.ndarray  # the view of the finer raster
-    chosen: np.ndarray  # (n, mW) bool: the samples to shade
+    shade_count: np.ndarray  # (n, mW) int64: the samples to shade, their base count (else 0)
+    shade_head: np.ndarray  # (n, mW) int64: their layers (else -1); (n, 0) in the opaque kernel
     groups: np.ndarray  # (W,) int64: per pixel its groups of samples; 0: an interior pixel
     group_sample: np.ndarray  # (W, MAX_SAMPLES) int64: the sample shaded for each group (k * m + q),
     # GROUP_CENTRE: the main pass's value, GROUP_BACKGROUND: nothing seen
@@ -1034,7 +1037,8 @@ def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view
         np.empty((n, 1, sub_width)), np.empty((n, 1, sub_width), np.int64), np.zeros((n, sub_width), np.int64),
         np.zeros(coverage_shape, np.int32),
         np.full((n, sub_width if layered else 0), -1, np.int64), np.empty((n, pool)), np.empty((n, pool), np.int64),
-        np.empty((n, pool), np.int64), shaded, fine, np.zeros((n, sub_width), np.bool_),
+        np.empty((n, pool), np.int64), shaded, fine, np.zeros((n, sub_width), np.int64),
+        np.full((n, sub_width if layered else 0), -1, np.int64),
         np.zeros(width, np.int64), np.empty((width, MAX_SAMPLES), np.int64), np.empty((width, MAX_SAMPLES), np.int64),
         np.empty(MAX_SAMPLES, np.int64), np.empty(MAX_SAMPLES), np.empty(MAX_SAMPLES),
     )  # fmt: skip
@@ -1055,6 +1059,30 @@ def _row_layers(rows, k, layers):
     )
 
 
+def shade_layers(rows, k, layers):
+    """Sub-line ``k``'s layers of the samples chosen for shading (None in the opaque kernel)."""
+    raise NotImplementedError  # only called from compiled code: see _shade_layers
+
+
+@overload(shade_layers, jit_options={"cache": True})
+def _shade_layers(rows, k, layers):
+    if isinstance(layers, types.NoneType):
+        return lambda rows, k, layers: None
+
+    def make(rows, k, layers):
+        return Layers(rows.shade_head[k], rows.layer_depth[k], rows.layer_span[k], rows.layer_next[k])
+
+    return make
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _choose(rows, layers, k, u):
+    """Sample ``(k, u)`` is shaded: its base and its layers go to the shading buffers."""
+    rows.shade_count[k, u] = rows.count[k, u]
+    if layers is not None:
+        rows.shade_head[k, u] = rows.layer_head[k, u]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _pools_grown(rows, pool):
     """``rows`` with layer pools of ``pool`` entries per sub-line, the lists already made kept."""
@@ -1065,7 +1093,7 @@ def _pools_grown(rows, pool):
     return SampleRows(
         r.active, r.open_slot, r.span_poly, r.span_left, r.span_right, r.span_inv_width, r.span_layer,
         r.span_layer_key, r.depth, r.span, r.count, r.coverage, r.layer_head, depth, span, nxt, r.shaded, r.fine_view,
-        r.chosen, r.groups, r.group_sample, r.group_count, r.sample_group, r.group_x, r.group_y,
+        r.shade_count, r.shade_head, r.groups, r.group_sample, r.group_count, r.sample_group, r.group_x, r.group_y,
     )  # fmt: skip
 
 
@@ -1107,7 +1135,7 @@ def antialias_row(
     width = out.rgb.shape[1]
     total = m * n
     poly_face = surfaces.poly_face
-    count, depth, span, chosen = rows.count, rows.depth, rows.span, rows.chosen
+    count, depth, span = rows.count, rows.depth, rows.span
     no_masks = np.empty((0, count.shape[1]), np.uint64)
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
@@ -1135,7 +1163,10 @@ def antialias_row(
     # 2. per pixel: interior, or groups of samples that see the same surfaces
     sample_group, gx, gy = rows.sample_group, rows.group_x, rows.group_y
     groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
-    chosen[:, :] = False
+    rows.shade_count[:, :] = 0
+    if layers is not None:
+        rows.shade_head[:, :] = -1
+    first_pixel, last_pixel = width, -1  # the edge pixels' range: only there is anything shaded
     for i in range(width):
         centre_face, centre_head = -1, -1
         if has_line:
@@ -1143,18 +1174,26 @@ def antialias_row(
                 centre_face = poly_face[spans.poly[fragments.span[0, i]]]
             if layers is not None:
                 centre_head = layers.head[i]
+        # interior when, on every sub-line, the pixel's m samples hold one span (or none) of the
+        # centre's face, and (layers kernel) each sample's layers are the centre's
         interior = True
         for k in range(n):
-            for q in range(m):
-                u = i * m + q
-                face = poly_face[rows.span_poly[k, span[k, 0, u]]] if count[k, u] > 0 else -1
-                same = face == centre_face
-                if layers is not None:
-                    same = same and _same_layers(
-                        centre_head, rows.layer_head[k, u], layers.span, layers.next, spans.poly, rows.layer_span[k],
-                        rows.layer_next[k], rows.span_poly[k], poly_face,
-                    )  # fmt: skip
-                interior = interior and same
+            base = i * m
+            first_count, first_span = count[k, base], span[k, 0, base]
+            uniform = True
+            for q in range(1, m):
+                uniform = uniform and count[k, base + q] == first_count
+                uniform = uniform and (first_count == 0 or span[k, 0, base + q] == first_span)
+            face = poly_face[rows.span_poly[k, first_span]] if first_count > 0 else -1
+            interior = interior and uniform and face == centre_face
+        if layers is not None:
+            if interior:
+                for k in range(n):
+                    for q in range(m):
+                        interior = interior and _same_layers(
+                            centre_head, rows.layer_head[k, i * m + q], layers.span, layers.next, spans.poly,
+                            rows.layer_span[k], rows.layer_next[k], rows.span_poly[k], poly_face,
+                        )  # fmt: skip
         groups[i] = 0
         if not interior:
             n_groups = 0
@@ -1213,7 +1252,7 @@ def antialias_row(
                 elif mode == AA_PER_SAMPLE:
                     for s in range(total):
                         if sample_group[s] == g:
-                            chosen[s // m, i * m + s % m] = True
+                            _choose(rows, layers, s // m, i * m + s % m)
                 else:
                     # the group's sample nearest its centroid, or nearest the pixel centre
                     tx, ty = (gx[g] / group_count[i, g], gy[g] / group_count[i, g]) if mode == AA_CENTROID else (
@@ -1225,24 +1264,21 @@ def antialias_row(
                             if d2 < best_d2:
                                 best, best_d2 = s, d2
                     group_sample[i, g] = best
-                    chosen[best // m, i * m + best % m] = True
+                    _choose(rows, layers, best // m, i * m + best % m)
             groups[i] = n_groups
-    # 3. shade the chosen samples on the finer raster (the others: nothing to shade)
+            first_pixel, last_pixel = min(first_pixel, i), i
+    # 3. shade the chosen samples on the finer raster (the others hold nothing to shade)
     for k in range(n):
-        for u in range(count.shape[1]):
-            if not chosen[k, u]:
-                count[k, u] = 0
-                if layers is not None:
-                    rows.layer_head[k, u] = -1
         spans_k = Spans(
             rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
             rows.span_layer_key[k],
         )  # fmt: skip
-        frags_k = Fragments(depth[k], span[k], no_masks, count[k])
-        shade_line(
-            j * n + k, k, spans_k, frags_k, row_layers(rows, k, layers), object_mode, corners, surfaces, lights,
-            rows.fine_view, params, rows.shaded,
-        )  # fmt: skip
+        frags_k = Fragments(depth[k], span[k], no_masks, rows.shade_count[k])
+        if last_pixel >= first_pixel:
+            shade_line(
+                j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
+                lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m,
+            )  # fmt: skip
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
     bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]

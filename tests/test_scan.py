@@ -326,7 +326,22 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
     fragments.depth[0] = [0.25, 0.25, 0.25, 0, 0.5, 0.5, 0.5, 0.5]
     out = _buffers(1, width)
     params = _params(normal_column=normal, n_polys=2)
-    shade_line(0, 0, spans, fragments, None, None, None, surfaces, _no_lights(2), _parallel_view(width, 1), params, out)
+    shade_line(
+        0,
+        0,
+        spans,
+        fragments,
+        None,
+        None,
+        None,
+        surfaces,
+        _no_lights(2),
+        _parallel_view(width, 1),
+        params,
+        out,
+        0,
+        width,
+    )
 
     np.testing.assert_array_equal(out.rgb[0, :3], np.float32([[0.25, 0.5, 0.75]] * 3))
     np.testing.assert_array_equal(out.rgb[0, 3], np.float32(BACKGROUND))
