@@ -452,6 +452,13 @@ def _scanline(rows: list[dict], name: str) -> dict | None:
     return next((r for r in rows if r["renderer"] == "scanline" and r["setting"] == name), None)
 
 
+def cost_slope(ms: list[float]) -> float:
+    """Least-squares slope of log(time) against log(m*n) over the square settings (:data:`SQUARE`):
+    0 when subpixels cost nothing, 1 when the time is proportional to their number."""
+    samples = [m * n for m, n in SQUARE]
+    return float(np.polyfit(np.log(samples), np.log(ms), 1)[0])
+
+
 def settle(study: dict) -> tuple[str, str] | None:
     """Claim 8's measured text and verdict; None without the study or without antialiasing."""
     scenes = study.get("scenes", {})
@@ -487,7 +494,7 @@ def settle(study: dict) -> tuple[str, str] | None:
         parts.append(
             f"{sid} time "
             + ", ".join(f"{q} x{v / ms[0]:.2f}" for q, v in zip(square[1:], ms[1:], strict=True))
-            + f" of 1x1 ({ms[0]:.1f} ms)"
+            + f" of 1x1 ({ms[0]:.1f} ms; log-log slope against m*n {cost_slope(ms):.2f})"
         )
     checks["cost grows with m*n"] = all(grows)
     text = (

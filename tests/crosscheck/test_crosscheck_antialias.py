@@ -286,3 +286,8 @@ def test_the_bench_targets_are_met_or_not_from_the_numbers():
     assert targets["4x4 adaptive ms / llvmpipe 4x MSAA ms, 400x400"]["met"] is False
     assert targets["edge PSNR 4x4 adaptive - 4x MSAA (dB), 400x400"]["met"] is True
     assert targets["peak RSS MiB, 8x8 at 7680x4320"]["met"] is False
+
+
+def test_the_cost_slope_is_0_for_free_subpixels_and_1_for_proportional_ones():
+    assert study.cost_slope([2.0, 2.0, 2.0, 2.0]) == pytest.approx(0.0, abs=1e-12)
+    assert study.cost_slope([float(m * n) for m, n in study.SQUARE]) == pytest.approx(1.0)
