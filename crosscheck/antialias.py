@@ -582,13 +582,14 @@ def section(study: dict, *, images: Path | None = None) -> tables.Section | None
     )
     missing = sorted({f"{k} ({v})" for s in study["scenes"].values() for k, v in s["unavailable"].items()})
     blocks: list = [
-        f"Claim 8 (crosscheck/antialias.py): each renderer against the area-coverage reference (Mitsuba on the same "
-        f"mesh, {study['grid']}x{study['grid']} centred rays per pixel, box filter), {study['technique']} shading. "
-        f"Edge pixels: {study['edge_rule']}. Scanline: m x n subpixels (the scene's subpixel shading; 4x4 also with "
-        "each mode), one thread, best of interleaved frames; Mitsuba: jittered stratified samples, one thread, best "
-        "warm render; llvmpipe: multisampling, one rasteriser thread, median frame. `mitsuba one centred ray` is the "
-        "same-mesh reference (no time). Vanished: small objects (faces under "
-        f"{SMALL_AREA_PX:g} px^2 over the background) that leave no pixel off the background. Sizes: {sizes}.",
+        f"Claim 8 (crosscheck/antialias.py): each renderer against the area-coverage reference (Mitsuba on the "
+        f"same mesh, {study['grid']}x{study['grid']} centred rays per pixel, box filter), {study['technique']} "
+        f"shading. Edge pixels: {study['edge_rule']}; interior: the others. Scanline: m x n subpixels (the "
+        "scene's subpixel shading; 4x4 also with each mode), one thread, best of interleaved frames; Mitsuba: "
+        "jittered stratified samples, one thread, best warm render; llvmpipe: multisampling, one rasteriser "
+        "thread, median frame. `mitsuba one centred ray` is the same-mesh reference (no time). Vanished: small "
+        f"objects (faces under {SMALL_AREA_PX:g} px^2 over the background) that leave no pixel off the "
+        f"background. Sizes: {sizes}.",
         tables.simple_table(COLUMNS, rows),
     ]
     if missing:
