@@ -136,7 +136,8 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         if mesh.normals is not None and technique_of(obj, shading) != "flat":
             # normals transform by the inverse transpose (a mirror or a non-uniform scale included)
             n_world = mesh.normals @ np.linalg.inv(m[:3, :3])
-            n_world /= np.linalg.norm(n_world, axis=1, keepdims=True)
+            length = np.linalg.norm(n_world, axis=1, keepdims=True)
+            n_world = np.divide(n_world, length, out=np.full_like(n_world, np.nan), where=length > 0)
             given_normals.append((corner_base, n_world[face_vertices]))
         starts.append(mesh.face_start[1:] + corner_base)
         face_object.append(np.full(mesh.face_count, index, np.int32))
@@ -160,7 +161,8 @@ def prepare_scene(scene: Scene, *, shading: str | None = None) -> PreparedScene:
         np.asarray(crease_cos, np.float64)[face_object] if len(face_object) else np.zeros(0),
     )  # fmt: skip
     for first, n_given in given_normals:
-        n_corner[first : first + len(n_given)] = n_given
+        known = ~np.isnan(n_given[:, 0])  # a zero-length normal in a file: keep the computed one
+        n_corner[first : first + len(n_given)][known] = n_given[known]
     object_shading = np.asarray(shading_codes, np.int32)
     corner_slot, slot_corner, slot_face = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
     if np.any(object_shading == SHADING_CODES["gouraud"]):

@@ -411,3 +411,36 @@ def test_edge_count_of_a_million_faces_is_cheap(monkeypatch):
     start = time.perf_counter()
     assert mesh.edge_count == 2 * n * (n + 1) + n * n  # horizontal, vertical and diagonal edges
     assert time.perf_counter() - start < 2.0  # about 0.15 s; a safety margin for a loaded machine
+
+
+def test_a_ply_files_vertex_normals_are_read_and_used(tmp_path):
+    """nx, ny, nz as Mitsuba writes them: the corners use them instead of the crease-averaged
+    face normals; a zero one keeps the computed normal; a NaN one is one line."""
+    import scanline
+    from scanline.errors import InputError
+    from scanline.mesh_io import read_mesh
+    from scanline.prepare import prepare_scene
+    from tests.scene_text import light, scene_object, scene_text
+
+    header = (
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
+        "property list uchar int vertex_indices\nend_header\n"
+    )
+    rows = ["0 0 0 0 0 2", "1 0 0 1 0 1", "1 1 0 0 0 0", "0 1 0 0 1 1"]
+    path = tmp_path / "quad.ply"
+    path.write_text(header + "\n".join(rows) + "\n4 0 1 2 3\n")
+    mesh = read_mesh(path)
+    np.testing.assert_array_equal(mesh.normals[1], [1.0, 0.0, 1.0])
+    scene = scanline.parse_scene(
+        scene_text(scene_object(mesh="quad.ply", type="open", shading="phong") + light("point", position=[0.5, 0.5, 2.0])),
+        base=tmp_path,
+    )
+    corners = prepare_scene(scene).n_corner_world
+    np.testing.assert_allclose(corners[0], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(corners[1], [2**-0.5, 0.0, 2**-0.5])
+    np.testing.assert_allclose(corners[2], [0.0, 0.0, 1.0])  # zero in the file: the face's own
+    path.write_text(header + "\n".join(rows[:2] + ["1 1 0 nan 0 1", rows[3]]) + "\n4 0 1 2 3\n")
+    with pytest.raises(InputError) as caught:
+        read_mesh(path)
+    assert caught.value.key == "vertex[2].nx"

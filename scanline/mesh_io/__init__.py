@@ -52,7 +52,8 @@ def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
     Returns
     -------
     Mesh
-        Points in the file's (model) space, faces as written.
+        Points in the file's (model) space, faces as written; a PLY file's vertex normals
+        (``nx``, ``ny``, ``nz``) when it has them (an OBJ file's ``vn`` are per corner and not read).
     """
     path = Path(path)
     budget = budget if budget is not None else unlimited()
@@ -71,11 +72,12 @@ def read_mesh(path: Path | str, *, budget: MeshBudget | None = None) -> Mesh:
         raise InputError(path, "", f"cannot read mesh file ({error.strerror or error})") from None
     if data is None:
         raise InputError(path, "", f"expected a mesh file of at most {limit} bytes")
+    normals = None
     if suffix == ".obj":
         points, face_start, face_vertices = parse_obj(path, data, budget)
     else:
-        points, face_start, face_vertices = parse_ply(path, data, budget)
+        points, face_start, face_vertices, normals = parse_ply(path, data, budget)
     problem = budget.take(len(points), len(face_start) - 1, len(face_vertices))
     if problem:
         raise InputError(path, "", problem)
-    return Mesh(points, face_start, face_vertices)
+    return Mesh(points, face_start, face_vertices, normals)

@@ -106,8 +106,13 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
     return fmt, elements, newline + 1
 
 
-def parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(points, face_start, face_vertices)`` of a PLY file's bytes; see :class:`~scanline.mesh.Mesh`."""
+def parse_ply(
+    path: Path, data: bytes, budget: MeshBudget
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(points, face_start, face_vertices, normals)`` of a PLY file's bytes; see :class:`~scanline.mesh.Mesh`.
+
+    ``normals`` are the vertices' ``nx``, ``ny``, ``nz`` when the file has all three (as
+    Mitsuba and most exporters write them), else None."""
     fmt, elements, body_start = _ply_header(path, data)
     if fmt == "ascii" and len(data) > MAX_TEXT_MESH_BYTES:
         raise InputError(path, "", f"expected an ASCII PLY file of at most {MAX_TEXT_MESH_BYTES} bytes")
@@ -147,11 +152,14 @@ def parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, 
         if fmt == "ascii"
         else _PlyBinary(path, body, "<" if fmt == "binary_little_endian" else ">")
     )
-    points = face_start = face_vertices = None
+    points = face_start = face_vertices = normals = None
+    with_normals = all(props.count(axis) == 1 for axis in ("nx", "ny", "nz"))
     for element in elements:
         if element is vertex:
             columns = reader.scalars(element)
             points = np.ascontiguousarray(columns[:, [props.index(a) for a in "xyz"]], dtype=np.float64)
+            if with_normals:
+                normals = np.ascontiguousarray(columns[:, [props.index(a) for a in ("nx", "ny", "nz")]], np.float64)
         elif element is face:
             face_start, face_vertices = reader.lists(element, element.props.index(index_prop), budget)
         else:
@@ -160,6 +168,10 @@ def parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, 
     bad = first_bad_point(points)
     if bad is not None:
         raise InputError(path, f"vertex[{bad[0]}]", bad[1])
+    if normals is not None:
+        bad_normal = np.flatnonzero(~np.isfinite(normals).all(axis=1))
+        if len(bad_normal):
+            raise InputError(path, f"vertex[{bad_normal[0]}].nx", "expected a finite normal")
     lengths = np.diff(face_start)
     short = np.flatnonzero(lengths < 3)
     if len(short):
@@ -171,7 +183,7 @@ def parse_ply(path: Path, data: bytes, budget: MeshBudget) -> tuple[np.ndarray, 
             path, f"face[{f}][{bad[0] - face_start[f]}]",
             f"expected a vertex index in 0..{len(points) - 1}, got {face_vertices[bad[0]]}",
         )  # fmt: skip
-    return points, face_start, face_vertices
+    return points, face_start, face_vertices, normals
 
 
 def _lists_by_rows(reader, element: _Element, which: int, budget: MeshBudget) -> tuple[np.ndarray, np.ndarray]:
