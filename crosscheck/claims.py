@@ -93,6 +93,12 @@ def _kinds(scene: Scene) -> set[str]:
     return {(o.primitive or {}).get("kind", "mesh") for o in scene.objects}
 
 
+def _one_sample(scene: Scene) -> bool:
+    """One sample per pixel (no antialiasing), as the one-ray references of claims 1, 2 and 6."""
+    m, n = scene.antialias
+    return m * n == 1
+
+
 def _has_specular(scene: Scene) -> bool:
     return any(np.any(o.material.ks > 0) for o in scene.objects)
 
@@ -115,6 +121,8 @@ def _hard_light_edges(scene: Scene) -> bool:
 def _claim_1(ev: Evaluation, measured: dict) -> tuple[str, str]:
     curved, planar = [], []
     for sid, scene in ev.scenes.items():
+        if not _one_sample(scene):
+            continue  # an antialiased render against one-ray references: claim 8's study scores it
         f, g, p = (_pick(ev.rows, sid, t, "true-surface") for t in TECHNIQUES)
         if f is None or g is None or p is None:
             continue
@@ -147,7 +155,7 @@ def _claim_1(ev: Evaluation, measured: dict) -> tuple[str, str]:
 def _claim_2(ev: Evaluation, measured: dict) -> tuple[str, str]:
     suits, highlights, edged, kinks = [], [], [], []
     for sid, scene in ev.scenes.items():
-        if not _kinds(scene) & CURVED:
+        if not _kinds(scene) & CURVED or not _one_sample(scene):
             continue
         f, g, p = (_pick(ev.rows, sid, t, "true-surface") for t in TECHNIQUES)
         gs, ps = (_pick(ev.rows, sid, t, "same-mesh") for t in ("gouraud", "phong"))
@@ -293,8 +301,8 @@ def _claim_6(ev: Evaluation, measured: dict) -> tuple[str, str]:
     speed = ev.timing.get("speed", {})
     for sid, rt in ev.raytraced.items():
         p = _pick(ev.rows, sid, "phong", "true-surface")
-        if p is None or sid not in speed:
-            continue
+        if p is None or sid not in speed or not _one_sample(ev.scenes[sid]):
+            continue  # (an antialiased scene's cost against Mitsuba's samples: claim 8's study)
         sp = speed[sid]
         items.append((sid, p.psnr_db, rt["metrics"]["psnr_db"], sp["scanline_ms"],
                       sp["mitsuba_ms"], sp["width"], sp["height"]))  # fmt: skip

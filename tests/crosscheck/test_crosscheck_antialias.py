@@ -291,3 +291,24 @@ def test_the_bench_targets_are_met_or_not_from_the_numbers():
 def test_the_cost_slope_is_0_for_free_subpixels_and_1_for_proportional_ones():
     assert study.cost_slope([2.0, 2.0, 2.0, 2.0]) == pytest.approx(0.0, abs=1e-12)
     assert study.cost_slope([float(m * n) for m, n in study.SQUARE]) == pytest.approx(1.0)
+
+
+def test_claims_1_2_and_6_leave_antialiased_scenes_to_claim_8():
+    """Their references have one ray per pixel; spheres-aa's 4x4 edges would be scored as errors."""
+    from crosscheck import claims
+    from crosscheck.evaluate import Row
+
+    aa_scene = scanline.load_scene(scenes_folder() / "thesis" / "spheres-aa.toml")
+    assert not claims._one_sample(aa_scene)
+    assert claims._one_sample(scanline.load_scene(scenes_folder() / "thesis" / "spheres.toml"))
+    sid = "thesis/spheres-aa"
+    cube = "technique/cube-point"  # a planar one-sample scene: claim 1 then needs only a curved one
+    rows = [Row(name, t, kind, 64, 64, 40.0, 0.99, 0.1, 0.4, 0.1, 1.0, 2.0, interior_psnr_db=45.0)
+            for name in (sid, cube) for t in ("flat", "gouraud", "phong")
+            for kind in ("same-mesh", "true-surface")]  # fmt: skip
+    scenes = {sid: aa_scene, cube: scanline.load_scene(scenes_folder() / f"{cube}.toml")}
+    ev = Evaluation(rows=rows, scenes=scenes, quick=True,
+                    raytraced={sid: {"metrics": {"psnr_db": 48.0}, "mitsuba_ms": 3.0}},
+                    timing={"speed": {sid: {"scanline_ms": 6.5, "mitsuba_ms": 11.0, "width": 64, "height": 64}}})  # fmt: skip
+    verdicts = {c["id"]: c["verdict"] for c in settle_claims(ev)}
+    assert verdicts[1] == verdicts[2] == verdicts[6] == "not yet testable"
