@@ -413,7 +413,21 @@ def _scan_band(
             layers = _grown(width, layers, needed)
             place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
             shade_line(
-                j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0, width
+                j,
+                j,
+                spans,
+                fragments,
+                layers,
+                object_mode,
+                corners,
+                surfaces,
+                lights,
+                view,
+                params,
+                out,
+                0,
+                width,
+                True,
             )  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
         if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
@@ -746,12 +760,15 @@ def _weighted(corner_attr, scratch, first, n, column):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1):
+def shade_line(
+    j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background
+):
     """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every pixel once.
 
     ``row`` is ``j`` but for the antialiasing pass, which shades chosen samples of a
     supersampled line ``j`` (a view ``m`` x ``n`` times the image's) into its own scratch rows,
-    and pixels ``[i0, i1)`` only (the main pass: the whole line).
+    and pixels ``[i0, i1)`` only (the main pass: the whole line); ``background`` False leaves
+    the pixels that hold nothing untouched (the antialiasing pass reads only what it shaded).
 
     Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
     0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
@@ -941,7 +958,7 @@ def shade_line(j, row, spans, fragments, layers, object_mode, corners, surfaces,
                     acc_b += through_b * b
                     more = False
             out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = acc_r, acc_g, acc_b
-        else:
+        elif background:
             # nothing seen: background colour, depth 0, normal 0, ids -1
             out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = bg_r, bg_g, bg_b
             if want_depth:
@@ -1003,6 +1020,18 @@ class SampleRows(NamedTuple):
     sample_group: np.ndarray  # (MAX_SAMPLES,) int64: scratch, the group of each sample of a pixel
     group_x: np.ndarray  # (MAX_SAMPLES,) float64: scratch, a group's summed sample positions
     group_y: np.ndarray  # (MAX_SAMPLES,) float64
+    reps: Representatives  # the opaque kernel's adaptive pass
+
+
+class Representatives(NamedTuple):
+    """The opaque kernel's adaptive antialiasing: one sample per pixel and sub-line, and the edge pixels."""
+
+    depth: np.ndarray  # (n, W)
+    span: np.ndarray  # (n, W) int64
+    count: np.ndarray  # (n, W) int64
+    cover: np.ndarray  # (n, W) int32: spans covering it (the coverage AOV)
+    edge: np.ndarray  # (W,) bool: the row's edge pixels
+    next_edge: np.ndarray  # (W + 1,) int64: the first edge pixel at or after each pixel (W: none)
 
 
 GROUP_CENTRE, GROUP_BACKGROUND = -2, -1
@@ -1030,17 +1059,23 @@ def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view
     fine[V_WIDTH] *= m
     fine[V_HEIGHT] *= n
     coverage_shape = (n, sub_width) if out.coverage.shape[0] > 0 else (0, 0)
+    layer_width = sub_width if layered else 0
+    reps = Representatives(
+        np.empty((n, width)), np.empty((n, width), np.int64), np.zeros((n, width), np.int64),
+        np.zeros((n, width), np.int32), np.zeros(width, np.bool_), np.full(width + 1, width, np.int64),
+    )  # fmt: skip
     return SampleRows(
         active, np.full(params.n_polys, -1, np.int64),
         np.empty((n, span_cap), np.int64), np.empty((n, span_cap, n_columns)), np.empty((n, span_cap, n_columns)),
         np.empty((n, span_cap)), np.empty((n, layer_cap), np.int64), np.empty((n, layer_cap)),
         np.empty((n, 1, sub_width)), np.empty((n, 1, sub_width), np.int64), np.zeros((n, sub_width), np.int64),
         np.zeros(coverage_shape, np.int32),
-        np.full((n, sub_width if layered else 0), -1, np.int64), np.empty((n, pool)), np.empty((n, pool), np.int64),
+        np.full((n, layer_width), -1, np.int64), np.empty((n, pool)), np.empty((n, pool), np.int64),
         np.empty((n, pool), np.int64), shaded, fine, np.zeros((n, sub_width), np.int64),
-        np.full((n, sub_width if layered else 0), -1, np.int64),
+        np.full((n, layer_width), -1, np.int64),
         np.zeros(width, np.int64), np.empty((width, MAX_SAMPLES), np.int64), np.empty((width, MAX_SAMPLES), np.int64),
         np.empty(MAX_SAMPLES, np.int64), np.empty(MAX_SAMPLES), np.empty(MAX_SAMPLES),
+        reps,
     )  # fmt: skip
 
 
@@ -1083,6 +1118,89 @@ def _choose(rows, layers, k, u):
         rows.shade_head[k, u] = rows.layer_head[k, u]
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _nearer(z, face, held, held_face, empty):
+    """Whether a fragment at depth key ``z`` of ``face`` beats the held one (the scan's tie rule)."""
+    if empty:
+        return True
+    tie = DEPTH_TIE * abs(held)
+    return z < held - tie or (z <= held + tie and face < held_face)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _mark_and_represent(k, spans, n_spans, surfaces, rows, m):
+    """Sub-line ``k`` (opaque kernel): mark the pixels a span boundary falls inside (between two of
+    their samples), and resolve one sample per pixel (its ``m // 2``-th): where no boundary falls,
+    every span covering it covers the pixel's ``m`` samples, so it sees what they all see (but
+    for two surfaces crossing in depth inside the pixel, which is not subdivided)."""
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    poly_face = surfaces.poly_face
+    width = rows.reps.edge.shape[0]
+    reps = rows.reps
+    rep_depth, rep_span, rep_count, rep_cover, edge = (
+        reps.depth[k],
+        reps.span[k],
+        reps.count[k],
+        reps.cover[k],
+        reps.edge,
+    )
+    want_coverage = rows.coverage.shape[0] > 0
+    rep_count[:] = 0
+    if want_coverage:
+        rep_cover[:] = 0
+    r0 = m // 2
+    for s in range(n_spans):
+        xl, u0, u1, zl, dzdx = span_pixels(s, left, right, inv_width, width * m)
+        if u1 > u0:
+            if u0 % m != 0:
+                edge[u0 // m] = True
+            if u1 % m != 0:
+                edge[u1 // m] = True
+            face = poly_face[span_poly[s]]
+            p0 = max(-((r0 - u0) // m), 0)  # ceil((u0 - r0) / m): the first pixel whose sample is in
+            p1 = min(-((r0 - u1) // m), width)
+            for p in range(p0, p1):
+                if want_coverage:
+                    rep_cover[p] += 1
+                z = zl + (p * m + r0 + 0.5 - xl) * dzdx
+                held_face = poly_face[span_poly[rep_span[p]]] if rep_count[p] > 0 else -1
+                if _nearer(z, face, rep_depth[p], held_face, rep_count[p] == 0):
+                    rep_depth[p], rep_span[p], rep_count[p] = z, s, 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _resolve_edge_samples(k, n_spans, surfaces, rows, m):
+    """Sub-line ``k``'s samples in the row's edge pixels (opaque kernel): the nearest fragment of
+    each, as :func:`resolve_visibility` resolves pixels, walking only the edge pixels a span crosses."""
+    span_poly, left, right = rows.span_poly[k], rows.span_left[k], rows.span_right[k]
+    inv_width = rows.span_inv_width[k]
+    poly_face = surfaces.poly_face
+    width = rows.reps.edge.shape[0]
+    depth, span, count, next_edge = rows.depth[k, 0], rows.span[k, 0], rows.count[k], rows.reps.next_edge
+    want_coverage = rows.coverage.shape[0] > 0
+    p = next_edge[0]
+    while p < width:  # the edge pixels' samples start empty
+        for u in range(p * m, (p + 1) * m):
+            count[u] = 0
+            if want_coverage:
+                rows.coverage[k, u] = 0
+        p = next_edge[p + 1]
+    for s in range(n_spans):
+        xl, u0, u1, zl, dzdx = span_pixels(s, left, right, inv_width, width * m)
+        if u1 > u0:
+            face = poly_face[span_poly[s]]
+            p = next_edge[u0 // m]
+            while p * m < u1:
+                for u in range(max(u0, p * m), min(u1, (p + 1) * m)):
+                    if want_coverage:
+                        rows.coverage[k, u] += 1
+                    z = zl + (u + 0.5 - xl) * dzdx
+                    held_face = poly_face[span_poly[span[u]]] if count[u] > 0 else -1
+                    if _nearer(z, face, depth[u], held_face, count[u] == 0):
+                        depth[u], span[u], count[u] = z, s, 1
+                p = next_edge[p + 1]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _pools_grown(rows, pool):
     """``rows`` with layer pools of ``pool`` entries per sub-line, the lists already made kept."""
@@ -1094,6 +1212,7 @@ def _pools_grown(rows, pool):
         r.active, r.open_slot, r.span_poly, r.span_left, r.span_right, r.span_inv_width, r.span_layer,
         r.span_layer_key, r.depth, r.span, r.count, r.coverage, r.layer_head, depth, span, nxt, r.shaded, r.fine_view,
         r.shade_count, r.shade_head, r.groups, r.group_sample, r.group_count, r.sample_group, r.group_x, r.group_y,
+        r.reps,
     )  # fmt: skip
 
 
@@ -1137,6 +1256,8 @@ def antialias_row(
     poly_face = surfaces.poly_face
     count, depth, span = rows.count, rows.depth, rows.span
     no_masks = np.empty((0, count.shape[1]), np.uint64)
+    n_spans_of = np.zeros(n, np.int64)
+    rows.reps.edge[:] = False
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
         line = j * n + k
@@ -1151,15 +1272,35 @@ def antialias_row(
         if n_sub > 0:
             sort_active(rows.active, n_old, n_sub)
             n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
-        if rows.coverage.shape[0] > 0:
-            rows.coverage[k, :] = 0
-        resolve_visibility(k, spans_k, n_spans, surfaces, frags_k, rows.coverage)
-        if layers is not None:
+        n_spans_of[k] = n_spans
+        if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
+            _mark_and_represent(k, spans_k, n_spans, surfaces, rows, m)
+        else:  # every sample: its base and its layers
+            if rows.coverage.shape[0] > 0:
+                rows.coverage[k, :] = 0
+            resolve_visibility(k, spans_k, n_spans, surfaces, frags_k, rows.coverage)
             n_layers, needed = layer_spans(spans_k, n_spans, surfaces, count.shape[1], row_layers(rows, k, layers))
             if needed > rows.layer_depth.shape[1]:
                 rows = _pools_grown(rows, max(needed, 2 * rows.layer_depth.shape[1]))
             place_layers(spans_k, n_layers, poly_face, frags_k, row_layers(rows, k, layers))
         n_sub = advance_active(line, subsamples, rows.active, n_sub)
+    if layers is None:
+        # the edge pixels: a boundary inside, or a sub-line whose sample sees another face than the
+        # centre; then their samples' visibility
+        edge = rows.reps.edge
+        for i in range(width):
+            centre_face = -1
+            if has_line:
+                if fragments.count[i] > 0:
+                    centre_face = poly_face[spans.poly[fragments.span[0, i]]]
+            for k in range(n):
+                face = poly_face[rows.span_poly[k, rows.reps.span[k, i]]] if rows.reps.count[k, i] > 0 else -1
+                edge[i] = edge[i] or face != centre_face
+        rows.reps.next_edge[width] = width
+        for i in range(width - 1, -1, -1):
+            rows.reps.next_edge[i] = i if edge[i] else rows.reps.next_edge[i + 1]
+        for k in range(n):
+            _resolve_edge_samples(k, n_spans_of[k], surfaces, rows, m)
     # 2. per pixel: interior, or groups of samples that see the same surfaces
     sample_group, gx, gy = rows.sample_group, rows.group_x, rows.group_y
     groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
@@ -1175,9 +1316,12 @@ def antialias_row(
             if layers is not None:
                 centre_head = layers.head[i]
         # interior when, on every sub-line, the pixel's m samples hold one span (or none) of the
-        # centre's face, and (layers kernel) each sample's layers are the centre's
+        # centre's face, and (layers kernel) each sample's layers are the centre's; the opaque
+        # kernel found its edge pixels above
         interior = True
-        for k in range(n):
+        if layers is None:
+            interior = not rows.reps.edge[i]
+        for k in range(n if layers is not None else 0):
             base = i * m
             first_count, first_span = count[k, base], span[k, 0, base]
             uniform = True
@@ -1228,6 +1372,18 @@ def antialias_row(
                     group_count[i, g] += 1
                     gx[g] += q + 0.5
                     gy[g] += k + 0.5
+            if n_groups == 1:  # one surface after all (the end of a hidden span marked the pixel)
+                first = group_sample[i, 0]
+                fk, fu = first // m, i * m + first % m
+                only_face = poly_face[rows.span_poly[fk, span[fk, 0, fu]]] if count[fk, fu] > 0 else -1
+                same = only_face == centre_face
+                if layers is not None:
+                    same = same and _same_layers(
+                        centre_head, rows.layer_head[fk, fu], layers.span, layers.next, spans.poly,
+                        rows.layer_span[fk], rows.layer_next[fk], rows.span_poly[fk], poly_face,
+                    )  # fmt: skip
+                if same:
+                    n_groups = 0  # interior: the main pass's value stays
             # the sample to shade for each group
             for g in range(n_groups):
                 first = group_sample[i, g]
@@ -1266,7 +1422,8 @@ def antialias_row(
                     group_sample[i, g] = best
                     _choose(rows, layers, best // m, i * m + best % m)
             groups[i] = n_groups
-            first_pixel, last_pixel = min(first_pixel, i), i
+            if n_groups > 0:
+                first_pixel, last_pixel = min(first_pixel, i), i
     # 3. shade the chosen samples on the finer raster (the others hold nothing to shade)
     for k in range(n):
         spans_k = Spans(
@@ -1277,7 +1434,7 @@ def antialias_row(
         if last_pixel >= first_pixel:
             shade_line(
                 j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
-                lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m,
+                lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m, False,
             )  # fmt: skip
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
@@ -1288,9 +1445,17 @@ def antialias_row(
             if mode == AA_PER_SAMPLE:
                 for s in range(total):
                     k, u = s // m, i * m + s % m
-                    acc_r += shaded[k, u, 0]
-                    acc_g += shaded[k, u, 1]
-                    acc_b += shaded[k, u, 2]
+                    seen = rows.shade_count[k, u] > 0
+                    if layers is not None:
+                        seen = seen or rows.shade_head[k, u] >= 0
+                    if seen:
+                        acc_r += shaded[k, u, 0]
+                        acc_g += shaded[k, u, 1]
+                        acc_b += shaded[k, u, 2]
+                    else:  # nothing there: not shaded, the background
+                        acc_r += bg_r
+                        acc_g += bg_g
+                        acc_b += bg_b
             else:
                 centre_r, centre_g, centre_b = out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2]
                 for g in range(groups[i]):
@@ -1309,8 +1474,12 @@ def antialias_row(
             out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2] = acc_r / total, acc_g / total, acc_b / total
         if rows.coverage.shape[0] > 0:
             covered = 0
-            for s in range(total):
-                covered += rows.coverage[s // m, i * m + s % m]
+            if layers is None and not rows.reps.edge[i]:  # every span over the representative covers all m
+                for k in range(n):
+                    covered += m * rows.reps.cover[k, i]
+            else:
+                for s in range(total):
+                    covered += rows.coverage[s // m, i * m + s % m]
             out.coverage[j, i] = covered
     return rows, n_sub
 

@@ -88,7 +88,7 @@ def test_shared_edges_cover_every_sample_exactly_once(aa):
 def test_interior_pixels_keep_the_one_sample_value_bit_for_bit_and_per_sample_is_the_box_filter(m):
     text = scene_text(
         scene_object(primitive="sphere", slices=20, stacks=10, scale=1.5, shading="gouraud")
-        + scene_object(primitive="cube", scale=0.8, translate=[0.9, 0.3, 0.4], shading="phong")
+        + scene_object(primitive="cube", scale=0.6, translate=[1.2, 0.3, 0.4], shading="phong")  # apart: see below
         + light("point", position=[1.0, 2.0, 3.0]) + light("ambient", intensity=0.1),
         width=48, height=40,
     )  # fmt: skip
@@ -116,6 +116,18 @@ def test_interior_pixels_keep_the_one_sample_value_bit_for_bit_and_per_sample_is
             assert (d <= 2e-4).mean() > 0.995 and d.max() <= big.rgb.max() / (m * m) + 2e-4
         else:  # one shading per surface and pixel: within a sample's weight of the box filter
             assert np.abs(aa.rgb - box).max() < 0.25
+
+
+def test_two_surfaces_crossing_in_depth_inside_a_pixel_are_not_subdivided_in_the_opaque_kernel():
+    """Edge pixels are found from span boundaries (an edge or a span end inside the pixel), so
+    where two polygons cross each other in depth with no edge inside a pixel, the pixel keeps its
+    one sample (docs/scene-format.md says so): the intersection line stays aliased."""
+    h = SIZE / 2
+    tilted = polygon_object([[-h, -h, -3.0], [h, -h, 3.0], [h, h, 3.0], [-h, h, -3.0]], [[0, 1, 2, 3]],
+                            type="open", shading="flat", material={"ka": [1.0, 0.0, 0.0], "kd": 0.0})  # fmt: skip
+    flat = _quad(0.0, 16.0, 0.0, 16.0, [0.0, 0.0, 1.0])  # z = 0: the tilted quad crosses it at x = 8.0 + 0
+    plain = _render(tilted + flat)
+    np.testing.assert_array_equal(_render(tilted + flat, antialias=(4, 4)).rgb, plain.rgb)
 
 
 def test_a_sliver_thinner_than_a_pixel_contributes_its_coverage():
