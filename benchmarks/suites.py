@@ -311,7 +311,10 @@ def feature_cost(*, quick: bool) -> dict:
             b.append(time.perf_counter() - start)
         out[name] = {"without_ms": 1e3 * statistics.median(a), "with_ms": 1e3 * statistics.median(b),
                      "cost_percent": 100 * (statistics.median(b) / statistics.median(a) - 1)}  # fmt: skip
-    out["not yet measurable"] = "transparency, antialiasing and shadows land in later issues"
+    out["compiled out"] = (
+        "transparency off, antialias [1, 1] and interpolation 'scanline' run the kernels compiled without "
+        "their code (None-typed arguments: docs/design.md), the images bit for bit; shadows land in a later issue"
+    )
     return out
 
 

@@ -123,7 +123,9 @@ REFERENCE_DESCRIPTIONS = {
     "physical": "Mitsuba on the same polygons with every closed transparent object an index-matched shell "
     "of absorbing, glowing medium (Beer-Lambert along the ray's path through it, no refraction): what real "
     "coloured glass would show; claim 5 scores linear and Kay-Greenberg transparency against it.",
-    "area-coverage": "Box-filtered supersampled reference for the antialiasing issue (not yet testable).",
+    "area-coverage": "Mitsuba on the same polygons and vertex normals with a 16 x 16 grid of centred rays "
+    "per pixel, box-filtered (crosscheck/antialias.py): the exact area coverage an m x n antialiasing "
+    "approximates; claim 8 scores the scanline renderer's antialiasing against it.",
 }
 
 
