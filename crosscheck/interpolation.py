@@ -243,12 +243,8 @@ def settle(study: dict) -> tuple[str, str] | None:
             bad, why = misbehaves(modes)
             if s["concave"]:
                 verdicts.append(bad)
-            fixed = [
-                m
-                for m in ("perspective", "mean-value")
-                if modes[m]["roll_excess_db"] <= ROLL_TIE_DB
-                and modes[m]["truth_psnr_db"] >= modes["scanline"]["truth_psnr_db"] - TRUTH_TIE_DB
-            ]
+            invariant = [m for m in ("perspective", "mean-value") if modes[m]["roll_excess_db"] <= ROLL_TIE_DB]
+            closest = max(INTERPOLATIONS, key=lambda m: modes[m]["truth_psnr_db"])
             parts.append(
                 f"{sid} {technique}: scanline {why}; against the truth "
                 + ", ".join(
@@ -256,7 +252,8 @@ def settle(study: dict) -> tuple[str, str] | None:
                     for m in INTERPOLATIONS
                 )
                 + "; roll-invariant: "
-                + (", ".join(fixed) or "none")
+                + (", ".join(invariant) or "none")
+                + f"; closest to the truth: {closest}"
             )
     text = (
         "Each concave face (and a convex square for contrast) with corner normals sampling a dome; ground truth the "
@@ -316,3 +313,31 @@ def section(study: dict) -> tables.Section | None:
             tables.simple_table(header, by_roll),
         ],
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m crosscheck.interpolation [--quick]``: claim 10's study on its scenes, as a table."""
+    from scanline.commands import OneLineParser, run_command
+
+    from .evaluate import scene_ids
+    from .locations import scenes_folder
+
+    parser = OneLineParser(prog="crosscheck.interpolation", description=main.__doc__)
+    parser.add_argument("--quick", action="store_true", help=f"{QUICK_SIDE} px images")
+    args = parser.parse_args(argv)
+
+    def work() -> int:
+        from scanline.scene import load_scene
+
+        paths = [scenes_folder() / f"{sid}.toml" for sid in SCENES]
+        study = interpolation_study({sid: load_scene(p) for sid, p in scene_ids(paths).items()}, quick=args.quick)
+        print(tables.section_markdown(section(study)))
+        text, verdict = settle(study)
+        print(f"\nclaim 10: {verdict}. {text}")
+        return 0
+
+    return run_command("crosscheck.interpolation", work)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
