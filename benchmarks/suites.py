@@ -321,9 +321,9 @@ def feature_cost(*, quick: bool) -> dict:
 # --- memory -----------------------------------------------------------------------------------
 
 PEAK = """
-import resource, scanline
+import scanline
 frame = scanline.render(scanline.load_scene({scene!r}), scanline.RenderOptions(width_px=7680, height_px=4320))
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(next(line.split()[1] for line in open("/proc/self/status") if line.startswith("VmHWM")))  # KiB, this process only
 """
 
 
@@ -458,10 +458,10 @@ AA_SETTINGS = ((2, 2), (4, 4), (8, 8))
 SUPERSAMPLE_MAX_PIXELS = 40_000_000
 
 AA_PEAK = """
-import resource, scanline
+import scanline
 options = scanline.RenderOptions(width_px=7680, height_px=4320, shading="phong", antialias=(8, 8))
 frame = scanline.render(scanline.load_scene({scene!r}), options)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(next(line.split()[1] for line in open("/proc/self/status") if line.startswith("VmHWM")))  # KiB, this process only
 """
 
 

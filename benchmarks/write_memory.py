@@ -4,8 +4,9 @@
 
 (from the repository root). Each case runs ``scanline render`` in a fresh process, as a user
 would, at ``side x side`` pixels (8192 x 8192 is the documented 2^26-pixel limit): a PNG
-(RGB only) and an EXR with every AOV. The child's peak resident set (``ru_maxrss`` from
-``os.wait4``) is set against the size of the frame's own arrays (RGB and the AOVs, in bytes
+(RGB only) and an EXR with every AOV. The child's peak resident set (``VmHWM`` of its own
+``/proc/self/status``, read as it exits: Linux carries ``ru_maxrss`` over ``fork`` and
+``exec``, so a child of a process that once held 2 GB reports 2 GB) is set against the size of the frame's own arrays (RGB and the AOVs, in bytes
 per pixel from a tiny render of the same scene): the target is a ratio of at most 2.
 A render in a child process at 16 x 16 comes first so that compiling kernels into an empty
 Numba cache is not counted.
@@ -17,7 +18,6 @@ prints them.
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -41,13 +41,30 @@ def frame_bytes_per_pixel(scene_path: Path, aovs: tuple[str, ...]) -> int:
     return sum(a.nbytes for a in arrays) // 16
 
 
+#: ``python -m scanline ARGS`` that writes its own peak resident set (KiB) to the file named first
+PEAK_WRAPPER = """
+import atexit, runpy, sys
+report = sys.argv.pop(1)
+
+def write_peak():
+    with open("/proc/self/status") as status, open(report, "w") as out:
+        out.write(next(line.split()[1] for line in status if line.startswith("VmHWM")))
+
+atexit.register(write_peak)
+sys.argv[0] = "scanline"
+runpy.run_module("scanline", run_name="__main__")
+"""
+
+
 def _run(arguments: list[str]) -> tuple[int, float, int]:
     """Run ``python -m scanline ARGUMENTS``; return (status, wall seconds, peak RSS bytes)."""
     start = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-m", "scanline", *arguments], cwd=ROOT, stdout=subprocess.DEVNULL)
-    _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
-    return child.returncode, time.perf_counter() - start, usage.ru_maxrss * 1024  # ru_maxrss: KiB on Linux
+    with tempfile.NamedTemporaryFile("r", suffix=".peak") as report:
+        child = subprocess.run(
+            [sys.executable, "-c", PEAK_WRAPPER, report.name, *arguments], cwd=ROOT, stdout=subprocess.DEVNULL
+        )
+        peak = int(report.read() or 0) * 1024
+    return child.returncode, time.perf_counter() - start, peak
 
 
 def measure(*, side: int = SIDE, scene: Path = SCENE) -> dict:
