@@ -392,7 +392,7 @@ CLAIMS: dict[int, Claim] = {
         Claim(
             9,
             "Silhouette-only shadow volumes miss objects inside transparent shadow casters.",
-            not_yet="needs shadow volumes and the exact-shadows reference (a later issue, not yet filed)",
+            not_yet="needs shadow volumes and the exact-shadows reference (issue 9)",
         ),
         Claim(
             10,

@@ -186,8 +186,9 @@ class RenderPlan:
     kernel : str
         The scan kernel: ``"opaque"`` (a fragment buffer of one fragment per pixel with a
         full coverage mask) or ``"layers"`` (the nearest opaque fragment and the transparent
-        layers in front of it, composited). Later kernels give fragments subpixel masks
-        (antialiasing) and shadow state (shadow volumes).
+        layers in front of it, composited). Either runs the antialiasing pass when
+        ``antialias`` is not ``(1, 1)`` (:func:`scanline.scan.antialias_row`); shadow volumes
+        will add shadow state.
     transparent_objects : tuple of int
         The objects whose faces are transparent layers (empty in the opaque kernel).
     layout : AttributeLayout

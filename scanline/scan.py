@@ -151,8 +151,9 @@ class ScanParams(NamedTuple):
         more). None: the opaque kernel, compiled without any layer code (its type, not its
         value, selects the kernel: see :func:`new_layers`).
     samples_per_pixel : int
-        Coverage samples per pixel: 1 (the pixel centre) keeps no masks, every fragment covers
-        its whole pixel; up to 64 give each fragment a mask of that many bits.
+        Coverage masks per fragment: 1 (the pixel centre) keeps none, every fragment covers its
+        whole pixel; up to 64 would give each fragment a mask of that many bits. The renderer
+        passes 1: antialiasing resolves its samples on a finer raster instead (``aa_*``).
     background : (3,) float64
         Linear RGB where nothing is seen.
     aa_columns, aa_rows : int
