@@ -3,7 +3,8 @@
     scanline render SCENE -o OUT.png|OUT.exr [--mkdir] [--width W] [--height H] [--shading S]
                     [--specular M] [--aov depth,normal,object,face,coverage] [--threads N]
                     [--transparency on|off] [--interpolation scanline|perspective|mean-value]
-                    [--aa MxN] [--aa-shading centre|centroid|per-sample] [--explain]
+                    [--aa MxN] [--aa-shading centre|centroid|per-sample] [-D NAME=VALUE ...]
+                    [--explain]
     scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...] [--transparency on|off]
                   [--interpolation ...]
 
@@ -47,6 +48,10 @@ def _parser() -> argparse.ArgumentParser:
             help="off: render transparent materials as opaque (for comparison and timing)",
         )  # fmt: skip
         sub.add_argument(
+            "-D", dest="define", action="append", type=_definition, default=[], metavar="NAME=VALUE",
+            help="a Mitsuba XML scene's $NAME (as mitsuba -D gives it); repeatable",
+        )  # fmt: skip
+        sub.add_argument(
             "--aa", type=_subpixels, metavar="MxN",
             help="antialiasing: M columns by N rows of subpixels on edge pixels (1x1: off; default: the scene's)",
         )  # fmt: skip
@@ -67,6 +72,14 @@ def _parser() -> argparse.ArgumentParser:
     info = commands.add_parser("info", help="objects, faces, edges, lights, and the render plan")
     common(info)
     return parser
+
+
+def _definition(text: str) -> tuple[str, str]:
+    """``-D NAME=VALUE``: a parameter name and its value (the XML reader checks the value)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip() or not name.strip().replace("_", "a").isalnum():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with a name of letters, digits and _, got {text!r}")
+    return name.strip(), value
 
 
 def _subpixels(text: str) -> tuple[int, int]:
@@ -97,7 +110,7 @@ def _load(args):
     from .scene_warnings import scene_warnings
     from .startup import FIRST_COMPILE_S, kernel_cache_empty
 
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, parameters=dict(args.define) or None)
     print_warnings(PROG, scene_warnings(scene))
     compiling = kernel_cache_empty()
     if compiling:

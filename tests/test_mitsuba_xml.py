@@ -656,3 +656,47 @@ def test_hostile_nesting_and_sharing_stay_bounded(tmp_path):
     )
     with pytest.raises(InputError, match="expected at most 4096 objects"):
         load_xml_scene(scene(groups + '<shape type="instance"><ref id="g30"/></shape>'))
+
+
+_DEFINED = """<scene version="3.0.0">
+    <default name="power" value="2"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="24"/></film>
+    </sensor>
+    <shape type="sphere"><bsdf type="diffuse"/></shape>
+    <emitter type="point">
+        <point name="position" x="1" y="1" z="3"/>
+        <rgb name="intensity" value="$power"/>
+    </emitter>
+</scene>
+"""
+
+
+def test_the_command_line_gives_xml_parameters_with_D(tmp_path, capsys):
+    """``scanline render scene.xml -D power=8``, as ``mitsuba -D`` does: the light four times brighter."""
+    import OpenImageIO as oiio
+
+    from scanline.cli import main
+
+    scene = tmp_path / "lit.xml"
+    scene.write_text(_DEFINED)
+    assert main(["render", str(scene), "-o", str(tmp_path / "a.exr"), "-q"]) == 0
+    assert main(["render", str(scene), "-o", str(tmp_path / "b.exr"), "-q", "-D", "power=8"]) == 0
+    a = oiio.ImageBuf(str(tmp_path / "a.exr")).get_pixels(oiio.FLOAT)
+    b = oiio.ImageBuf(str(tmp_path / "b.exr")).get_pixels(oiio.FLOAT)
+    lit = a[..., 0] > 0.01
+    assert lit.sum() > 20
+    np.testing.assert_allclose(b[lit], 4 * a[lit], rtol=1e-5)
+    # a TOML scene has no $name; a malformed -D is argparse's one line
+    toml = tmp_path / "s.toml"
+    toml.write_text('[camera]\neye = [0, 0, 4]\nlook_at = [0, 0, 0]\n[[objects]]\nprimitive = "sphere"\n')
+    capsys.readouterr()
+    assert main(["render", str(toml), "-o", str(tmp_path / "c.png"), "-D", "power=8"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "-D power" in err
+    with pytest.raises(SystemExit) as caught:
+        main(["render", str(scene), "-o", str(tmp_path / "d.png"), "-D", "power"])
+    assert caught.value.code == 2
+    assert not (tmp_path / "c.png").exists() and not (tmp_path / "d.png").exists()

@@ -187,7 +187,7 @@ def parse_scene(text: str, *, source: Path | str = "<string>", base: Path | None
     return scene_from_spec(spec, base=base, source=source)
 
 
-def load_scene(path: str | Path) -> Scene:
+def load_scene(path: str | Path, *, parameters: dict[str, str] | None = None) -> Scene:
     """Read and validate a scene file.
 
     Parameters
@@ -196,6 +196,9 @@ def load_scene(path: str | Path) -> Scene:
         A TOML scene file (see ``docs/scene-format.md``). Mesh paths inside it are resolved
         relative to the file's folder. A file ending in ``.xml`` is read as a Mitsuba 3 scene
         (:func:`scanline.mitsuba_xml.load_xml_scene`, ``docs/mitsuba-xml.md``).
+    parameters : dict of str to str, optional
+        A Mitsuba XML scene's ``$name`` values (``mitsuba -D name=value``; ``scanline -D``);
+        a TOML scene has none, and giving some is an error.
 
     Raises
     ------
@@ -206,7 +209,10 @@ def load_scene(path: str | Path) -> Scene:
     if path.suffix.lower() == ".xml":  # a Mitsuba 3 scene (docs/mitsuba-xml.md)
         from ..mitsuba_xml import load_xml_scene
 
-        return load_xml_scene(path)
+        return load_xml_scene(path, parameters=parameters)
+    if parameters:
+        name = next(iter(parameters))
+        raise InputError(path, f"-D {name}", "expected a Mitsuba XML scene ($name values are read only there)")
     problem = regular_file_problem(path)  # os.stat only: opening a FIFO would block
     if problem:
         raise InputError(path, "", f"scene file {problem}")
