@@ -342,16 +342,8 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
 
 
 def _template():
-    """The autoescaping Jinja2 environment's ``index.html.j2``, with the report's filters."""
-    import jinja2
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("crosscheck", "templates"),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-    )
-    env.filters["inline"] = tables.inline_html
+    """``index.html.j2`` in crosscheck's template environment, with the report's filters."""
+    env = tables.template_environment()
     env.filters["base64_file"] = lambda path: base64.b64encode(Path(path).read_bytes()).decode()
     env.tests.update(
         heading=lambda b: isinstance(b, tables.Heading),

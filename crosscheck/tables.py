@@ -242,3 +242,18 @@ ENVIRONMENT_COLUMNS = (
     Column("key", lambda kv: kv[0]),
     Column("value", lambda kv: str(kv[1])),
 )
+
+
+def template_environment():
+    """The Jinja2 environment of crosscheck's HTML pages (the report, the sweep's): its
+    ``templates/`` folder, autoescaping, undefined names an error, the ``inline`` filter."""
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("crosscheck", "templates"),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+    )
+    env.filters["inline"] = inline_html
+    return env

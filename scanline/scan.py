@@ -1228,6 +1228,20 @@ def _same_layers(a, b, span_a, next_a, poly_a, span_b, next_b, poly_b, poly_face
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _sees_centre(rows, layers, spans, k, u, centre_face, centre_head, poly_face):
+    """Whether sample ``(k, u)`` sees what the pixel centre sees: its base face and (layers
+    kernel) its layers' faces, in order (``layers`` None: the opaque kernel, faces only)."""
+    face = poly_face[rows.span_poly[k, rows.span[k, 0, u]]] if rows.count[k, u] > 0 else -1
+    same = face == centre_face
+    if layers is not None:
+        same = same and _same_layers(
+            centre_head, rows.layer_head[k, u], layers.span, layers.next, spans.poly, rows.layer_span[k],
+            rows.layer_next[k], rows.span_poly[k], poly_face,
+        )  # fmt: skip
+    return same
+
+
+@nb.njit(cache=True, error_model="numpy")
 def antialias_row(
     j, has_line, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners, surfaces, lights,
     params, out,
@@ -1375,15 +1389,9 @@ def antialias_row(
                     gy[g] += k + 0.5
             if n_groups == 1:  # one surface after all (the end of a hidden span marked the pixel)
                 first = group_sample[i, 0]
-                fk, fu = first // m, i * m + first % m
-                only_face = poly_face[rows.span_poly[fk, span[fk, 0, fu]]] if count[fk, fu] > 0 else -1
-                same = only_face == centre_face
-                if layers is not None:
-                    same = same and _same_layers(
-                        centre_head, rows.layer_head[fk, fu], layers.span, layers.next, spans.poly,
-                        rows.layer_span[fk], rows.layer_next[fk], rows.span_poly[fk], poly_face,
-                    )  # fmt: skip
-                if same:
+                if _sees_centre(
+                    rows, layers, spans, first // m, i * m + first % m, centre_face, centre_head, poly_face
+                ):
                     n_groups = 0  # interior: the main pass's value stays
             # the sample to shade for each group
             for g in range(n_groups):
@@ -1395,13 +1403,7 @@ def antialias_row(
                 centre_seen = has_line and (centre_face >= 0 or centre_head >= 0)
                 is_centre = False
                 if centre_seen and mode == AA_CENTRE:
-                    r_face = poly_face[rows.span_poly[fk, span[fk, 0, fu]]] if count[fk, fu] > 0 else -1
-                    is_centre = r_face == centre_face
-                    if layers is not None:
-                        is_centre = is_centre and _same_layers(
-                            centre_head, rows.layer_head[fk, fu], layers.span, layers.next, spans.poly,
-                            rows.layer_span[fk], rows.layer_next[fk], rows.span_poly[fk], poly_face,
-                        )  # fmt: skip
+                    is_centre = _sees_centre(rows, layers, spans, fk, fu, centre_face, centre_head, poly_face)
                 if background:
                     group_sample[i, g] = GROUP_BACKGROUND
                 elif is_centre:

@@ -16,31 +16,44 @@ import json
 import sys
 from pathlib import Path
 
+from .files import write_atomic
 from .scene.build import scene_json_schema
 
 DEFAULT_PATH = Path(__file__).resolve().parent.parent / "docs" / "scene-schema.json"
 
 
+def json_text(schema: dict) -> str:
+    """A schema as the committed files hold it: sorted keys, 2-space indent, final newline."""
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+
+
 def schema_text() -> str:
-    """The schema as the committed file holds it: sorted keys, 2-space indent, final newline."""
-    return json.dumps(scene_json_schema(), indent=2, sort_keys=True) + "\n"
+    """The scene schema as ``docs/scene-schema.json`` holds it."""
+    return json_text(scene_json_schema())
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m scanline.schema", description=__doc__.split("\n")[0])
-    parser.add_argument("-o", "--output", type=Path, default=DEFAULT_PATH, help="where to write it")
+def write_or_check(text: str, *, prog: str, default_path: Path, argv: list[str] | None = None) -> int:
+    """The command line of a schema file: write ``text`` to it, or (``--check``) exit 1 if it differs.
+
+    Shared by ``python -m scanline.schema`` and ``python -m crosscheck.sweep.schema``.
+    """
+    parser = argparse.ArgumentParser(prog=f"python -m {prog}", description="write or check a JSON Schema file")
+    parser.add_argument("-o", "--output", type=Path, default=default_path, help="where to write it")
     parser.add_argument("--check", action="store_true", help="only check that the file is current")
     args = parser.parse_args(argv)
-    text = schema_text()
     if args.check:
         current = args.output.read_text(encoding="utf-8") if args.output.is_file() else ""
         if current != text:
-            print(f"{args.output} is out of date: run python -m scanline.schema", file=sys.stderr)
+            print(f"{args.output} is out of date: run python -m {prog}", file=sys.stderr)
             return 1
         return 0
-    args.output.write_text(text, encoding="utf-8")
+    write_atomic(args.output, text.encode("utf-8"))
     print(args.output)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return write_or_check(schema_text(), prog="scanline.schema", default_path=DEFAULT_PATH, argv=argv)
 
 
 if __name__ == "__main__":

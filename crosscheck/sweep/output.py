@@ -334,13 +334,4 @@ def write_outputs(out: Path, sweep: Sweep, rows: list[dict], references: list[di
 
 
 def _template():
-    import jinja2
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("crosscheck", "templates"),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-    )
-    env.filters["inline"] = tables.inline_html
-    return env.get_template("sweep.html.j2")
+    return tables.template_environment().get_template("sweep.html.j2")

@@ -12,10 +12,9 @@ reference_spp, setting values) are the loader's only.
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from pathlib import Path
+
+from scanline.schema import json_text, write_or_check
 
 from .spec import sweep_json_schema
 
@@ -23,25 +22,12 @@ DEFAULT_PATH = Path(__file__).resolve().parents[2] / "docs" / "sweep-schema.json
 
 
 def schema_text() -> str:
-    """The schema as the committed file holds it: sorted keys, 2-space indent, final newline."""
-    return json.dumps(sweep_json_schema(), indent=2, sort_keys=True) + "\n"
+    """The sweep schema as ``docs/sweep-schema.json`` holds it."""
+    return json_text(sweep_json_schema())
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m crosscheck.sweep.schema", description=__doc__.split("\n")[0])
-    parser.add_argument("-o", "--output", type=Path, default=DEFAULT_PATH, help="where to write it")
-    parser.add_argument("--check", action="store_true", help="only check that the file is current")
-    args = parser.parse_args(argv)
-    text = schema_text()
-    if args.check:
-        current = args.output.read_text(encoding="utf-8") if args.output.is_file() else ""
-        if current != text:
-            print(f"{args.output} is out of date: run python -m crosscheck.sweep.schema", file=sys.stderr)
-            return 1
-        return 0
-    args.output.write_text(text, encoding="utf-8")
-    print(args.output)
-    return 0
+    return write_or_check(schema_text(), prog="crosscheck.sweep.schema", default_path=DEFAULT_PATH, argv=argv)
 
 
 if __name__ == "__main__":
