@@ -99,6 +99,16 @@ def _one_sample(scene: Scene) -> bool:
     return m * n == 1
 
 
+def _unshadowed(scene: Scene) -> bool:
+    """No shadow technique: claims 1, 2 and 6 score shading alone (shadows are claim 9's)."""
+    return getattr(scene, "shadows", "none") == "none"
+
+
+def _plain(scene: Scene) -> bool:
+    """A scene claims 1, 2 and 6 read: one sample per pixel and no shadows."""
+    return _one_sample(scene) and _unshadowed(scene)
+
+
 def _has_specular(scene: Scene) -> bool:
     return any(np.any(o.material.ks > 0) for o in scene.objects)
 
@@ -121,8 +131,8 @@ def _hard_light_edges(scene: Scene) -> bool:
 def _claim_1(ev: Evaluation, measured: dict) -> tuple[str, str]:
     curved, planar = [], []
     for sid, scene in ev.scenes.items():
-        if not _one_sample(scene):
-            continue  # an antialiased render against one-ray references: claim 8's study scores it
+        if not _plain(scene):
+            continue  # antialiased (claim 8's study) or shadowed (claim 9's) renders
         f, g, p = (_pick(ev.rows, sid, t, "true-surface") for t in TECHNIQUES)
         if f is None or g is None or p is None:
             continue
@@ -155,7 +165,7 @@ def _claim_1(ev: Evaluation, measured: dict) -> tuple[str, str]:
 def _claim_2(ev: Evaluation, measured: dict) -> tuple[str, str]:
     suits, highlights, edged, kinks = [], [], [], []
     for sid, scene in ev.scenes.items():
-        if not _kinds(scene) & CURVED or not _one_sample(scene):
+        if not _kinds(scene) & CURVED or not _plain(scene):
             continue
         f, g, p = (_pick(ev.rows, sid, t, "true-surface") for t in TECHNIQUES)
         gs, ps = (_pick(ev.rows, sid, t, "same-mesh") for t in ("gouraud", "phong"))
@@ -301,8 +311,8 @@ def _claim_6(ev: Evaluation, measured: dict) -> tuple[str, str]:
     speed = ev.timing.get("speed", {})
     for sid, rt in ev.raytraced.items():
         p = _pick(ev.rows, sid, "phong", "true-surface")
-        if p is None or sid not in speed or not _one_sample(ev.scenes[sid]):
-            continue  # (an antialiased scene's cost against Mitsuba's samples: claim 8's study)
+        if p is None or sid not in speed or not _plain(ev.scenes[sid]):
+            continue  # (an antialiased scene's cost: claim 8's study; a shadowed one's: claim 9's section)
         sp = speed[sid]
         items.append((sid, p.psnr_db, rt["metrics"]["psnr_db"], sp["scanline_ms"],
                       sp["mitsuba_ms"], sp["width"], sp["height"]))  # fmt: skip

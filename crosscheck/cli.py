@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("-o", "--output", type=Path, required=True, help="folder for scene.xml and meshes/")
     export.add_argument("--mkdir", action="store_true", help="create the output's missing parent folders")
     export.add_argument("--technique", choices=("flat", "gouraud", "phong"), help="shading override")
-    export.add_argument("--reference", choices=("same-mesh", "true-surface"), default="same-mesh")
+    export.add_argument("--reference", choices=("same-mesh", "true-surface", "exact-shadows"), default="same-mesh")
     plugin_set = export.add_mutually_exclusive_group()
     plugin_set.add_argument("--plugins", action="store_true", help="the project's plugins (default)")
     plugin_set.add_argument("--builtin", action="store_true", help="built-in plugins only")
@@ -154,7 +154,10 @@ def cmd_refs(args) -> int:
     for sid, path in ids.items():
         scene = load_scene(path)
         width, height = image_size(scene, quick=args.quick)
-        jobs = [("true-surface", None)] + [("same-mesh", t) for t in TECHNIQUES]
+        first, *others = tm.reference_kinds(scene)  # same-mesh, or exact-shadows on a shadowed scene
+        jobs = [(kind, None) for kind in others] + [(first, t) for t in TECHNIQUES]
+        if "true-surface" not in others:
+            jobs.insert(0, ("true-surface", None))  # a mesh file: reported as skipped, as before
         for kind, technique in jobs:
             try:
                 ref = references.get_reference(

@@ -222,13 +222,15 @@ def evaluate(
             except tm.NoTrueSurface as error:
                 true_refs[sid] = None
                 notes.append(f"{sid}: no true-surface reference ({error})")
+        # same-mesh, or on a scene rendered with shadows the same mesh with exact shadows
+        same_kind = tm.reference_kinds(scene)[0]
         same = refs.get_reference(
-            scene, reference="same-mesh", technique=technique, width_px=width, height_px=height,
+            scene, reference=same_kind, technique=technique, width_px=width, height_px=height,
             cache=cache,
         )  # fmt: skip
         if technique == "phong":
             same_phong[sid] = same
-        for kind, ref in (("same-mesh", same), ("true-surface", true_refs[sid])):
+        for kind, ref in ((same_kind, same), ("true-surface", true_refs[sid])):
             if ref is None:
                 continue
             rows.append(_row(sid, scene, technique, kind, frame, ref, scanline_ms, tied[sid]))

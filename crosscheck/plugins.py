@@ -18,7 +18,8 @@ Four plugins, registered under these type strings by :func:`register`:
     ambient term ``ka * Ia`` (read from an ``area`` emitter on each shape) and returns the
     background colour where the ray escapes; transparent surfaces are layers it walks through,
     blended with the thesis' ``I_n = (1 - kt_n) R_n + kt_n I_(n-1)``. With one centred sample
-    per pixel it is deterministic.
+    per pixel it is deterministic. With ``shadows`` it traces a shadow ray per light at every
+    shading point (the ``exact-shadows`` reference: :func:`_light_transmission`).
 ``thesis_physical``
     The physical transparency reference (claim 5): closed transparent objects as index-matched
     shells filled with an absorbing, glowing homogeneous medium (Beer-Lambert along the ray,
@@ -92,6 +93,19 @@ class ThesisBSDF(mi.BSDF):
         The camera's view axis (from the eye to the centre of interest).
     sigma : (3,) float, per world unit
         ``"medium"``: the absorption coefficient of the medium inside the shell.
+    casts_shadows, receives_shadows : bool
+        Whether shadow rays see the surface, and whether its own points are ever shadowed
+        (both true by default; read by ``thesis_direct`` through :meth:`eval_attribute_1`).
+
+    Attributes (:meth:`eval_attribute`, :meth:`eval_attribute_1`)
+    -------------------------------------------------------------
+    ``"shadow_kt"`` : (3,) float
+        The fraction of a light's flux that passes the surface along a shadow ray whose
+        direction is ``si.wi`` (either way): 0 opaque, ``kt_max`` linear, Kay-Greenberg with
+        the light as the viewer, ``|Nz|`` replaced by ``|N . L| = |cos_theta(wi)|``
+        (CONVENTIONS.md, Shadows).
+    ``"casts_shadows"``, ``"receives_shadows"`` : float
+        1 or 0.
 
     References
     ----------
@@ -119,6 +133,8 @@ class ThesisBSDF(mi.BSDF):
         self.kt_power = _opaque_float(props, "kt_power", 2.0)
         self.view_axis = _opaque_vector(props, "view_axis", (0.0, 0.0, -1.0))
         self.sigma = _opaque_color(props, "sigma", 0.0)
+        self.casts_shadows = bool(props.get("casts_shadows", True))
+        self.receives_shadows = bool(props.get("receives_shadows", True))
         if self.transparency != "opaque":
             flags |= mi.BSDFFlags.Null
         # a smooth reflection flag is required, or Mitsuba's integrators never sample lights
@@ -147,9 +163,33 @@ class ThesisBSDF(mi.BSDF):
         if self.transparency == "linear":
             return dr.select(active, self.kt_max, 0.0)
         # Kay-Greenberg: the slant of the unit shading normal to the camera's view axis
-        cos_view = dr.minimum(dr.abs(dr.dot(dr.normalize(si.sh_frame.n), self.view_axis)), 1.0)
-        slant = 1.0 - _power(1.0 - cos_view, self.kt_power)
-        return dr.select(active, (self.kt_max - self.kt_min) * slant + self.kt_min, 0.0)
+        cos_view = dr.abs(dr.dot(dr.normalize(si.sh_frame.n), self.view_axis))
+        return dr.select(active, self._kay_greenberg(cos_view), 0.0)
+
+    def _kay_greenberg(self, cos_view):
+        """``(kt_max - kt_min)(1 - (1 - |cos|)^p) + kt_min``, ``cos_view`` the normal against the viewer."""
+        slant = 1.0 - _power(1.0 - dr.minimum(cos_view, 1.0), self.kt_power)
+        return (self.kt_max - self.kt_min) * slant + self.kt_min
+
+    def eval_attribute(self, name, si, active=True):
+        """``"shadow_kt"``: what passes along a shadow ray of direction ``si.wi`` (class docstring)."""
+        if name != "shadow_kt" or self.transparency == "opaque":
+            return mi.Color3f(0.0)
+        if self.transparency == "medium":
+            return dr.select(active, dr.exp(-self.sigma), 0.0)
+        if self.transparency == "linear":
+            return dr.select(active, self.kt_max, 0.0)
+        # Kay-Greenberg with the light as the viewer: |N . L| for this crossing
+        cos_light = dr.abs(mi.Frame3f.cos_theta(dr.normalize(si.wi)))
+        return dr.select(active, self._kay_greenberg(cos_light), 0.0)
+
+    def eval_attribute_1(self, name, si, active=True):
+        """``"casts_shadows"`` or ``"receives_shadows"``: 1 or 0."""
+        flag = {"casts_shadows": self.casts_shadows, "receives_shadows": self.receives_shadows}.get(name, False)
+        return dr.select(active, mi.Float(1.0 if flag else 0.0), 0.0)
+
+    def has_attribute(self, name, active=True):
+        return mi.Bool(name in ("shadow_kt", "casts_shadows", "receives_shadows"))
 
     def pdf(self, ctx, si, wo, active=True):
         return dr.select(active, mi.warp.square_to_cosine_hemisphere_pdf(wo), 0.0)
@@ -318,17 +358,34 @@ class ThesisDirect(mi.SamplingIntegrator):
     No Russian roulette, no sampling: the light goes straight through (``kt``, not
     Mitsuba's stochastic ``mask``), so one centred sample per pixel is exact.
 
+    With ``shadows`` every layer's shading point traces, per light, the open segment to the
+    light (to the edge of the scene against a directional light's direction) and multiplies
+    the light's weight by what passes (:func:`_light_transmission`, CONVENTIONS.md, Shadows):
+    0 past an opaque caster, ``shadow_kt`` of each transparent surface crossed (in and out of
+    a closed object: two factors); surfaces with ``casts_shadows`` false are invisible to it,
+    points of a ``receives_shadows`` false surface and lights named in ``unshadowed`` are
+    never shadowed. The face the point lies on does not shadow it: the segment starts at
+    Mitsuba's ray offset off the point's triangle, on the side of the light.
+
     Parameters (plugin properties)
     ------------------------------
     background : (3,) float, linear RGB
     max_passes : int
-        The bound on the walk (default :data:`MAX_PASSES`).
+        The bound on the walk (default :data:`MAX_PASSES`); also on the surfaces one shadow
+        ray crosses (a shadow ray still crossing past it counts as blocked).
+    shadows : bool
+        Trace shadow rays (default false: every light reaches every point).
+    unshadowed : str
+        Comma-separated ids of the emitters (their keys in the scene dict) whose light is never
+        shadowed.
     """
 
     def __init__(self, props: mi.Properties) -> None:
         mi.SamplingIntegrator.__init__(self, props)
         self.background = _opaque_color(props, "background", 0.0)
         self.max_passes = int(props.get("max_passes", MAX_PASSES))
+        self.shadows = bool(props.get("shadows", False))  # trace-time: one kernel each way
+        self.unshadowed = frozenset(filter(None, str(props.get("unshadowed", "")).split(",")))
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         direction = mi.Vector3f(ray.d)
@@ -344,7 +401,7 @@ class ThesisDirect(mi.SamplingIntegrator):
             transparent = mi.has_flag(flags, mi.BSDFFlags.Null)
             culled = _culled(si, direction, alive) & ~transparent
             layer = alive & si.is_valid() & ~culled
-            radiance = _shade(scene, si, direction, layer)
+            radiance = _shade(scene, si, direction, layer, shadows=self._shadow_rule())
             kt = dr.select(layer & transparent, bsdf.eval_null_transmission(si, layer & transparent), 0.0)
             acc += dr.select(layer, through * (1.0 - kt) * radiance, 0.0)
             through = dr.select(layer, through * kt, through)
@@ -355,6 +412,10 @@ class ThesisDirect(mi.SamplingIntegrator):
         # past the bound: what lies behind the last layer is taken as the background
         acc += dr.select(alive, through * self.background, 0.0)
         return acc, active, []
+
+    def _shadow_rule(self):
+        """What :func:`_shade` needs to shadow: None without shadows."""
+        return (self.unshadowed, self.max_passes) if self.shadows else None
 
     def aov_names(self):
         return []
@@ -455,9 +516,13 @@ def _head_on(si):
     return ambient_si
 
 
-def _shade(scene, si, direction, active):
+def _shade(scene, si, direction, active, *, shadows=None):
     """The local model at ``si`` for a viewer back along ``direction``: every delta light and
     the ambient emitter, the frame turned towards the viewer (two-sided shading).
+
+    ``shadows``: None (no shadow rays), or ``(unshadowed emitter ids, max crossings)``: each
+    light's weight times :func:`_light_transmission` unless the light is unshadowed or the
+    surface does not receive shadows.
 
     Modifies ``si``'s shading frame and ``wi``.
     """
@@ -470,14 +535,45 @@ def _shade(scene, si, direction, active):
     bsdf = si.bsdf()
     ctx = mi.BSDFContext()
     result = mi.Color3f(0.0)
+    receives = active
+    if shadows is not None:
+        receives = active & (bsdf.eval_attribute_1("receives_shadows", si, active) > 0.5)
     for emitter in scene.emitters():
         if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta):
             continue
         ds, weight = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), active)
+        if shadows is not None and emitter.id() not in shadows[0]:
+            lit = receives & (dr.max(f * weight) > 0.0)  # no shadow ray where the light adds nothing
+            weight = weight * dr.select(lit, _light_transmission(scene, si, ds, lit, shadows[1]), 1.0)
         result += f * weight
     result += si.emitter(scene, active).eval(_head_on(si), active)
     return dr.select(active, result, 0.0)
+
+
+def _light_transmission(scene, si, ds, active, max_crossings: int):
+    """What passes along the open segment from ``si`` to the light of ``ds``: (3,) per lane.
+
+    The segment starts at Mitsuba's offset off ``si``'s triangle towards the light (the face
+    the point lies on does not shadow it) and ends just short of ``ds.p`` (the light, or for a
+    directional light a point beyond the scene's bounding sphere). Each surface it meets that
+    casts shadows multiplies it by its ``shadow_kt`` (0 opaque); surfaces that do not cast are
+    crossed unchanged; past ``max_crossings`` surfaces it counts as blocked.
+    """
+    through = mi.Color3f(1.0)
+    ray = si.spawn_ray_to(ds.p)
+    alive = mi.Bool(active)
+    for _ in range(max_crossings):
+        hit = scene.ray_intersect(ray, alive)
+        crossing = alive & hit.is_valid()
+        bsdf = hit.bsdf()
+        casts = crossing & (bsdf.eval_attribute_1("casts_shadows", hit, crossing) > 0.5)
+        through = dr.select(casts, through * bsdf.eval_attribute("shadow_kt", hit, casts), through)
+        alive = crossing & (dr.max(through) > 0.0)
+        if not dr.any(alive)[0]:
+            return through
+        ray = hit.spawn_ray_to(ds.p)
+    return dr.select(alive, 0.0, through)
 
 
 def _culled(si, direction, active):

@@ -134,7 +134,9 @@ def reference_fields(
         "scene": scene_digest(scene),
         "reference": reference,
         # the true surface does not depend on the technique being checked
-        "technique": technique if reference == "same-mesh" else None,
+        "technique": technique if reference in tm.SAME_MESH_KINDS else None,
+        # the scene's [render] shadows is not scene content the digest reads, but decides this
+        "shadows": tm.traces_shadows(scene, reference),
         "specular": scene.specular,
         "width": int(width_px),
         "height": int(height_px),
@@ -166,9 +168,10 @@ def get_reference(
 
     Parameters
     ----------
-    reference : {"same-mesh", "true-surface"}
+    reference : {"same-mesh", "true-surface", "exact-shadows"}
     technique : {"flat", "gouraud", "phong"} or None
-        The scanline technique being checked (decides the normals of ``same-mesh``).
+        The scanline technique being checked (decides the normals of ``same-mesh`` and
+        ``exact-shadows``).
     width_px, height_px : int or None
         Image size (the camera's by default).
     seed : int

@@ -49,7 +49,7 @@ from .evaluate import Evaluation
 from .measured import load_measured, measured_sections
 
 #: The reference kinds the report describes, in its order.
-REFERENCE_KINDS = ("same-mesh", "true-surface", "physical", "area-coverage")
+REFERENCE_KINDS = ("same-mesh", "true-surface", "exact-shadows", "physical", "area-coverage")
 #: Rows whose images have at most this many pixels get the interactive viewer (every quick
 #: report's: 128 px on the longer side); larger ones, the triptych image, so that a
 #: full-resolution report stays a size a browser opens quickly.
@@ -194,7 +194,8 @@ PSNR_PLOT_TOP_DB = 100.0
 def psnr_svg(rows) -> Markup:
     """An inline SVG plot of every row's LDR PSNR: one column per scene, one mark per row.
 
-    Colour is the technique (:data:`TECHNIQUE_COLOURS`), a filled disc ``same-mesh``, a ring
+    Colour is the technique (:data:`TECHNIQUE_COLOURS`), a filled disc ``same-mesh`` (or
+    ``exact-shadows``, which replaces it on a scene rendered with shadows), a ring
     ``true-surface`` (other kinds a square); a PSNR above :data:`PSNR_PLOT_TOP_DB` (or
     infinite) is a triangle on the top line. Each mark links to its row's images and has the
     row and its value as its tooltip.
@@ -226,7 +227,7 @@ def psnr_svg(rows) -> Markup:
         colour = TECHNIQUE_COLOURS.get(r.technique, "#777")
         if r.psnr_db > PSNR_PLOT_TOP_DB:
             mark = f'<path d="M{x:.1f} {y - 5:.1f} l4 7 h-8 z" fill="{colour}"/>'
-        elif r.reference == "same-mesh":
+        elif r.reference in tm.SAME_MESH_KINDS:
             mark = f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="{colour}"/>'
         elif r.reference == "true-surface":
             mark = f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="white" stroke="{colour}" stroke-width="1.6"/>'
@@ -321,9 +322,10 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
     written: set[str] = set()
     for i, r in enumerate(ev.rows):
         slug = r.scene.replace("/", "-")
+        by_technique = f"-{r.technique}" if r.reference in tm.SAME_MESH_KINDS else ""
         names = {
             "scanline": f"{slug}-{r.technique}-scanline.png",
-            "Mitsuba": f"{slug}-{r.reference}" + (f"-{r.technique}" if r.reference == "same-mesh" else "") + ".png",
+            "Mitsuba": f"{slug}-{r.reference}{by_technique}.png",
         }
         for label, key in (("scanline", "scanline"), ("Mitsuba", "mitsuba")):
             if names[label] not in written:

@@ -22,6 +22,16 @@ for one *reference kind*:
     edges between facets, so no ray slips through (the fine 2048-side cylinder let rays
     exactly on an edge between two quads through). Measures tessellation plus technique: what
     a user sees. Objects read from mesh files have no known true surface.
+``exact-shadows``
+    ``same-mesh`` with a shadow ray per light at every shading point (``thesis_direct`` with
+    ``shadows``; CONVENTIONS.md, Shadows): the exact answer that shadow volumes and shadow
+    maps approximate, so that against it what remains is the shadow technique's own error.
+    The scene's per-light ``shadows`` and per-object ``casts_shadows`` and
+    ``receives_shadows`` are honoured (:func:`casts_shadows`, :func:`receives_shadows`,
+    :func:`light_shadowed`). On a scene whose ``[render] shadows`` is not ``"none"``
+    (:func:`scene_shadows`) it replaces ``same-mesh`` in the evaluation
+    (:func:`reference_kinds`), and the ``true-surface`` reference traces shadow rays too (the
+    analytic shapes casting them: what a user sees).
 
 The illumination model is reproduced by the plugins of :mod:`crosscheck.plugins`; the
 integrator casts one ray per pixel through the pixel centre (``stratified`` sampler, no jitter,
@@ -79,6 +89,13 @@ Silhouette of a tessellated object    ``true-surface`` only: the analytic outlin
                                       measured; it dominates whole-image PSNR against the true
                                       surface (about 30 dB), so the report adds a PSNR inside
                                       both silhouettes.
+Shadows (``exact-shadows``): the      A shadow ray from the visible point on the pixel centre's
+volume or map decides, per pixel, at  ray to each light, offset off the point's own triangle:
+the visible point, whether each       exact, up to float32 rounding of the offset. A point
+light reaches it                      whose segment grazes a caster's edge may be decided
+                                      either way (Embree's watertight test against the
+                                      volume's scan conversion). Meant to be measured: it is
+                                      the shadow technique's whole error.
 Near plane clips polygons             ``near_clip`` on the camera: the same depth limit.
 ``spec^n`` with ``spec = 0, n = 0``   ``0^0 = 1`` in both.
 ====================================  =========================================================
@@ -98,7 +115,9 @@ from scanline.triangulate import triangulate
 
 from . import plugins
 
-REFERENCE_KINDS = ("same-mesh", "true-surface")
+REFERENCE_KINDS = ("same-mesh", "true-surface", "exact-shadows")
+#: The reference kinds whose meshes carry the technique's normals (keyed by the technique).
+SAME_MESH_KINDS = ("same-mesh", "exact-shadows")
 #: Claim 5's reference kind (:mod:`crosscheck.physical`), apart from the CI kinds above: it
 #: scores the transparency *model* on scene variants, not every scene's render.
 PHYSICAL = "physical"
@@ -120,6 +139,10 @@ REFERENCE_DESCRIPTIONS = {
     "true-surface": "Mitsuba on the shape the mesh approximates (analytic sphere, cylinder with disk "
     "caps and rectangle; a very fine tessellation of the cone; exact polyhedra): tessellation plus "
     "technique, what a user sees.",
+    "exact-shadows": "Mitsuba on the same polygons and vertex normals with a shadow ray to every light from "
+    "every shading point (opaque casters block, each transparent surface crossed filters by its kt): the exact "
+    "shadows that shadow volumes and shadow maps approximate; it replaces same-mesh on scenes rendered with "
+    "shadows.",
     "physical": "Mitsuba on the same polygons with every closed transparent object an index-matched shell "
     "of absorbing, glowing medium (Beer-Lambert along the ray's path through it, no refraction): what real "
     "coloured glass would show; claim 5 scores linear and Kay-Greenberg transparency against it.",
@@ -131,6 +154,46 @@ REFERENCE_DESCRIPTIONS = {
 
 class NoTrueSurface(ValueError):
     """The scene holds an object (a mesh file) whose true surface is unknown."""
+
+
+# --- shadows ---------------------------------------------------------------------------------
+
+
+def scene_shadows(scene: Scene) -> str:
+    """The scene's shadow technique, ``[render] shadows``: ``"none"``, ``"volumes"`` or ``"map"``."""
+    return str(getattr(scene, "shadows", "none") or "none")
+
+
+def casts_shadows(obj: SceneObject) -> bool:
+    """Whether an object's faces block or filter shadow rays (``casts_shadows``, default true)."""
+    return bool(getattr(obj, "casts_shadows", True))
+
+
+def receives_shadows(obj: SceneObject) -> bool:
+    """Whether an object's points can be shadowed (``receives_shadows``, default true)."""
+    return bool(getattr(obj, "receives_shadows", True))
+
+
+def light_shadowed(light) -> bool:
+    """Whether a light's contribution can be shadowed (its ``shadows``, default true)."""
+    return bool(getattr(light, "shadows", True))
+
+
+def traces_shadows(scene: Scene, reference: str) -> bool:
+    """Whether the reference of this kind traces shadow rays on this scene."""
+    return reference == "exact-shadows" or (reference == "true-surface" and scene_shadows(scene) != "none")
+
+
+def reference_kinds(scene: Scene) -> tuple[str, ...]:
+    """The reference kinds a scene's renders are scored against in the evaluation.
+
+    ``same-mesh`` and ``true-surface``; ``exact-shadows`` in place of ``same-mesh`` when the
+    scene is rendered with shadows; no ``true-surface`` when an object is not a primitive.
+    """
+    first = "exact-shadows" if scene_shadows(scene) != "none" else "same-mesh"
+    if any(obj.primitive is None for obj in scene.objects):
+        return (first,)
+    return (first, "true-surface")
 
 
 # --- the camera ------------------------------------------------------------------------------
@@ -239,6 +302,8 @@ def bsdf_dict(obj: SceneObject, *, specular: str, view_axis=(0.0, 0.0, -1.0)) ->
         "specular": specular,
         "two_sided": not obj.closed,
         "transparency": "opaque",
+        "casts_shadows": casts_shadows(obj),
+        "receives_shadows": receives_shadows(obj),
     }
     if m.transparent:
         kt_min, kt_max = m.kt_range
@@ -503,10 +568,10 @@ def scene_dict(
     Parameters
     ----------
     scene : Scene
-    reference : {"same-mesh", "true-surface"}
+    reference : {"same-mesh", "true-surface", "exact-shadows"}
     shading : {"flat", "gouraud", "phong"} or None
-        The technique override of the scanline render being checked (``same-mesh`` only:
-        it decides the normals; the true surface does not depend on it).
+        The technique override of the scanline render being checked (``same-mesh`` and
+        ``exact-shadows`` only: it decides the normals; the true surface does not depend on it).
     width_px, height_px : int or None
         Image size (default: the camera's).
     specular : {"blinn", "phong"} or None
@@ -519,20 +584,28 @@ def scene_dict(
     specular = specular or scene.specular
     width = int(width_px or scene.camera.width_px)
     height = int(height_px or scene.camera.height_px)
-    if reference == "same-mesh":
+    if reference in SAME_MESH_KINDS:
         shapes = mesh_shapes(scene, shading=shading, specular=specular, build=build)
     else:
         shapes = true_surface_shapes(scene, specular=specular, build=build)
+    integrator = {"type": "thesis_direct", "background": [float(v) for v in scene.camera.background_linear]}
+    lights = light_dicts(scene)
+    if traces_shadows(scene, reference):
+        pairs = zip(lights, _direct_lights(scene), strict=True)
+        unshadowed = [key for key, light in pairs if not light_shadowed(light)]
+        integrator.update(shadows=True, unshadowed=",".join(unshadowed))
     return {
         "type": "scene",
-        "integrator": {
-            "type": "thesis_direct",
-            "background": [float(v) for v in scene.camera.background_linear],
-        },
+        "integrator": integrator,
         "sensor": sensor_dict(scene, width_px=width, height_px=height),
-        **light_dicts(scene),
+        **lights,
         **shapes,
     }
+
+
+def _direct_lights(scene: Scene) -> list:
+    """The non-ambient lights, in the order :func:`light_dicts` keys them."""
+    return [light for light in scene.lights if light.kind != "ambient"]
 
 
 def mitsuba_scene(scene: Scene, **kwargs):

@@ -103,7 +103,7 @@ def make_plan(sweep: Sweep, scenes: dict[str, Scene]) -> Plan:
             notes.append(f"{sid}: no true-surface reference (an object is not a primitive)")
 
         def reference(kind, technique, scale, width, height, sid=sid, scene=scene):
-            technique = technique if kind == "same-mesh" else None
+            technique = technique if kind in tm.SAME_MESH_KINDS else None
             fields = refs.reference_fields(scene, reference=kind, technique=technique, width_px=width,
                                            height_px=height, seed=sweep.seed)  # fmt: skip
             fields["spp"] = sweep.reference_spp

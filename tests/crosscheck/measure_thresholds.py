@@ -45,6 +45,9 @@ def _reason(scene, sid: str, technique: str, reference: str) -> str:
     parallel = scene.camera.projection == "parallel"
     edged = claims._hard_light_edges(scene)
     curved = bool(claims._kinds(scene) & claims.CURVED)
+    if reference == "exact-shadows":
+        shading = {"phong": "screen-space normals", "gouraud": "vertex intensities", "flat": "one evaluation a face"}
+        return f"shadow {scene.shadows} vs exact shadow rays, plus {shading[technique]}"
     if reference == "same-mesh":
         if technique == "phong":
             if parallel:
@@ -88,7 +91,7 @@ def main() -> None:
         scene = load_scene(path)
         width, height = evaluate.image_size(scene, quick=True)
         for technique in evaluate.TECHNIQUES:
-            for kind in tm.REFERENCE_KINDS:
+            for kind in tm.reference_kinds(scene):
                 try:
                     row = evaluate.compare_one(
                         scene, scene_name=sid, technique=technique, reference=kind,

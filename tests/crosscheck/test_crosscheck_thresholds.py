@@ -98,9 +98,8 @@ def test_table_covers_every_scene_technique_and_reference_once(mitsuba):
     expected = set()
     for path in evaluate.discover_scenes(ROOT / "scenes"):
         scene = load_scene(path)
-        kinds = list(tm.REFERENCE_KINDS)
-        if any(o.primitive is None for o in scene.objects):
-            kinds.remove("true-surface")  # a mesh file has no known true surface
+        # same-mesh (exact-shadows on a scene with shadows), and true-surface unless a mesh file
+        kinds = tm.reference_kinds(scene)
         for technique in evaluate.TECHNIQUES:
             for kind in kinds:
                 expected.add((evaluate.scene_id(path), technique, kind))
