@@ -355,6 +355,12 @@ def _claim_8(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     return settle(ev.antialias)
 
 
+def _claim_9(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
+    from .shadows import settle
+
+    return settle(ev.shadows)
+
+
 def _claim_10(ev: Evaluation, measured: dict) -> tuple[str, str] | None:
     from .interpolation import settle
 
@@ -402,7 +408,9 @@ CLAIMS: dict[int, Claim] = {
         Claim(
             9,
             "Silhouette-only shadow volumes miss objects inside transparent shadow casters.",
-            not_yet="needs shadow volumes and the exact-shadows reference (issue 9)",
+            _claim_9,
+            not_yet="needs the shadow scene technique/shadow-inside-transparent.toml and its study against the "
+            "exact-shadows reference (crosscheck/shadows.py, issue 9)",
         ),
         Claim(
             10,

@@ -90,6 +90,7 @@ class Evaluation:
     transparency: dict = field(default_factory=dict)  # claim 5's study (crosscheck.physical)
     interpolation: dict = field(default_factory=dict)  # claim 10's study (crosscheck.interpolation)
     antialias: dict = field(default_factory=dict)  # claim 8's study (crosscheck.antialias)
+    shadows: dict = field(default_factory=dict)  # claim 9's study (crosscheck.shadows)
     notes: list[str] = field(default_factory=list)
 
 
@@ -248,6 +249,9 @@ def evaluate(
     from . import antialias
 
     antialias_study = antialias.antialias_study(scenes, quick=quick, cache=cache)
+    from . import shadows
+
+    shadow_study = shadows.shadow_study(scenes, quick=quick, cache=cache)
     timing = {}
     if timing_study:
         from . import studies  # here: studies reads this module's sizes and techniques
@@ -256,7 +260,7 @@ def evaluate(
         timing["speed"] = studies.speed_study(scenes, quick=quick)
     return Evaluation(
         rows, scenes, quick, raytraced=raytraced, timing=timing, transparency=transparency,
-        interpolation=interpolation_study, antialias=antialias_study, notes=notes,
+        interpolation=interpolation_study, antialias=antialias_study, shadows=shadow_study, notes=notes,
     )  # fmt: skip
 
 

@@ -41,7 +41,7 @@ from markupsafe import Markup, escape
 
 from scanline.files import write_atomic
 
-from . import antialias, figures, interpolation, tables
+from . import antialias, figures, interpolation, shadows, tables
 from . import to_mitsuba as tm
 from .claims import settle_claims
 from .environment import crosscheck_environment
@@ -318,6 +318,8 @@ def write_report(ev: Evaluation, out_dir: Path) -> dict[str, Path]:
         sections = [*sections, inside_polygons]
     if (subpixels := antialias.section(ev.antialias, images=images)) is not None:
         sections = [*sections, subpixels]
+    if (shadowed := shadows.section(ev.shadows, images=images)) is not None:
+        sections = [*sections, shadowed]
     links: dict[int, dict[str, str]] = {}
     written: set[str] = set()
     for i, r in enumerate(ev.rows):

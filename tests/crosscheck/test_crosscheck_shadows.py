@@ -173,3 +173,71 @@ def test_the_reference_kind_is_keyed_apart(mitsuba):
     assert "exact-shadows" in tm.REFERENCE_KINDS and "exact-shadows" in tm.REFERENCE_DESCRIPTIONS
     # a scene without [render] shadows keeps same-mesh in the evaluation
     assert tm.reference_kinds(scene) == ("same-mesh", "true-surface")
+
+
+# --- the study's pieces (crosscheck/shadows.py) ----------------------------------------------------
+
+
+def test_shadow_mask_marks_where_light_was_removed():
+    from crosscheck import shadows
+
+    without = np.full((2, 3, 3), 0.5)
+    with_ = without.copy()
+    with_[0, 0] = 0.1  # an opaque shadow
+    with_[0, 1] = 0.5 * 0.97  # 3% removed: a faint partial shadow counts
+    with_[0, 2] = 0.5 * 0.99  # 1% removed: lit (shading noise, a far dim light)
+    with_[1, 0] = 0.6  # brighter: never shadowed
+    mask = shadows.shadow_mask(with_, without)
+    assert mask.tolist() == [[True, True, False], [False, False, False]]
+    dark = np.zeros((1, 1, 3))
+    assert not shadows.shadow_mask(dark, dark + 5e-4).any()  # below the floor: no state to speak of
+    assert shadows.state_mismatch(mask, np.zeros_like(mask)) == pytest.approx(2 / 6)
+
+
+def _study(per_face_missed=0.0, silhouette_missed=0.99, per_face_db=70.0, silhouette_db=22.0):
+    from crosscheck import shadows
+
+    row = {"renderer": "scanline", "technique": "volumes", "setting": "per-face", "time_ms": 5.0,
+           "psnr_db": 50.0, "ssim": 0.999, "flip_ldr": 0.001, "max_abs": 0.01, "mismatch": 0.0003}  # fmt: skip
+    maps = [dict(row, technique="map", setting=str(r), time_ms=3.0 + r / 512, psnr_db=30.0 + r / 256)
+            for r in shadows.MAP_RESOLUTIONS]  # fmt: skip
+    exact = dict(row, renderer="mitsuba", technique="exact", setting="1 spp", psnr_db=math.inf, mismatch=0.0)
+    inner = {"pixels": 358, "shadowed": 309, "modes": {
+        "per-face": {"psnr_db": per_face_db, "max_abs": 0.001, "missed": per_face_missed},
+        "silhouette": {"psnr_db": silhouette_db, "max_abs": 0.19, "missed": silhouette_missed}}}  # fmt: skip
+    scene = {"width": 128, "height": 96, "pixels": 128 * 96, "shadowed_fraction": 0.2, "reference_ms": 9.0,
+             "rows": [row, *maps, exact], "unavailable": {}, "inner": inner}  # fmt: skip
+    return {"technique": "phong", "map_resolutions": list(shadows.MAP_RESOLUTIONS), "mask_rule": shadows.MASK_RULE,
+            "scenes": {shadows.CLAIM_SCENE: scene}}  # fmt: skip
+
+
+def test_claim_9_verdict_follows_the_inner_objects_numbers():
+    from crosscheck import shadows
+
+    text, verdict = shadows.settle(_study())
+    assert verdict == "confirmed" and "99% of the shadowed pixels shown lit" in text
+    assert shadows.settle(_study(silhouette_missed=0.2))[1] == "refuted"  # the economy did not miss them
+    assert shadows.settle(_study(per_face_missed=0.3))[1] == "refuted"  # the correct rule misses them too
+    assert shadows.settle(_study(silhouette_db=69.0))[1] == "refuted"  # no worse where it matters
+    assert shadows.settle({}) is None
+    assert shadows.settle({"scenes": {"technique/other": {}}}) is None
+
+
+def test_claim_9_is_settled_from_the_evaluation(mitsuba):
+    from crosscheck.claims import CLAIMS
+    from crosscheck.evaluate import Evaluation
+
+    ev = Evaluation([], {}, True, shadows=_study())
+    assert CLAIMS[9].verdict(ev, {})["verdict"] == "confirmed"
+    assert CLAIMS[9].verdict(Evaluation([], {}, True), {})["verdict"] == "not yet testable"
+
+
+def test_section_tabulates_every_row_and_draws_the_plot(tmp_path):
+    from crosscheck import shadows, tables
+
+    section = shadows.section(_study(), images=tmp_path)
+    text = tables.section_markdown(section)
+    assert text.count("| technique/shadow-inside-transparent |") == 2 + len(shadows.MAP_RESOLUTIONS) + 2
+    assert "| silhouette | 358 | 309 |" in text and "missed" in text
+    assert (tmp_path / shadows.PLOT_NAME).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert shadows.section({}) is None
