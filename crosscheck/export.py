@@ -210,9 +210,10 @@ def builtin_dict(d: dict, scene: Scene) -> Export:
                 "thesis_direct -> direct: one light picked at random per emitter sample (emitter_samples = the "
                 "number of lights), so several lights are noisy at one sample per pixel (mitsuba -Dspp=N)",
                 "back faces of closed opaque objects are not culled: a ray that meets one first sees it black",
-                "direct casts shadow rays: surfaces behind an object from a light lose that light (the thesis "
-                "reference casts none)",
-            ]
+                "direct casts shadow rays: surfaces behind an object from a light lose that light "
+                + ("(as the exact-shadows reference; but a transparent caster blocks, it does not filter by kt)"
+                   if value.get("shadows") else "(the thesis reference casts none)"),
+            ]  # fmt: skip
             if any(v != 0.0 for v in background):
                 comments[(key,)].append(
                     f"background {_vec(background)} dropped (black): a constant emitter would light the surfaces"

@@ -79,7 +79,8 @@ def _export(tmp_path, scene_path, **kwargs):
 
 @pytest.mark.parametrize("plugin_set", ["plugins", "builtin"])
 @pytest.mark.parametrize(
-    ("reference", "technique"), [("same-mesh", "phong"), ("same-mesh", None), ("true-surface", None)]
+    ("reference", "technique"),
+    [("same-mesh", "phong"), ("same-mesh", None), ("true-surface", None), ("exact-shadows", "phong")],
 )
 def test_written_xml_renders_as_the_dict_it_is_written_from(mitsuba, tmp_path, plugin_set, reference, technique):
     scene = _scene(tmp_path, lights=SPOTS if plugin_set == "plugins" else "")
@@ -88,18 +89,18 @@ def test_written_xml_renders_as_the_dict_it_is_written_from(mitsuba, tmp_path, p
     from_file = _render_file(mitsuba, paths["xml"])
     assert from_dict.shape == (32, 40, 3) and from_dict.max() > 0.05  # something lit
     off = np.abs(from_file - from_dict).max(axis=2) > MESH_TOLERANCE
-    if reference == "same-mesh":
+    if reference != "true-surface":
         assert not off.any(), np.abs(from_file - from_dict).max()
     else:  # analytic shapes: the transform's inverse rounds otherwise (module docstring)
         assert off.mean() <= EDGE_FRACTION, off.mean()
     meshes = sorted(p.name for p in (paths["xml"].parent / "meshes").glob("*.ply"))
     expected = (
-        ["object_000.ply", "object_001.ply", "object_002.ply"] if reference == "same-mesh" else ["object_001.ply"]
+        ["object_000.ply", "object_001.ply", "object_002.ply"] if reference != "true-surface" else ["object_001.ply"]
     )
     assert meshes == expected  # true surface: only the cube stays a mesh
 
 
-@pytest.mark.parametrize("reference", ["same-mesh", "true-surface"])
+@pytest.mark.parametrize("reference", ["same-mesh", "true-surface", "exact-shadows"])
 def test_the_exported_dict_is_the_crosscheck_reference(mitsuba, tmp_path, reference):
     """One converter: the plugins export renders exactly what the crosscheck compares against."""
     from crosscheck import to_mitsuba as tm
