@@ -32,7 +32,7 @@ from .limits import (
     MAX_VERTICES,
 )
 from .messages import show
-from .model import Camera, Light, Material, Scene, SceneObject, world_from_model
+from .model import Camera, Light, Material, Scene, SceneObject, ShadowMap, world_from_model
 from .spec import AmbientSpec, CameraSpec, DirectionalSpec, MaterialSpec, ObjectSpec, PointSpec, SceneSpec
 
 # --- building the plain data -------------------------------------------------------------------
@@ -102,11 +102,11 @@ def _light(spec) -> Light:
     if isinstance(spec, AmbientSpec):
         return Light("ambient", intensity)
     if isinstance(spec, DirectionalSpec):
-        return Light("directional", intensity, direction=_unit(spec.direction))
+        return Light("directional", intensity, direction=_unit(spec.direction), shadows=spec.shadows)
     position = np.array(spec.position, dtype=np.float64)
     attenuation = np.array(spec.attenuation, dtype=np.float64)
     if isinstance(spec, PointSpec):
-        return Light("point", intensity, position=position, attenuation=attenuation)
+        return Light("point", intensity, position=position, attenuation=attenuation, shadows=spec.shadows)
     flaps = np.array([[-np.inf, np.inf]] * 3, dtype=np.float64)
     if spec.flaps is not None:
         for a, axis in enumerate("xyz"):
@@ -115,6 +115,7 @@ def _light(spec) -> Light:
     return Light(
         "spot", intensity, position=position, direction=_unit(spec.direction),
         attenuation=attenuation, exponent=float(spec.exponent), cutoff_deg=spec.cutoff, flaps=flaps,
+        shadows=spec.shadows,
     )  # fmt: skip
 
 
@@ -143,6 +144,8 @@ def scene_from_spec(spec: SceneSpec, *, base: Path, source: Path | str) -> Scene
                 crease_angle_deg=float(o.crease_angle),
                 closed=o.type == "closed",
                 primitive=primitive,
+                casts_shadows=o.casts_shadows,
+                receives_shadows=o.receives_shadows,
             )
         )
     return Scene(
@@ -152,6 +155,9 @@ def scene_from_spec(spec: SceneSpec, *, base: Path, source: Path | str) -> Scene
         specular=spec.render.specular,
         antialias=tuple(spec.render.antialias),
         antialias_shading=spec.render.antialias_shading,
+        shadows=spec.render.shadows,
+        transparent_casters=spec.render.transparent_casters,
+        shadow_map=ShadowMap(**spec.render.shadow_map.model_dump()),
         path=source,
     )
 

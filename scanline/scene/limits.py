@@ -34,6 +34,12 @@ MAX_AA_SIDE = 8
 MAX_AA_SAMPLES = 64
 AA_SHADINGS = ("centre", "centroid", "per-sample")
 DEFAULT_AA_SHADING = "centroid"  # closer to the area-coverage reference at silhouettes (docs/scene-format.md)
+# shadows: the technique, how a transparent caster's volumes are built, the shadow map's options
+SHADOW_TECHNIQUES = ("none", "volumes", "map")
+TRANSPARENT_CASTERS = ("per-face", "silhouette")  # every surface crossed filters; the thesis' economy
+SHADOW_MAP_FILTERS = ("none", "pcf")
+MAX_SHADOW_MAP_RESOLUTION = 8192  # texels per side of one map face
+MAX_PCF_TAPS = 15  # taps per side of the percentage-closer filter's grid
 TRANSPARENCY_MODELS = ("linear", "kay-greenberg")  # a material's kt: constant, or by the normal's slant
 PRIMITIVE_KINDS = tuple(PRIMITIVES)  # the registry's order: sphere, cylinder, cone, cube, plane
 LIGHT_KINDS = ("ambient", "point", "directional", "spot")

@@ -116,6 +116,8 @@ class SceneObject:
     closed: bool
     primitive: dict | None = None
     interpolation: str = "scanline"
+    casts_shadows: bool = True
+    receives_shadows: bool = True
 
 
 @dataclass(frozen=True)
@@ -146,6 +148,7 @@ class Light:
     exponent: float = 0.0
     cutoff_deg: float | None = None
     flaps: np.ndarray = field(default_factory=lambda: np.array([[-np.inf, np.inf]] * 3, dtype=np.float64))
+    shadows: bool = True  # casts shadows when the scene's [render] shadows is on (never an ambient light)
 
     @property
     def has_flaps(self) -> bool:
@@ -159,6 +162,28 @@ class Light:
         between the spot axis and the direction from the light to the point.
         """
         return math.cos(math.radians(self.cutoff_deg)) if self.cutoff_deg is not None else NO_CUTOFF
+
+
+@dataclass(frozen=True)
+class ShadowMap:
+    """``[render] shadow_map``: the shadow-map technique's options (:mod:`scanline.shadow_map`).
+
+    Attributes
+    ----------
+    resolution : int
+        Texels per side of each map face (a point light has six faces).
+    bias : float
+        Depth bias, in texels of the map (scale-free: see :mod:`scanline.shadow_map`).
+    filter : {"none", "pcf"}
+        Percentage-closer filtering, or one comparison per lookup.
+    pcf_taps : int
+        Taps per side of the filter's square grid.
+    """
+
+    resolution: int = 1024
+    bias: float = 1.5
+    filter: str = "pcf"
+    pcf_taps: int = 3
 
 
 @dataclass(frozen=True)
@@ -178,6 +203,9 @@ class Scene:
     load_warnings: tuple[str, ...] = ()
     antialias: tuple[int, int] = (1, 1)  # [render] antialias: m x n subpixels (1, 1: off)
     antialias_shading: str = "centroid"  # [render] antialias_shading
+    shadows: str = "none"  # [render] shadows: "none", "volumes" or "map"
+    transparent_casters: str = "per-face"  # [render] transparent_casters
+    shadow_map: ShadowMap = field(default_factory=ShadowMap)  # [render] shadow_map
 
     @property
     def face_count(self) -> int:

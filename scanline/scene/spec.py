@@ -42,6 +42,8 @@ from .limits import (
     MAX_FACES,
     MAX_LIGHTS,
     MAX_OBJECTS,
+    MAX_PCF_TAPS,
+    MAX_SHADOW_MAP_RESOLUTION,
     MAX_PRIMITIVE_FACES,
     MAX_SIDE_PX,
     MAX_VERTICES,
@@ -49,11 +51,15 @@ from .limits import (
     PRIMITIVE_KINDS,
     PROJECTIONS,
     SHADING_TECHNIQUES,
+    SHADOW_MAP_FILTERS,
+    SHADOW_TECHNIQUES,
     SPECULAR_MODELS,
     TRANSPARENCY_MODELS,
+    TRANSPARENT_CASTERS,
     check_image_size,
 )
 from .messages import KeyedError, show, show_number
+from .model import ShadowMap
 
 
 def _length(v: tuple[float, float, float]) -> float:
@@ -185,6 +191,8 @@ class ObjectSpec(_Strict):
         60.0, description="Faces meeting below this angle (degrees) share vertex normals."
     )
     type: Literal["closed", "open"] = Field("closed", description="Back faces are dropped on closed objects.")
+    casts_shadows: bool = Field(True, description="Its faces block (or filter) the lights that cast shadows.")
+    receives_shadows: bool = Field(True, description="Shadows fall on it (false: every light reaches it unblocked).")
     material: MaterialRef = Field(default_factory=MaterialSpec, description="A material name or an inline material.")
 
     @model_validator(mode="after")
@@ -268,6 +276,7 @@ class PointSpec(_Strict):
     position: Vec3
     intensity: Rgb = Field(1.0, description="Ii, linear RGB.")
     attenuation: Attenuation = (0.0, 1.0, 0.0)
+    shadows: bool = Field(True, description="Casts shadows when [render] shadows is on.")
 
     @model_validator(mode="after")
     def _check(self) -> PointSpec:
@@ -281,6 +290,7 @@ class DirectionalSpec(_Strict):
     type: Literal["directional"]
     direction: Vec3 = Field(description="Where the light travels, world space.")
     intensity: Rgb = Field(1.0, description="Ii, linear RGB.")
+    shadows: bool = Field(True, description="Casts shadows when [render] shadows is on.")
 
     @model_validator(mode="after")
     def _check(self) -> DirectionalSpec:
@@ -321,6 +331,7 @@ class SpotSpec(_Strict):
     exponent: Real(0.0, 1e6) = Field(0.0, description="Phong spot exponent c of cos(gamma)^c.")
     cutoff: Real(0.0, 180.0) | None = Field(None, description="Warn cone half-angle in degrees; no cone when absent.")
     flaps: FlapsSpec | None = None
+    shadows: bool = Field(True, description="Casts shadows when [render] shadows is on.")
 
     @model_validator(mode="after")
     def _check(self) -> SpotSpec:
@@ -330,6 +341,21 @@ class SpotSpec(_Strict):
 
 
 LightSpec = Annotated[AmbientSpec | PointSpec | DirectionalSpec | SpotSpec, Field(discriminator="type")]
+
+
+class ShadowMapSpec(_Strict):
+    """``[render] shadow_map``: the options of ``shadows = "map"`` (Williams shadow maps)."""
+
+    resolution: Int(1, MAX_SHADOW_MAP_RESOLUTION) = Field(
+        ShadowMap.resolution, description="Texels per side of each map face (a point light has six faces)."
+    )
+    bias: Real(0.0, 1e6) = Field(ShadowMap.bias, description="Depth bias, in texels of the map.")
+    filter: Literal[SHADOW_MAP_FILTERS] = Field(
+        ShadowMap.filter, description='"pcf": percentage-closer filtering; "none": one comparison per lookup.'
+    )
+    pcf_taps: Int(1, MAX_PCF_TAPS) = Field(
+        ShadowMap.pcf_taps, description="Percentage-closer filter: taps per side of its square grid."
+    )
 
 
 class RenderSpec(_Strict):
@@ -352,6 +378,18 @@ class RenderSpec(_Strict):
         description='Where an edge pixel\'s surfaces are shaded: "centre", "centroid" (of the samples each covers) '
         'or "per-sample".',
     )
+    shadows: Literal[SHADOW_TECHNIQUES] = Field(
+        "none",
+        description='"volumes": Crow shadow volumes scan-converted with the surfaces (exact); "map": Williams '
+        'shadow maps (see shadow_map); "none": no shadows.',
+    )
+    transparent_casters: Literal[TRANSPARENT_CASTERS] = Field(
+        "per-face",
+        description='Shadow volumes of transparent casters: "per-face", every surface crossed filters the light by '
+        'its kt (correct); "silhouette", the thesis\' economy: one volume from the caster\'s silhouette, starting '
+        "at its far side (objects inside a transparent caster are missed: claim 9).",
+    )
+    shadow_map: ShadowMapSpec = Field(default_factory=ShadowMapSpec)
 
     @model_validator(mode="after")
     def _check(self) -> RenderSpec:
