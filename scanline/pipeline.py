@@ -27,9 +27,12 @@ from .frame import AOV_NAMES, Frame
 from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, build_light_table
 from .interpolation import InterpolationTable, interpolation_table
 from .prepare import SHADING_CODES, PreparedScene, prepared_for
-from .scan import FrameBuffers, ScanParams, Surfaces, scan
+from .scan import SHADOW_MAP, SHADOW_VOLUMES, FrameBuffers, ScanParams, ShadowState, Surfaces, scan
 from .scene.limits import (
     AA_SHADINGS,
+    MAX_SHADOW_MAP_RESOLUTION,
+    SHADOW_TECHNIQUES,
+    TRANSPARENT_CASTERS,
     INTERPOLATIONS,
     MAX_AA_SAMPLES,
     MAX_AA_SIDE,
@@ -40,6 +43,7 @@ from .scene.limits import (
 )
 from .scene.model import Scene
 from .shade import shade_faces_and_corners
+from .shadow_volumes import build_shadow_volumes, camera_signs, shadow_light_rows
 
 MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
 PARALLEL_MIN_PIXELS = 256 * 256  # below this the scan runs on the calling thread
@@ -75,6 +79,12 @@ class RenderOptions:
         scene's ``[render] antialias``).
     antialias_shading : {"centre", "centroid", "per-sample"} or None
         Where an edge pixel's surfaces are shaded (None: the scene's).
+    shadows : {"none", "volumes", "map"} or None
+        The shadow technique (None: the scene's ``[render] shadows``).
+    transparent_casters : {"per-face", "silhouette"} or None
+        How transparent casters' volumes are built (None: the scene's).
+    shadow_map_resolution : int or None
+        Texels per side of each shadow map face (None: the scene's ``[render] shadow_map``).
     """
 
     width_px: int | None = None
@@ -88,10 +98,13 @@ class RenderOptions:
     interpolation: str | None = None
     antialias: tuple[int, int] | None = None
     antialias_shading: str | None = None
+    shadows: str | None = None
+    transparent_casters: str | None = None
+    shadow_map_resolution: int | None = None
 
     def __post_init__(self) -> None:
         where = "<options>"
-        for name in ("width_px", "height_px", "threads", "band_height"):
+        for name in ("width_px", "height_px", "threads", "band_height", "shadow_map_resolution"):
             value = getattr(self, name)  # bool is an int to Python, not to a user
             if value is not None and (isinstance(value, bool) or not isinstance(value, int | np.integer)):
                 raise InputError(where, name, f"expected an integer, got {value!r}")
@@ -126,6 +139,18 @@ class RenderOptions:
         if self.antialias_shading is not None and self.antialias_shading not in AA_SHADINGS:
             raise InputError(
                 where, "antialias_shading", f"expected one of {', '.join(AA_SHADINGS)}, got {self.antialias_shading!r}"
+            )
+        if self.shadows is not None and self.shadows not in SHADOW_TECHNIQUES:
+            raise InputError(where, "shadows", f"expected one of {', '.join(SHADOW_TECHNIQUES)}, got {self.shadows!r}")
+        if self.transparent_casters is not None and self.transparent_casters not in TRANSPARENT_CASTERS:
+            raise InputError(
+                where, "transparent_casters",
+                f"expected one of {', '.join(TRANSPARENT_CASTERS)}, got {self.transparent_casters!r}",
+            )  # fmt: skip
+        resolution = self.shadow_map_resolution
+        if resolution is not None and not (1 <= resolution <= MAX_SHADOW_MAP_RESOLUTION):
+            raise InputError(
+                where, "shadow_map_resolution", f"expected 1..{MAX_SHADOW_MAP_RESOLUTION} texels, got {resolution}"
             )
         if self.interpolation is not None and self.interpolation not in INTERPOLATIONS:
             raise InputError(
@@ -187,8 +212,8 @@ class RenderPlan:
         The scan kernel: ``"opaque"`` (a fragment buffer of one fragment per pixel with a
         full coverage mask) or ``"layers"`` (the nearest opaque fragment and the transparent
         layers in front of it, composited). Either runs the antialiasing pass when
-        ``antialias`` is not ``(1, 1)`` (:func:`scanline.scan.antialias_row`); shadow volumes
-        will add shadow state.
+        ``antialias`` is not ``(1, 1)`` (:func:`scanline.scan.antialias_row`), and the shadow
+        state when ``shadows`` is not ``"none"``.
     transparent_objects : tuple of int
         The objects whose faces are transparent layers (empty in the opaque kernel).
     layout : AttributeLayout
@@ -201,6 +226,13 @@ class RenderPlan:
         ``(m, n)`` subpixels of the edge pixels; ``(1, 1)``: no antialiasing pass.
     antialias_shading : str
         Where an edge pixel's surfaces are shaded (``"centre"``, ``"centroid"``, ``"per-sample"``).
+    shadows : str
+        The shadow technique that runs: ``"volumes"``, ``"map"``, or ``"none"`` (also when no
+        light casts shadows or no object casts or receives them).
+    shadow_rows : tuple of int
+        The light-table rows of the lights that cast shadows.
+    transparent_casters : str
+        ``"per-face"`` or ``"silhouette"`` (see :mod:`scanline.shadow_volumes`).
     interpolation : tuple of str
         How each object's attributes are interpolated inside its faces, as the scan runs it:
         ``"scanline"`` for flat objects (nothing to interpolate) and for ``"perspective"``
@@ -222,6 +254,9 @@ class RenderPlan:
     interpolation: tuple[str, ...] = ()
     antialias: tuple[int, int] = (1, 1)
     antialias_shading: str = "centroid"
+    shadows: str = "none"
+    shadow_rows: tuple[int, ...] = ()
+    transparent_casters: str = "per-face"
     reasons: tuple[str, ...] = field(default=())
 
     @property
@@ -269,6 +304,14 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         if gouraud_normal:
             why = "normal AOV" if "normal" in options.aovs else "kay-greenberg transparency"
             reasons.append(f"{why} with gouraud objects: their corner normals are interpolated too")
+    technique, shadow_rows, shadow_reasons = _shadow_plan(scene, options)
+    reasons += shadow_reasons
+    if shadow_rows and "gouraud" in techniques:
+        columns.append(("shadow", max((c + 3 for _, c in columns), default=0)))
+        reasons.append(
+            f"shadows with gouraud objects: each shadow light's own corner colour is interpolated too "
+            f"({3 * len(shadow_rows)} columns)"
+        )
     if not columns:
         reasons.append("only flat objects: no attribute is interpolated along edges or spans")
     if "phong" not in techniques:
@@ -315,7 +358,10 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         height_px=height,
         kernel="layers" if layered else "opaque",
         transparent_objects=layered,
-        layout=AttributeLayout(tuple(columns), width=max((c + 3 for _, c in columns), default=0)),
+        layout=AttributeLayout(
+            tuple(columns),
+            width=max((c + (3 * len(shadow_rows) if name == "shadow" else 3) for name, c in columns), default=0),
+        ),
         techniques=techniques,
         lights_per_object=per_object,
         aovs=tuple(a for a in AOV_NAMES if a in options.aovs),
@@ -324,8 +370,42 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         interpolation=interpolation,
         antialias=antialias,
         antialias_shading=aa_shading,
+        shadows=technique,
+        shadow_rows=shadow_rows,
+        transparent_casters=options.transparent_casters or scene.transparent_casters,
         reasons=tuple(reasons),
     )
+
+
+def _shadow_plan(scene: Scene, options: RenderOptions) -> tuple[str, tuple[int, ...], list[str]]:
+    """The shadow technique that runs, the light-table rows that cast shadows, and why."""
+    technique = options.shadows or scene.shadows
+    if technique == "none":
+        return "none", (), ["shadows none: no shadow pass"]
+    reasons = []
+    rows = tuple(int(r) for r in shadow_light_rows(scene))
+    direct = [light for light in scene.lights if light.kind != "ambient"]
+    for r, light in enumerate(direct):
+        if not light.shadows:
+            why = "no shadow pass (its shadows = false)"
+        elif r not in rows:
+            why = "no shadow pass (black: it lights nothing)"
+        else:
+            how = "shadow volumes scanned with the surfaces" if technique == "volumes" else "a shadow map"
+            why = f"shadow pass: {how}"
+        reasons.append(f"light {r} ({light.kind}): {why}")
+    ambient = sum(light.kind == "ambient" for light in scene.lights)
+    if ambient:
+        reasons.append(f"{ambient} ambient light(s): no shadows (ambient light comes from nowhere)")
+    if not any(obj.casts_shadows for obj in scene.objects):
+        rows = ()
+        reasons.append("no object casts shadows: no shadow pass")
+    elif not any(obj.receives_shadows for obj in scene.objects):
+        rows = ()
+        reasons.append("no object receives shadows: no shadow pass")
+    if not rows:
+        return "none", (), reasons
+    return technique, rows, reasons
 
 
 def object_interpolation(scene: Scene, prepared: PreparedScene, options: RenderOptions) -> tuple[str, ...]:
@@ -462,6 +542,9 @@ class Geometry:
     edges: EdgeTable
     interpolation: InterpolationTable
     subsamples: EdgeTable | None  # antialiasing's finer edge table (None without antialiasing)
+    shadow_edges: EdgeTable | None = None  # the shadow volumes' edge table (None without volumes)
+    shadows: ShadowState | None = None  # what shading needs to shadow (None without shadows)
+    shadow_polygons: int = 0  # shadow polygons after clipping (volumes)
 
 
 def build_geometry(
@@ -506,6 +589,16 @@ def build_geometry(
         slot_corner=prepared.slot_corner, slot_face=prepared.slot_face,
     )  # fmt: skip
     attr = corner_attributes(prepared, face_side, corner_rgb, layout)
+    n_shadow = len(plan.shadow_rows)
+    face_light_rgb = np.zeros((0, 3 * n_shadow))
+    if plan.shadow_rows and shade:
+        # shadows: each shadow light's own term, which the scan removes where the light is blocked
+        face_light_rgb, corner_light_rgb = _shadow_light_terms(prepared, face_side, view, lights, plan)
+        column = layout.column("shadow")
+        if column >= 0:
+            gouraud = (face_side != 0) & (prepared.object_shading[prepared.face_object] == SHADING_CODES["gouraud"])
+            corners = np.repeat(gouraud, np.diff(prepared.face_start))
+            attr[corners, column : column + 3 * n_shadow] = corner_light_rgb[corners]
     clock.lap("shade vertices")
 
     # clip against the view volume, project to raster space
@@ -529,9 +622,74 @@ def build_geometry(
         finer = dataclasses.replace(polygons, x_raster=polygons.x_raster * m, y_raster=polygons.y_raster * n)
         subsamples = build_edge_table(finer, height_px=plan.height_px * n, band_height=plan.band_height * n)
     clock.lap("edge table")
+    shadow_edges, shadows, shadow_polygons = None, None, 0
+    if plan.shadows != "none":
+        shadow_edges, shadows, shadow_polygons = _shadow_stage(scene, prepared, lights, plan, view, face_light_rgb)
+        clock.lap("shadows")
     return Geometry(
-        prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation, subsamples
-    )
+        prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation, subsamples,
+        shadow_edges, shadows, shadow_polygons,
+    )  # fmt: skip
+
+
+def _shadow_light_terms(prepared: PreparedScene, face_side, view: View, lights: LightTable, plan: RenderPlan):
+    """Each shadow light's own term: at flat faces' barycentres (F, 3 S) and at Gouraud corners
+    (C, 3 S), evaluated as the shade stage evaluates the whole model (a light table with that
+    light alone and no ambient light)."""
+    n_faces, n_corners = len(face_side), len(prepared.corner_vertex)
+    flat, gouraud = "flat" in plan.techniques, "gouraud" in plan.techniques
+    face_terms = np.zeros((n_faces if flat else 0, 3 * len(plan.shadow_rows)))
+    corner_terms = np.zeros((n_corners if gouraud else 0, 3 * len(plan.shadow_rows)))
+    if not (flat or gouraud):
+        return face_terms, corner_terms
+    starts = lights.object_light_start
+    for s, row in enumerate(plan.shadow_rows):
+        reach = [row in lights.object_light[starts[o] : starts[o + 1]] for o in range(len(starts) - 1)]
+        alone = lights._replace(
+            ambient=np.zeros(3),
+            object_light_start=np.concatenate([[0], np.cumsum(reach)]).astype(np.int64),
+            object_light=np.full(int(sum(reach)), row, np.int64),
+        )
+        face_rgb, corner_rgb = shade_faces_and_corners(
+            face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
+            prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
+            prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
+            view.perspective, alone, flat=flat, gouraud=gouraud, corner_slot=prepared.corner_slot,
+            slot_corner=prepared.slot_corner, slot_face=prepared.slot_face,
+        )  # fmt: skip
+        if flat:
+            face_terms[:, 3 * s : 3 * s + 3] = face_rgb
+        if gouraud:
+            corner_terms[:, 3 * s : 3 * s + 3] = corner_rgb
+    return face_terms, corner_terms
+
+
+def _shadow_stage(scene: Scene, prepared: PreparedScene, lights: LightTable, plan: RenderPlan, view: View, face_light_rgb):
+    """The shadow state of the scan: for volumes, the shadow polygons clipped, projected and put
+    in their own edge table (:mod:`scanline.shadow_volumes`); for maps, the maps."""
+    rows = np.array(plan.shadow_rows, np.int64)
+    receives = np.array([obj.receives_shadows for obj in scene.objects], np.bool_)
+    gouraud_column = plan.layout.edge_column("shadow")
+    empty_maps = (np.zeros((0, 1, 1), np.float32), np.zeros((0, 1)), np.zeros(1, np.int64), np.zeros(0, np.int64),
+                  np.zeros(1))  # fmt: skip
+    if plan.shadows == "volumes":
+        volumes = build_shadow_volumes(
+            scene, prepared, lights, rows, transparent_casters=plan.transparent_casters
+        )
+        raster = clip_and_project(
+            np.ones(volumes.count, np.int8), volumes.poly_start, volumes.poly_vertex, volumes.points,
+            np.zeros((len(volumes.poly_vertex), 0)), view,
+        )  # fmt: skip
+        source = raster.poly_face
+        signs = camera_signs(volumes, view.eye_world, view.forward_world, view.perspective)[source]
+        edges = build_edge_table(raster, height_px=plan.height_px, band_height=plan.band_height)
+        state = ShadowState(
+            SHADOW_VOLUMES, rows, receives, face_light_rgb, gouraud_column, volumes.light[source].copy(),
+            np.ascontiguousarray(volumes.weight[source] * signs[:, None]), volumes.cap_face[source].copy(),
+            signs < 0, *empty_maps,
+        )  # fmt: skip
+        return edges, state, raster.count
+    raise InputError("<options>", "shadows", "expected volumes (the map technique is not wired yet)")
 
 
 def render(
@@ -587,7 +745,7 @@ def render(
     )  # fmt: skip
     scan(
         g.edges, surfaces, g.lights, g.view.as_array(), params, buffers,
-        g.interpolation.object_mode, g.interpolation.corners, g.subsamples,
+        g.interpolation.object_mode, g.interpolation.corners, g.subsamples, g.shadow_edges, g.shadows,
     )  # fmt: skip
     clock.lap("scan")
 

@@ -57,7 +57,7 @@ from .camera import (
     V_WORLD_FROM_CAMERA,
 )
 from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
-from .illumination import KAY_GREENBERG, M_KT_MAX, M_KT_MIN, M_KT_POWER, M_TRANSPARENCY, illuminate, power
+from .illumination import KAY_GREENBERG, M_KT_MAX, M_KT_MIN, M_KT_POWER, M_TRANSPARENCY, illuminate, light_term, power
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
@@ -66,6 +66,8 @@ FLAT, GOURAUD, PHONG = 0, 1, 2  # object_shading codes (prepare.SHADING_CODES)
 AA_CENTRE, AA_CENTROID, AA_PER_SAMPLE = 0, 1, 2  # ScanParams.aa_shading (scene.limits.AA_SHADINGS' order)
 MAX_SAMPLES = 64  # m x n subpixels at most
 SCANLINE, PERSPECTIVE, MEAN_VALUE = 0, 1, 2  # object_mode codes (scene.limits.INTERPOLATIONS' order)
+SHADOW_VOLUMES, SHADOW_MAP = 1, 2  # ShadowState.technique
+BLOCKED = 0.5  # an opaque depth-fail count beyond this (it is a whole number) blocks the light
 
 
 class CornerFrames(NamedTuple):
@@ -128,6 +130,55 @@ class Surfaces(NamedTuple):
     face_rgb: np.ndarray
     object_shading: np.ndarray
     object_layered: np.ndarray
+
+
+class ShadowState(NamedTuple):
+    """What the shading step needs to shadow a fragment (``scan``'s ``shadows``; None without shadows).
+
+    ``S`` shadow lights. The volumes technique scans the shadow polygons of
+    :mod:`scanline.shadow_volumes` (``scan``'s ``shadow_edges``; per raster polygon its light,
+    its camera-signed weight, and whether it is a front cap, of which face); the map technique
+    looks the point up in :mod:`scanline.shadow_map`'s maps (``map_*``; zero-length for volumes).
+
+    Attributes
+    ----------
+    technique : int
+        SHADOW_VOLUMES or SHADOW_MAP.
+    light_row : (S,) int64
+        The light-table row of each shadow light.
+    receives : (O,) bool
+        Objects that shadows fall on.
+    face_light_rgb : (F, 3 S) float64
+        Flat faces: each shadow light's own term at the barycentre ((0, 3 S) with no flat object).
+    gouraud_column : int
+        Edge-row column of shadow light 0's own Gouraud colour (light ``s`` at ``+ 3 s``); -1
+        with no Gouraud object.
+    poly_light : (P,) int64
+    poly_weight : (P, 4) float64
+        What the polygon adds behind a point: its sign from the camera (+1 facing away, -1
+        facing it) times its count and its ``log kt`` (r, g, b).
+    poly_cap_face : (P,) int64
+        The face a front cap is (-1: a side or a back cap).
+    poly_cap_front : (P,) bool
+        The polygon faces the camera.
+    map_depth, map_camera, map_light_first, map_light_kind, map_params
+        The map technique's arrays (:func:`scanline.shadow_map.map_visibility`).
+    """
+
+    technique: int
+    light_row: np.ndarray
+    receives: np.ndarray
+    face_light_rgb: np.ndarray
+    gouraud_column: int
+    poly_light: np.ndarray
+    poly_weight: np.ndarray
+    poly_cap_face: np.ndarray
+    poly_cap_front: np.ndarray
+    map_depth: np.ndarray
+    map_camera: np.ndarray
+    map_light_first: np.ndarray
+    map_light_kind: np.ndarray
+    map_params: np.ndarray
 
 
 class ScanParams(NamedTuple):
@@ -272,6 +323,39 @@ class Layers(NamedTuple):
     next: np.ndarray
 
 
+class ShadowLine(NamedTuple):
+    """A band's shadow scratch (the volumes technique's active edges and spans, per line).
+
+    Attributes
+    ----------
+    active : ActiveEdges
+        The shadow polygons' active edge list.
+    open_slot : (P,) int64
+        :func:`pair_spans`' scratch for the shadow polygons.
+    spans : Spans
+        The line's shadow spans; ``n_spans[0]`` of them.
+    acc : (S, 4, W) float64
+        Per light and pixel: the depth-fail sums behind the base fragment (count, log kt), then
+        its transmission (r, g, b in columns 0-2) once :func:`count_shadows` is done.
+    total : (S, 4) float64, through : (S, 3) float64
+        One fragment's sums and transmission (layers, antialiasing samples).
+    x_scale : float
+        Raster x of the shadow spans per shaded pixel's x (1; ``1 / m`` for antialiasing samples).
+    buffered : bool
+        The bases' transmission is in ``acc`` (the main pass); False: every fragment is looked up.
+    """
+
+    active: ActiveEdges
+    open_slot: np.ndarray
+    spans: Spans
+    n_spans: np.ndarray
+    acc: np.ndarray
+    total: np.ndarray
+    through: np.ndarray
+    x_scale: float
+    buffered: bool
+
+
 def new_layers(width, pool, old=None):
     """A band's :class:`Layers` of ``pool`` entries (None when ``pool`` is None: the opaque
     kernel). Numba picks the implementation by the type of ``pool``, so the opaque kernel's
@@ -301,6 +385,8 @@ def scan(
     object_mode: np.ndarray | None = None,
     corners: CornerFrames | None = None,
     subsamples: EdgeTable | None = None,
+    shadow_edges: EdgeTable | None = None,
+    shadows: ShadowState | None = None,
 ):
     """Resolve visibility and shade every pixel of the image, band by band.
 
@@ -315,29 +401,41 @@ def scan(
     finer (``params.aa_columns``, ``aa_rows``), walked alongside (:func:`antialias_row`); None
     without antialiasing.
 
+    ``shadows``: a :class:`ShadowState` (None without shadows: the kernel compiles without any
+    shadow code); ``shadow_edges`` the shadow polygons' edge table for the volumes technique,
+    walked on the same scanlines by the same phases (None for shadow maps).
+
     Every pixel of ``out.rgb`` and of the AOVs asked for is written, so they may come
     uninitialised or hold a previous frame; ``out.coverage`` accumulates and must come
     zeroed. Runs on ``params.n_threads`` threads (on the calling thread alone when 1: no
     thread wake-up for small images).
     """
     kernel = scan_bands if params.n_threads > 1 else scan_bands_serial
-    kernel(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
+    kernel(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples, shadow_edges, shadows)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def scan_bands(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
+def scan_bands(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples, shadow_edges, shadows):
     """:func:`scan` on ``params.n_threads`` threads: worker ``w`` takes every ``n``-th band."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in nb.prange(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
+        _scan_worker(
+            worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
+            shadow_edges, shadows,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
-def scan_bands_serial(edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
+def scan_bands_serial(
+    edges, surfaces, lights, view, params, out, object_mode, corners, subsamples, shadow_edges, shadows
+):
     """:func:`scan` on the calling thread."""
     n_workers = min(params.n_threads, _band_count(out.rgb.shape[0], params.band_height))
     for worker in range(n_workers):
-        _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples)
+        _scan_worker(
+            worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
+            shadow_edges, shadows,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -346,7 +444,9 @@ def _band_count(height, band_height):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples):
+def _scan_worker(
+    worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples, shadow_edges, shadows
+):
     """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
     height = out.rgb.shape[0]
     band_height = params.band_height
@@ -368,13 +468,16 @@ def _scan_worker(worker, n_workers, edges, surfaces, lights, view, params, out, 
             object_mode,
             corners,
             subsamples,
+            shadow_edges,
+            shadows,
         )
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _scan_band(
-    line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples
-):
+    line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
+    shadow_edges, shadows,
+):  # fmt: skip
     """Scanlines ``[line_begin, line_end)``: the six phases per line, on per-band scratch."""
     width = out.rgb.shape[1]
     n_columns = edges.start.shape[1]
@@ -396,14 +499,20 @@ def _scan_band(
         np.zeros(width, np.int64),
     )  # fmt: skip
     layers = new_layers(width, params.layer_pool)
+    shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
     if subsamples is not None:
         rows = sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out)
     n_active = 0
     n_sub = 0
+    n_shadow = 0
     for j in range(line_begin, line_end):
         n_old = n_active
         n_active = enter_edges(j, edges, active, n_active)  # 1.
         n_active_before = n_active
+        if shadow_edges is not None:  # the shadow polygons' edges: the same phases 1 and 2
+            n_shadow_old = n_shadow
+            n_shadow = enter_edges(j, shadow_edges, shadow.active, n_shadow)
+            sort_active(shadow.active, n_shadow_old, n_shadow)
         if n_active == 0:
             _clear_line(j, params.background, out)
         else:
@@ -413,28 +522,19 @@ def _scan_band(
             n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
             layers = _grown(width, layers, needed)
             place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
+            if shadows is not None:  # 4. the bases' shadow state
+                count_shadows(j, shadow_edges, shadow, n_shadow, spans, fragments, surfaces.poly_face, shadows, view)
             shade_line(
-                j,
-                j,
-                spans,
-                fragments,
-                layers,
-                object_mode,
-                corners,
-                surfaces,
-                lights,
-                view,
-                params,
-                out,
-                0,
-                width,
-                True,
+                j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0,
+                width, True, shadows, shadow,
             )  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
+        if shadow_edges is not None:
+            n_shadow = advance_active(j, shadow_edges, shadow.active, n_shadow)
         if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
             rows, n_sub = antialias_row(
                 j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners,
-                surfaces, lights, params, out,
+                surfaces, lights, params, out, shadows, shadow,
             )  # fmt: skip
 
 
@@ -555,6 +655,143 @@ def span_pixels(s, left, right, inv_width, width):
     i1 = min(math.ceil(right[s, EDGE_X] - 0.5), width)
     zl = left[s, EDGE_Z]
     return xl, i0, i1, zl, (right[s, EDGE_Z] - zl) * inv_width[s]
+
+
+def new_shadow_line(shadows, shadow_edges, line_begin, line_end, width):
+    """A band's :class:`ShadowLine` (None without shadows: ``shadows`` None, chosen by its type
+    as :func:`new_layers` is, so the kernel compiles without any shadow code)."""
+    raise NotImplementedError  # only called from compiled code: see _new_shadow_line
+
+
+@overload(new_shadow_line, jit_options={"cache": True})
+def _new_shadow_line(shadows, shadow_edges, line_begin, line_end, width):
+    if isinstance(shadows, types.NoneType):
+        return lambda shadows, shadow_edges, line_begin, line_end, width: None
+
+    def make(shadows, shadow_edges, line_begin, line_end, width):
+        n_lights = shadows.light_row.shape[0]
+        capacity = 0
+        n_polys = 1
+        if shadow_edges is not None:
+            capacity = shadow_edges.line_start[line_end] - shadow_edges.line_start[line_begin]
+            n_polys = max(shadows.poly_light.shape[0], 1)
+        n_columns = 2  # x and the depth key: shadow polygons carry no attribute
+        active = ActiveEdges(
+            np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+            np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
+        )  # fmt: skip
+        span_cap = capacity // 2 + 1
+        spans = Spans(
+            np.empty(span_cap, np.int64), np.empty((span_cap, n_columns)), np.empty((span_cap, n_columns)),
+            np.empty(span_cap), np.empty(0, np.int64), np.empty(0),
+        )  # fmt: skip
+        return ShadowLine(
+            active, np.full(n_polys, -1, np.int64), spans, np.zeros(1, np.int64),
+            np.zeros((n_lights, 4, width)), np.zeros((n_lights, 4)), np.ones((n_lights, 3)), 1.0, True,
+        )  # fmt: skip
+
+    return make
+
+
+def sample_shadow_line(shadow, m):
+    """The main line's :class:`ShadowLine` as the antialiasing pass's samples read it: every
+    fragment looked up at its sample's x (``1 / m`` of the finer raster's) on the line's shadow
+    spans (None without shadows)."""
+    raise NotImplementedError  # only called from compiled code: see _sample_shadow_line
+
+
+@overload(sample_shadow_line, jit_options={"cache": True})
+def _sample_shadow_line(shadow, m):
+    if isinstance(shadow, types.NoneType):
+        return lambda shadow, m: None
+    return lambda shadow, m: ShadowLine(
+        shadow.active, shadow.open_slot, shadow.spans, shadow.n_spans, shadow.acc, shadow.total, shadow.through,
+        1.0 / m, False,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face, shadows, view):
+    """Step 4 for shadows: each base fragment's transmission per shadow light, into ``shadow.acc``.
+
+    Volumes: the line's shadow spans (its active shadow edges paired, :func:`pair_spans`) add
+    their weights at every pixel where they lie behind the base (depth-fail): the sum is the
+    winding number of the visible point in each light's volumes. A front cap of the base's own
+    face counts as behind when it faces the camera (the point is on its light side: its own
+    face does not shadow it), never by depth. Then per pixel and light: 0 where the opaque
+    count is non-zero, else ``exp`` of the summed ``log kt``.
+
+    Maps: the base's surface point looked up in each light's map.
+    """
+    acc = shadow.acc
+    n_lights, width = acc.shape[0], acc.shape[2]
+    frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
+    main_poly = spans.poly
+    acc[:, :, :] = 0.0
+    if shadows.technique == SHADOW_VOLUMES and shadow_edges is not None:
+        sp = shadow.spans
+        n_spans = 0
+        if n_active > 0:
+            n_spans = pair_spans(shadow_edges.poly, shadow.active, n_active, shadow.open_slot, sp)
+        shadow.n_spans[0] = n_spans
+        sp_poly, left, right, inv_width = sp.poly, sp.left, sp.right, sp.inv_width
+        poly_light, poly_weight = shadows.poly_light, shadows.poly_weight
+        cap_face, cap_front = shadows.poly_cap_face, shadows.poly_cap_front
+        for q in range(n_spans):
+            xl, i0, i1, zl, dzdx = span_pixels(q, left, right, inv_width, width)
+            p = sp_poly[q]
+            s = poly_light[p]
+            own, front = cap_face[p], cap_front[p]
+            w0, w1, w2, w3 = poly_weight[p, 0], poly_weight[p, 1], poly_weight[p, 2], poly_weight[p, 3]
+            for i in range(i0, i1):
+                if frag_count[i] > 0:
+                    face = poly_face[main_poly[frag_span[0, i]]]
+                    z = zl + (i + 0.5 - xl) * dzdx
+                    behind = front if face == own else z > frag_depth[0, i]
+                    if behind:
+                        acc[s, 0, i] += w0
+                        acc[s, 1, i] += w1
+                        acc[s, 2, i] += w2
+                        acc[s, 3, i] += w3
+        for s in range(n_lights):
+            for i in range(width):
+                if abs(acc[s, 0, i]) > BLOCKED:
+                    acc[s, 0, i] = acc[s, 1, i] = acc[s, 2, i] = 0.0
+                else:
+                    acc[s, 0, i], acc[s, 1, i], acc[s, 2, i] = (
+                        math.exp(acc[s, 1, i]), math.exp(acc[s, 2, i]), math.exp(acc[s, 3, i]),
+                    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _through_at(x, z, face, shadow, shadows):
+    """One fragment's transmission per shadow light into ``shadow.through``: the depth-fail sums
+    of the line's shadow spans at raster x ``x`` (a pixel centre) behind depth key ``z``, as
+    :func:`count_shadows` makes them for the bases."""
+    total, through = shadow.total, shadow.through
+    n_lights = through.shape[0]
+    total[:, :] = 0.0
+    sp = shadow.spans
+    sp_poly, left, right, inv_width = sp.poly, sp.left, sp.right, sp.inv_width
+    poly_light, poly_weight = shadows.poly_light, shadows.poly_weight
+    cap_face, cap_front = shadows.poly_cap_face, shadows.poly_cap_front
+    for q in range(shadow.n_spans[0]):
+        xl, xr = left[q, EDGE_X], right[q, EDGE_X]
+        if xl <= x < xr:
+            p = sp_poly[q]
+            zq = left[q, EDGE_Z] + (x - xl) * ((right[q, EDGE_Z] - left[q, EDGE_Z]) * inv_width[q])
+            behind = cap_front[p] if face == cap_face[p] else zq > z
+            if behind:
+                s = poly_light[p]
+                for c in range(4):
+                    total[s, c] += poly_weight[p, c]
+    for s in range(n_lights):
+        if abs(total[s, 0]) > BLOCKED:
+            through[s, 0] = through[s, 1] = through[s, 2] = 0.0
+        else:
+            through[s, 0], through[s, 1], through[s, 2] = (
+                math.exp(total[s, 1]), math.exp(total[s, 2]), math.exp(total[s, 3]),
+            )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -762,8 +999,9 @@ def _weighted(corner_attr, scratch, first, n, column):
 
 @nb.njit(cache=True, error_model="numpy")
 def shade_line(
-    j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background
-):
+    j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background,
+    shadows, shadow,
+):  # fmt: skip
     """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every pixel once.
 
     ``row`` is ``j`` but for the antialiasing pass, which shades chosen samples of a
@@ -775,6 +1013,11 @@ def shade_line(
     0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
     transparent layer, when every object interpolates as the thesis did, and when no object
     uses mean values: the kernel then compiles without their code (see :func:`scan`).
+
+    ``shadows`` / ``shadow`` (a :class:`ShadowState` and the band's :class:`ShadowLine`, None
+    without shadows): a fragment of an object that receives shadows loses, per shadow light, the
+    part of that light's own term (flat: at the barycentre; Gouraud: interpolated, light by
+    light; Phong: at the point) that the light's transmission there does not pass.
     """
     # every array out of its record once, here: inside the pixel loop a tuple access or an
     # array handed to a helper costs reference counting per pixel (docs/design.md)
@@ -812,6 +1055,11 @@ def shade_line(
     if corners is not None:  # (compiled only when an object interpolates by mean values)
         corner_attr = corners.corner_attr
         corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
+    if shadows is not None:  # (compiled only with shadows)
+        receives, face_light_rgb, gouraud_col = shadows.receives, shadows.face_light_rgb, shadows.gouraud_column
+        shadow_row, shadow_technique = shadows.light_row, shadows.technique
+        through, shadow_acc, buffered, x_scale = shadow.through, shadow.acc, shadow.buffered, shadow.x_scale
+        n_shadow_lights = through.shape[0]
 
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
@@ -914,6 +1162,41 @@ def shade_line(
                         px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
                         object_lights, light_index, specular_phong,
                     )  # fmt: skip
+                if shadows is not None:  # (compiled only with shadows)
+                    if receives[obj]:
+                        if buffered and not is_layer:  # the base's, from count_shadows
+                            for sl in range(n_shadow_lights):
+                                through[sl, 0], through[sl, 1] = shadow_acc[sl, 0, i], shadow_acc[sl, 1, i]
+                                through[sl, 2] = shadow_acc[sl, 2, i]
+                        elif shadow_technique == SHADOW_VOLUMES:
+                            _through_at((i + 0.5) * x_scale, z_key, face, shadow, shadows)
+                        for sl in range(n_shadow_lights):
+                            tr, tg, tb = through[sl, 0], through[sl, 1], through[sl, 2]
+                            if tr < 1.0 or tg < 1.0 or tb < 1.0:  # the light's own term, less what passes
+                                if technique == FLAT:
+                                    q = 3 * sl
+                                    cr, cg, cb = face_light_rgb[face, q], face_light_rgb[face, q + 1], face_light_rgb[face, q + 2]
+                                elif technique == GOURAUD:
+                                    q = gouraud_col + 3 * sl
+                                    cr = left[s, q] + t * (right[s, q] - left[s, q])
+                                    cg = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                                    cb = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                                    if object_mode is not None:
+                                        if mode == PERSPECTIVE:
+                                            cr, cg, cb = cr * depth, cg * depth, cb * depth
+                                    if corners is not None:
+                                        if n_corners > 0:
+                                            cr, cg, cb = _weighted(
+                                                corner_attr, corner_weight, first_corner, n_corners, q - EDGE_ATTR
+                                            )  # fmt: skip
+                                else:
+                                    cr, cg, cb = light_term(
+                                        shadow_row[sl], px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows,
+                                        materials, specular_phong,
+                                    )  # fmt: skip
+                                r -= (1.0 - tr) * cr
+                                g -= (1.0 - tg) * cg
+                                b -= (1.0 - tb) * cb
                 if nearest:  # the AOVs are the nearest surface's
                     nearest = False
                     if want_depth:
@@ -1244,7 +1527,7 @@ def _sees_centre(rows, layers, spans, k, u, centre_face, centre_head, poly_face)
 @nb.njit(cache=True, error_model="numpy")
 def antialias_row(
     j, has_line, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners, surfaces, lights,
-    params, out,
+    params, out, shadows, shadow,
 ):  # fmt: skip
     """Pixel row ``j``'s edge pixels from its ``m`` x ``n`` samples; returns ``(rows, n_sub)``: the
     scratch (its layer pools may have grown) and the sub-lines' active edge count.
@@ -1273,6 +1556,7 @@ def antialias_row(
     no_masks = np.empty((0, count.shape[1]), np.uint64)
     n_spans_of = np.zeros(n, np.int64)
     rows.reps.edge[:] = False
+    sample_shadow = sample_shadow_line(shadow, m)
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
         line = j * n + k
@@ -1438,6 +1722,7 @@ def antialias_row(
             shade_line(
                 j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
                 lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m, False,
+                shadows, sample_shadow,
             )  # fmt: skip
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb

@@ -342,6 +342,8 @@ def test_shade_line_reads_flat_colours_gouraud_columns_and_writes_background():
         0,
         width,
         True,
+        None,
+        None,
     )
 
     np.testing.assert_array_equal(out.rgb[0, :3], np.float32([[0.25, 0.5, 0.75]] * 3))
