@@ -241,3 +241,51 @@ def test_section_tabulates_every_row_and_draws_the_plot(tmp_path):
     assert "| silhouette | 358 | 309 |" in text and "missed" in text
     assert (tmp_path / shadows.PLOT_NAME).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert shadows.section({}) is None
+
+
+# --- the scanline renderer against it ------------------------------------------------------------
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+_THRESHOLDS = __import__("tomllib").loads((ROOT / "tests/crosscheck/thresholds.toml").read_text())["threshold"]
+SHADOW_ENTRIES = [e for e in _THRESHOLDS if e["reference"] == "exact-shadows" and e["technique"] == "phong"]
+
+
+def test_every_scene_with_shadows_is_scored_against_exact_shadows():
+    from crosscheck import evaluate
+    from crosscheck import to_mitsuba as tm
+    from scanline.scene import load_scene
+
+    shadowed = {evaluate.scene_id(p) for p in evaluate.discover_scenes(ROOT / "scenes")
+                if tm.scene_shadows(load_scene(p)) != "none"}  # fmt: skip
+    assert shadowed and shadowed == {e["scene"] for e in SHADOW_ENTRIES}
+
+
+@pytest.mark.parametrize("entry", SHADOW_ENTRIES, ids=lambda e: e["scene"])
+def test_thresholds_reject_a_render_without_shadows(mitsuba, ref_cache, entry):
+    """The fault that matters here: the shadows dropped. The exact-shadows thresholds catch it."""
+    import scanline
+    from crosscheck import evaluate
+    from scanline.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / f"{entry['scene']}.toml")
+    width, height = evaluate.image_size(scene, quick=True)
+    frame = scanline.render(scene, scanline.RenderOptions(width_px=width, height_px=height, shading="phong",
+                                                          shadows="none", aovs=("object",)))  # fmt: skip
+    row = evaluate.compare_one(scene, scene_name=entry["scene"], technique="phong", reference="exact-shadows",
+                               width=width, height=height, cache=ref_cache, frame=frame)  # fmt: skip
+    assert row.psnr_db < entry["psnr_db_min"] or row.max_abs > entry["max_abs_max"], row.psnr_db
+
+
+def test_the_study_confirms_claim_9_on_real_renders(mitsuba, ref_cache):
+    from crosscheck import shadows
+    from scanline.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / f"{shadows.CLAIM_SCENE}.toml")
+    s = shadows.score_scene(scene, width=64, height=48, quick=True, cache=ref_cache)
+    names = {(r["technique"], r["setting"]) for r in s["rows"]}
+    assert {("volumes", "per-face"), ("volumes", "silhouette"), ("exact", "1 spp")} <= names
+    assert len(names) + len(s["unavailable"]) == len(shadows.settings(scene)) + 1  # every map row or its reason
+    volumes = next(r for r in s["rows"] if r["setting"] == "per-face")
+    assert volumes["psnr_db"] > 40.0 and volumes["mismatch"] < 0.01
+    text, verdict = shadows.settle({"scenes": {shadows.CLAIM_SCENE: s}})
+    assert verdict == "confirmed", text
