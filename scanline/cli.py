@@ -4,9 +4,10 @@
                     [--specular M] [--aov depth,normal,object,face,coverage] [--threads N]
                     [--transparency on|off] [--interpolation scanline|perspective|mean-value]
                     [--aa MxN] [--aa-shading centre|centroid|per-sample] [-D NAME=VALUE ...]
-                    [--explain]
+                    [--shadows none|volumes|map] [--transparent-casters per-face|silhouette]
+                    [--shadow-map-resolution N] [--explain]
     scanline info SCENE [--width W] [--height H] [--shading S] [--aov ...] [--transparency on|off]
-                  [--interpolation ...]
+                  [--interpolation ...] [--shadows ...]
 
 Bad input (a scene file, a mesh file, an option, an output folder that does not exist) ends
 with one line on stderr, ``scanline: error: FILE: KEY: what was expected``, exit status 2, and
@@ -24,7 +25,7 @@ from pathlib import Path
 from .commands import OneLineParser, output_folder, print_warnings, run_command
 from .errors import InputError
 from .frame import AOV_NAMES
-from .scene.limits import AA_SHADINGS, INTERPOLATIONS
+from .scene.limits import AA_SHADINGS, INTERPOLATIONS, SHADOW_TECHNIQUES, TRANSPARENT_CASTERS
 
 PROG = "scanline"
 
@@ -62,6 +63,18 @@ def _parser() -> argparse.ArgumentParser:
             "--interpolation", choices=INTERPOLATIONS,
             help="interpolate every object's colours and normals inside its faces so (default: the scene's)",
         )  # fmt: skip
+        sub.add_argument(
+            "--shadows", choices=SHADOW_TECHNIQUES,
+            help="shadow technique: volumes (exact), map (shadow maps) or none (default: the scene's)",
+        )  # fmt: skip
+        sub.add_argument(
+            "--transparent-casters", choices=TRANSPARENT_CASTERS,
+            help="shadow volumes of transparent casters: per-face (correct) or silhouette (the thesis')",
+        )  # fmt: skip
+        sub.add_argument(
+            "--shadow-map-resolution", type=int, metavar="N",
+            help="texels per side of each shadow map face (default: the scene's shadow_map.resolution)",
+        )  # fmt: skip
 
     render = commands.add_parser("render", help="render a scene to an EXR or PNG file")
     common(render)
@@ -98,9 +111,12 @@ def _options(args):
             width_px=args.width, height_px=args.height, shading=args.shading,
             specular=args.specular, aovs=args.aov, threads=args.threads, transparency=args.transparency,
             interpolation=args.interpolation, antialias=args.aa, antialias_shading=args.aa_shading,
+            shadows=args.shadows, transparent_casters=args.transparent_casters,
+            shadow_map_resolution=args.shadow_map_resolution,
         )  # fmt: skip
     except InputError as error:
-        flag = {"antialias": "aa", "antialias_shading": "aa-shading"}.get(error.key, error.key.replace("_px", ""))
+        flags = {"antialias": "aa", "antialias_shading": "aa-shading"}
+        flag = flags.get(error.key, error.key.replace("_px", "").replace("_", "-"))
         raise InputError("<command line>", "--" + flag, error.expected) from None
 
 

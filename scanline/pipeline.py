@@ -30,19 +30,21 @@ from .prepare import SHADING_CODES, PreparedScene, prepared_for
 from .scan import SHADOW_MAP, SHADOW_VOLUMES, FrameBuffers, ScanParams, ShadowState, Surfaces, scan
 from .scene.limits import (
     AA_SHADINGS,
-    MAX_SHADOW_MAP_RESOLUTION,
-    SHADOW_TECHNIQUES,
-    TRANSPARENT_CASTERS,
     INTERPOLATIONS,
     MAX_AA_SAMPLES,
     MAX_AA_SIDE,
     MAX_PIXELS,
+    MAX_SHADOW_MAP_RESOLUTION,
     MAX_SIDE_PX,
+    MIN_SHADOW_MAP_RESOLUTION,
     SHADING_TECHNIQUES,
+    SHADOW_TECHNIQUES,
     SPECULAR_MODELS,
+    TRANSPARENT_CASTERS,
 )
 from .scene.model import Scene
 from .shade import shade_faces_and_corners
+from .shadow_map import ShadowMaps, ShadowMapSettings, build_shadow_maps
 from .shadow_volumes import build_shadow_volumes, camera_signs, shadow_light_rows
 
 MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
@@ -148,10 +150,11 @@ class RenderOptions:
                 f"expected one of {', '.join(TRANSPARENT_CASTERS)}, got {self.transparent_casters!r}",
             )  # fmt: skip
         resolution = self.shadow_map_resolution
-        if resolution is not None and not (1 <= resolution <= MAX_SHADOW_MAP_RESOLUTION):
+        if resolution is not None and not (MIN_SHADOW_MAP_RESOLUTION <= resolution <= MAX_SHADOW_MAP_RESOLUTION):
             raise InputError(
-                where, "shadow_map_resolution", f"expected 1..{MAX_SHADOW_MAP_RESOLUTION} texels, got {resolution}"
-            )
+                where, "shadow_map_resolution",
+                f"expected {MIN_SHADOW_MAP_RESOLUTION}..{MAX_SHADOW_MAP_RESOLUTION} texels, got {resolution}",
+            )  # fmt: skip
         if self.interpolation is not None and self.interpolation not in INTERPOLATIONS:
             raise InputError(
                 where, "interpolation", f"expected one of {', '.join(INTERPOLATIONS)}, got {self.interpolation!r}"
@@ -270,7 +273,7 @@ class RenderPlan:
 
     def explain(self) -> str:
         lines = [
-            f"image {self.width_px} x {self.height_px}, kernel {self.kernel!r}, "
+            f"image {self.width_px} x {self.height_px}, kernel {self.kernel!r}, shadows {self.shadows!r}, "
             f"{self.threads} threads, bands of {self.band_height} scanlines",
             "attributes per vertex: " + (", ".join(self.layout.slots) or "none"),
             "AOVs: " + (", ".join(self.aovs) or "none"),
@@ -624,7 +627,9 @@ def build_geometry(
     clock.lap("edge table")
     shadow_edges, shadows, shadow_polygons = None, None, 0
     if plan.shadows != "none":
-        shadow_edges, shadows, shadow_polygons = _shadow_stage(scene, prepared, lights, plan, view, face_light_rgb)
+        shadow_edges, shadows, shadow_polygons = _shadow_stage(
+            scene, prepared, lights, plan, view, options, face_light_rgb
+        )
         clock.lap("shadows")
     return Geometry(
         prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation, subsamples,
@@ -664,18 +669,17 @@ def _shadow_light_terms(prepared: PreparedScene, face_side, view: View, lights: 
     return face_terms, corner_terms
 
 
-def _shadow_stage(scene: Scene, prepared: PreparedScene, lights: LightTable, plan: RenderPlan, view: View, face_light_rgb):
+def _shadow_stage(
+    scene: Scene, prepared: PreparedScene, lights: LightTable, plan: RenderPlan, view: View, options, face_light_rgb
+):
     """The shadow state of the scan: for volumes, the shadow polygons clipped, projected and put
     in their own edge table (:mod:`scanline.shadow_volumes`); for maps, the maps."""
     rows = np.array(plan.shadow_rows, np.int64)
     receives = np.array([obj.receives_shadows for obj in scene.objects], np.bool_)
     gouraud_column = plan.layout.edge_column("shadow")
-    empty_maps = (np.zeros((0, 1, 1), np.float32), np.zeros((0, 1)), np.zeros(1, np.int64), np.zeros(0, np.int64),
-                  np.zeros(1))  # fmt: skip
+    empty_maps = ShadowMaps.empty()
     if plan.shadows == "volumes":
-        volumes = build_shadow_volumes(
-            scene, prepared, lights, rows, transparent_casters=plan.transparent_casters
-        )
+        volumes = build_shadow_volumes(scene, prepared, lights, rows, transparent_casters=plan.transparent_casters)
         raster = clip_and_project(
             np.ones(volumes.count, np.int8), volumes.poly_start, volumes.poly_vertex, volumes.points,
             np.zeros((len(volumes.poly_vertex), 0)), view,
@@ -689,7 +693,17 @@ def _shadow_stage(scene: Scene, prepared: PreparedScene, lights: LightTable, pla
             signs < 0, *empty_maps,
         )  # fmt: skip
         return edges, state, raster.count
-    raise InputError("<options>", "shadows", "expected volumes (the map technique is not wired yet)")
+    direct = [light for light in scene.lights if light.kind != "ambient"]
+    settings = ShadowMapSettings(
+        resolution=options.shadow_map_resolution or scene.shadow_map.resolution, bias=scene.shadow_map.bias,
+        filter=scene.shadow_map.filter, pcf_taps=scene.shadow_map.pcf_taps,
+    )  # fmt: skip
+    maps = build_shadow_maps(
+        scene, [direct[r] for r in rows], settings, casters=[obj.casts_shadows for obj in scene.objects]
+    )
+    no_polygons = (np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(0, np.bool_))
+    state = ShadowState(SHADOW_MAP, rows, receives, face_light_rgb, gouraud_column, *no_polygons, *maps)
+    return None, state, 0
 
 
 def render(
@@ -801,6 +815,11 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
     lines += [
         f"faces {prepared.face_count}, kept after culling {kept}, polygons after clipping {polygons.count}",
         f"scan edges {edges.count} (bucket entries {len(edges.line_edge)})",
+        *(
+            [f"shadow polygons after clipping {g.shadow_polygons}, shadow edges {g.shadow_edges.count}"]
+            if g.shadow_edges is not None
+            else []
+        ),
         "plan:",
         *("  " + line for line in plan.explain().splitlines()),
     ]

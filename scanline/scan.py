@@ -58,6 +58,7 @@ from .camera import (
 )
 from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
 from .illumination import KAY_GREENBERG, M_KT_MAX, M_KT_MIN, M_KT_POWER, M_TRANSPARENCY, illuminate, light_term, power
+from .shadow_map import map_visibility
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
 RGB_COLUMN = EDGE_ATTR  # the Gouraud colour's edge-row column: always the first attribute slot
@@ -445,7 +446,19 @@ def _band_count(height, band_height):
 
 @nb.njit(cache=True, error_model="numpy")
 def _scan_worker(
-    worker, n_workers, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples, shadow_edges, shadows
+    worker,
+    n_workers,
+    edges,
+    surfaces,
+    lights,
+    view,
+    params,
+    out,
+    object_mode,
+    corners,
+    subsamples,
+    shadow_edges,
+    shadows,
 ):
     """Worker ``worker`` of ``n_workers`` scans every ``n_workers``-th band."""
     height = out.rgb.shape[0]
@@ -525,8 +538,23 @@ def _scan_band(
             if shadows is not None:  # 4. the bases' shadow state
                 count_shadows(j, shadow_edges, shadow, n_shadow, spans, fragments, surfaces.poly_face, shadows, view)
             shade_line(
-                j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0,
-                width, True, shadows, shadow,
+                j,
+                j,
+                spans,
+                fragments,
+                layers,
+                object_mode,
+                corners,
+                surfaces,
+                lights,
+                view,
+                params,
+                out,
+                0,
+                width,
+                True,
+                shadows,
+                shadow,
             )  # 5.
         n_active = advance_active(j, edges, active, n_active)  # 6.
         if shadow_edges is not None:
@@ -705,8 +733,15 @@ def _sample_shadow_line(shadow, m):
     if isinstance(shadow, types.NoneType):
         return lambda shadow, m: None
     return lambda shadow, m: ShadowLine(
-        shadow.active, shadow.open_slot, shadow.spans, shadow.n_spans, shadow.acc, shadow.total, shadow.through,
-        1.0 / m, False,
+        shadow.active,
+        shadow.open_slot,
+        shadow.spans,
+        shadow.n_spans,
+        shadow.acc,
+        shadow.total,
+        shadow.through,
+        1.0 / m,
+        False,
     )
 
 
@@ -761,6 +796,37 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
                     acc[s, 0, i], acc[s, 1, i], acc[s, 2, i] = (
                         math.exp(acc[s, 1, i]), math.exp(acc[s, 2, i]), math.exp(acc[s, 3, i]),
                     )  # fmt: skip
+    elif shadows.technique == SHADOW_MAP:
+        m_depth, m_camera, m_first, m_kind, m_params = (
+            shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind, shadows.map_params,
+        )  # fmt: skip
+        for i in range(width):
+            if frag_count[i] > 0:
+                px, py, pz = _surface_point(i, j, frag_depth[0, i], view)
+                for s in range(n_lights):
+                    visible = map_visibility(m_depth, m_camera, m_first, m_kind, m_params, s, px, py, pz)
+                    acc[s, 0, i] = acc[s, 1, i] = acc[s, 2, i] = visible
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _surface_point(i, j, z_key, view):
+    """The world point pixel ``(i, j)``'s centre sees at depth key ``z_key`` (as :func:`shade_line`
+    computes it for Phong shading)."""
+    perspective = view[V_PERSPECTIVE] != 0.0
+    depth = -1.0 / z_key if perspective else z_key
+    rx = ((i + 0.5) * (2.0 / view[V_WIDTH]) - 1.0) * view[V_INV_X_SCALE]
+    ry = (1.0 - (j + 0.5) * (2.0 / view[V_HEIGHT])) * view[V_INV_Y_SCALE]
+    w = V_WORLD_FROM_CAMERA
+    if perspective:
+        dx = view[w] * rx + view[w + 1] * ry - view[w + 2]
+        dy = view[w + 4] * rx + view[w + 5] * ry - view[w + 6]
+        dz = view[w + 8] * rx + view[w + 9] * ry - view[w + 10]
+        return view[V_EYE] + depth * dx, view[V_EYE + 1] + depth * dy, view[V_EYE + 2] + depth * dz
+    return (
+        view[w] * rx + view[w + 1] * ry - view[w + 2] * depth + view[w + 3],
+        view[w + 4] * rx + view[w + 5] * ry - view[w + 6] * depth + view[w + 7],
+        view[w + 8] * rx + view[w + 9] * ry - view[w + 10] * depth + view[w + 11],
+    )
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -1060,6 +1126,9 @@ def shade_line(
         shadow_row, shadow_technique = shadows.light_row, shadows.technique
         through, shadow_acc, buffered, x_scale = shadow.through, shadow.acc, shadow.buffered, shadow.x_scale
         n_shadow_lights = through.shape[0]
+        m_depth, m_camera, m_first, m_kind, m_params = (
+            shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind, shadows.map_params,
+        )  # fmt: skip
 
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
@@ -1170,12 +1239,21 @@ def shade_line(
                                 through[sl, 2] = shadow_acc[sl, 2, i]
                         elif shadow_technique == SHADOW_VOLUMES:
                             _through_at((i + 0.5) * x_scale, z_key, face, shadow, shadows)
+                        else:  # a map lookup at the fragment's own point
+                            qx, qy, qz = _surface_point(i, j, z_key, view)
+                            for sl in range(n_shadow_lights):
+                                visible = map_visibility(m_depth, m_camera, m_first, m_kind, m_params, sl, qx, qy, qz)
+                                through[sl, 0] = through[sl, 1] = through[sl, 2] = visible
                         for sl in range(n_shadow_lights):
                             tr, tg, tb = through[sl, 0], through[sl, 1], through[sl, 2]
                             if tr < 1.0 or tg < 1.0 or tb < 1.0:  # the light's own term, less what passes
                                 if technique == FLAT:
                                     q = 3 * sl
-                                    cr, cg, cb = face_light_rgb[face, q], face_light_rgb[face, q + 1], face_light_rgb[face, q + 2]
+                                    cr, cg, cb = (
+                                        face_light_rgb[face, q],
+                                        face_light_rgb[face, q + 1],
+                                        face_light_rgb[face, q + 2],
+                                    )
                                 elif technique == GOURAUD:
                                     q = gouraud_col + 3 * sl
                                     cr = left[s, q] + t * (right[s, q] - left[s, q])

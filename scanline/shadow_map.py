@@ -371,7 +371,7 @@ def build_shadow_maps(
     if kept:
         casting = dataclasses.replace(scene, objects=kept, lights=(), antialias=(1, 1), load_warnings=())
         prepared = prepare_scene(casting, shading="flat")  # once: it does not depend on the camera
-        options = RenderOptions(aovs=("depth",), shading="flat", transparency="off", antialias=(1, 1))
+        options = RenderOptions(aovs=("depth",), shading="flat", transparency="off", antialias=(1, 1), shadows="none")
         frame = None
         for m, face_camera in enumerate(cameras):
             # each face renders into the previous face's buffers (same size, same AOVs)

@@ -394,7 +394,7 @@ MISTAKES = [
     ("unknown specular", "[camera]", '[render]\nspecular = "cook-torrance"\n[camera]', "render.specular", 'expected one of "blinn" or "phong", got "cook-torrance"'),
     ("unknown render option", "[camera]", "[render]\nfog = true\n[camera]", "render.fog", "unknown key (expected one of: specular, interpolation, antialias, antialias_shading, shadows, transparent_casters, shadow_map)"),
     ("shadows not a technique", "[camera]", "[render]\nshadows = true\n[camera]", "render.shadows", 'expected one of "none", "volumes" or "map", got true'),
-    ("negative shadow map", "[camera]", "[render]\nshadow_map = { resolution = -1 }\n[camera]", "render.shadow_map.resolution", "expected an integer in [1, 8192], got -1"),
+    ("negative shadow map", "[camera]", "[render]\nshadow_map = { resolution = -1 }\n[camera]", "render.shadow_map.resolution", "expected an integer in [16, 8192], got -1"),
     ("unknown shadow filter", "[camera]", '[render]\nshadow_map = { filter = "gauss" }\n[camera]', "render.shadow_map.filter", 'expected one of "none" or "pcf", got "gauss"'),
     ("too many faces", 'primitive = "sphere"', 'primitive = "sphere"\nslices = 4096\nstacks = 2048', "objects[0]", "expected primitives of at most 4194304 faces in all, got 8388608 with this one (use a mesh file for more)"),
     ("plane too fine", 'primitive = "sphere"', 'primitive = "plane"\ndivisions = 2048', "objects[0]", "expected at most 4194304 vertices (left of the scene limit), got 4198401"),

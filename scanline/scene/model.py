@@ -177,13 +177,16 @@ class ShadowMap:
     filter : {"none", "pcf"}
         Percentage-closer filtering, or one comparison per lookup.
     pcf_taps : int
-        Taps per side of the filter's square grid.
+        Taps per side of the filter's square grid (1: the 2 x 2 bilinear comparison).
+
+    The defaults were chosen from measurements against ray-cast visibility
+    (``python tests/test_shadow_map.py --measure``, the table in :mod:`scanline.shadow_map`).
     """
 
     resolution: int = 1024
-    bias: float = 1.5
+    bias: float = 1.0
     filter: str = "pcf"
-    pcf_taps: int = 3
+    pcf_taps: int = 1
 
 
 @dataclass(frozen=True)

@@ -43,11 +43,12 @@ from .limits import (
     MAX_LIGHTS,
     MAX_OBJECTS,
     MAX_PCF_TAPS,
-    MAX_SHADOW_MAP_RESOLUTION,
     MAX_PRIMITIVE_FACES,
+    MAX_SHADOW_MAP_RESOLUTION,
     MAX_SIDE_PX,
     MAX_VERTICES,
     MIN_LENGTH,
+    MIN_SHADOW_MAP_RESOLUTION,
     PRIMITIVE_KINDS,
     PROJECTIONS,
     SHADING_TECHNIQUES,
@@ -346,7 +347,7 @@ LightSpec = Annotated[AmbientSpec | PointSpec | DirectionalSpec | SpotSpec, Fiel
 class ShadowMapSpec(_Strict):
     """``[render] shadow_map``: the options of ``shadows = "map"`` (Williams shadow maps)."""
 
-    resolution: Int(1, MAX_SHADOW_MAP_RESOLUTION) = Field(
+    resolution: Int(MIN_SHADOW_MAP_RESOLUTION, MAX_SHADOW_MAP_RESOLUTION) = Field(
         ShadowMap.resolution, description="Texels per side of each map face (a point light has six faces)."
     )
     bias: Real(0.0, 1e6) = Field(ShadowMap.bias, description="Depth bias, in texels of the map.")
@@ -386,7 +387,7 @@ class RenderSpec(_Strict):
     transparent_casters: Literal[TRANSPARENT_CASTERS] = Field(
         "per-face",
         description='Shadow volumes of transparent casters: "per-face", every surface crossed filters the light by '
-        'its kt (correct); "silhouette", the thesis\' economy: one volume from the caster\'s silhouette, starting '
+        "its kt (correct); \"silhouette\", the thesis' economy: one volume from the caster's silhouette, starting "
         "at its far side (objects inside a transparent caster are missed: claim 9).",
     )
     shadow_map: ShadowMapSpec = Field(default_factory=ShadowMapSpec)
