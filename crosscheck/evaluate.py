@@ -152,18 +152,19 @@ def image_size(scene: Scene, *, quick: bool) -> tuple[int, int]:
     return max(1, round(w * s)), max(1, round(h * s))
 
 
-def render_scanline(scene: Scene, *, technique: str, width: int, height: int, repeats: int):
+def render_scanline(scene: Scene, *, technique: str, width: int, height: int, repeats: int, shadows: str | None = None):
     """The scanline frame (with its ``object`` AOV) and the best of ``repeats`` warm times (ms).
 
-    The best, not the mean: other processes share the cores, and they only ever add time.
+    ``shadows`` overrides the scene's shadow technique (``RenderOptions.shadows``; None: the
+    scene's). The best, not the mean: other processes share the cores, and they only ever add time.
     """
     import scanline
 
-    options = scanline.RenderOptions(width_px=width, height_px=height, shading=technique)
+    options = scanline.RenderOptions(width_px=width, height_px=height, shading=technique, shadows=shadows)
     # the first call may compile kernels; it also gives the coverage (object AOV)
     first = scanline.render(
         scene, scanline.RenderOptions(width_px=width, height_px=height, shading=technique,
-                                      aovs=("object",))
+                                      shadows=shadows, aovs=("object",))
     )  # fmt: skip
     times = []
     for _ in range(repeats):
@@ -275,12 +276,16 @@ def compare_one(
     cache: Path | None = None,
     frame=None,
     repeats: int = 1,
+    shadows: str | None = None,
 ) -> Row:
     """One row: the scanline render (or ``frame``, e.g. a deliberately broken one) scored
-    against one reference kind. Raises :class:`~crosscheck.to_mitsuba.NoTrueSurface`."""
+    against one reference kind; ``shadows`` renders with that shadow technique instead of the
+    scene's (``"map"`` against ``exact-shadows``). Raises :class:`~crosscheck.to_mitsuba.NoTrueSurface`."""
     scanline_ms = math.nan
     if frame is None:
-        frame, scanline_ms = render_scanline(scene, technique=technique, width=width, height=height, repeats=repeats)
+        frame, scanline_ms = render_scanline(
+            scene, technique=technique, width=width, height=height, repeats=repeats, shadows=shadows
+        )
     ref = refs.get_reference(
         scene, reference=reference, technique=technique, width_px=width, height_px=height,
         cache=cache,

@@ -260,9 +260,12 @@ def test_every_scene_with_shadows_is_scored_against_exact_shadows():
     assert shadowed and shadowed == {e["scene"] for e in SHADOW_ENTRIES}
 
 
-@pytest.mark.parametrize("entry", SHADOW_ENTRIES, ids=lambda e: e["scene"])
+@pytest.mark.parametrize(
+    "entry", SHADOW_ENTRIES, ids=lambda e: e["scene"] + (f":{e['shadows']}" if "shadows" in e else "")
+)
 def test_thresholds_reject_a_render_without_shadows(mitsuba, ref_cache, entry):
-    """The fault that matters here: the shadows dropped. The exact-shadows thresholds catch it."""
+    """The fault that matters here: the shadows dropped. The exact-shadows thresholds catch it
+    (the scene's own technique's and the shadow maps')."""
     import scanline
     from crosscheck import evaluate
     from scanline.scene import load_scene

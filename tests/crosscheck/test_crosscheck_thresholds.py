@@ -3,7 +3,9 @@
 Tolerance model (STYLE.md principle 9): both renderers are deterministic (the reference's noise
 floor is checked to be exactly zero), so each comparison has fixed lower bounds on PSNR (whole
 image and inside the silhouettes), SSIM and an upper bound on the max error, all LDR on
-sRGB-encoded images at the ``--quick`` resolution. On failure the evidence (scanline,
+sRGB-encoded images at the ``--quick`` resolution. An entry with ``shadows = "map"`` renders the
+scene with shadow maps (its ``[render] shadow_map`` settings) instead of its own shadow technique,
+against ``exact-shadows``: a few scenes with shadows carry one. On failure the evidence (scanline,
 reference, difference) is written and its paths printed. A second set of tests renders
 deliberately broken images (specular term dropped, shading normals flipped) and proves that
 the same thresholds reject them.
@@ -26,7 +28,8 @@ _thresholds = __import__("tomllib").loads(THRESHOLDS.read_text())["threshold"]
 
 
 def _id(entry: dict) -> str:
-    return f"{entry['scene']}:{entry['technique']}:{entry['reference']}"
+    shadows = f":{entry['shadows']}" if "shadows" in entry else ""
+    return f"{entry['scene']}:{entry['technique']}:{entry['reference']}{shadows}"
 
 
 def violations(row, entry: dict) -> list[str]:
@@ -82,6 +85,7 @@ def measure(entry: dict, cache: Path, *, frame=None):
     row = evaluate.compare_one(
         scene, scene_name=entry["scene"], technique=entry["technique"],
         reference=entry["reference"], width=width, height=height, cache=cache, frame=frame,
+        shadows=entry.get("shadows"),
     )  # fmt: skip
     if frame is None:
         _good_rows[(_id(entry), cache)] = row
@@ -95,17 +99,23 @@ def test_table_covers_every_scene_technique_and_reference_once(mitsuba):
     from crosscheck import evaluate
     from crosscheck import to_mitsuba as tm
 
-    expected = set()
+    expected, shadowed = set(), set()
     for path in evaluate.discover_scenes(ROOT / "scenes"):
         scene = load_scene(path)
         # same-mesh (exact-shadows on a scene with shadows), and true-surface unless a mesh file
         kinds = tm.reference_kinds(scene)
         for technique in evaluate.TECHNIQUES:
             for kind in kinds:
-                expected.add((evaluate.scene_id(path), technique, kind))
-    keys = [(e["scene"], e["technique"], e["reference"]) for e in _thresholds]
+                expected.add((evaluate.scene_id(path), technique, kind, None))
+        if tm.scene_shadows(scene) != "none":
+            shadowed.add(evaluate.scene_id(path))
+    keys = [(e["scene"], e["technique"], e["reference"], e.get("shadows")) for e in _thresholds]
     assert len(keys) == len(set(keys)), "duplicate entries"
-    assert set(keys) == expected, f"missing: {sorted(expected - set(keys))}; extra: {sorted(set(keys) - expected)}"
+    own = {k for k in keys if k[3] is None}
+    assert own == expected, f"missing: {sorted(expected - own)}; extra: {sorted(own - expected)}"
+    # the shadow-map entries: scenes with shadows, against exact shadow rays
+    maps = set(keys) - own
+    assert maps and all(s in shadowed and r == "exact-shadows" and sh == "map" for s, _, r, sh in maps), sorted(maps)
 
 
 @pytest.mark.parametrize("entry", _thresholds, ids=_id)
@@ -150,17 +160,17 @@ def _applies(entry: dict, fault: str) -> bool:
     return entry["technique"] != "flat"
 
 
-def _groups() -> dict[tuple[str, str], list[dict]]:
-    """Threshold entries grouped by (scene, technique): what CI checks one render against."""
-    out: dict[tuple[str, str], list[dict]] = {}
+def _groups() -> dict[tuple[str, str, str | None], list[dict]]:
+    """Threshold entries grouped by (scene, technique, shadows): what CI checks one render against."""
+    out: dict[tuple[str, str, str | None], list[dict]] = {}
     for entry in _thresholds:
-        out.setdefault((entry["scene"], entry["technique"]), []).append(entry)
+        out.setdefault((entry["scene"], entry["technique"], entry.get("shadows")), []).append(entry)
     return out
 
 
 FAULT_CASES = [
-    pytest.param(entries, fault, id=f"{scene}:{technique}:{fault}")
-    for (scene, technique), entries in _groups().items()
+    pytest.param(entries, fault, id=f"{scene}:{technique}:{fault}" + (f":{shadows}" if shadows else ""))
+    for (scene, technique, shadows), entries in _groups().items()
     for fault in ("no-specular", "flipped-normals")
     if _applies(entries[0], fault)
 ]
@@ -174,7 +184,9 @@ def _broken_frame(entry: dict, fault: str):
 
     scene = load_scene(scene_path(entry["scene"]))
     width, height = evaluate.image_size(scene, quick=True)
-    options = scanline.RenderOptions(width_px=width, height_px=height, shading=entry["technique"], aovs=("object",))
+    options = scanline.RenderOptions(
+        width_px=width, height_px=height, shading=entry["technique"], shadows=entry.get("shadows"), aovs=("object",)
+    )
     if fault == "no-specular":
         dark = tuple(
             dataclasses.replace(o, material=dataclasses.replace(o.material, ks=np.zeros(3))) for o in scene.objects
