@@ -5,6 +5,8 @@ module             what                                               image comp
 =================  =================================================  ==========================
 ``llvmpipe``       OpenGL on Mesa's llvmpipe (moderngl, headless       yes: CONVENTIONS' model in
                    EGL); flat/Gouraud/Phong, optional 4x MSAA           its shaders, linear float
+``llvmpipe_shadows`` the same with two-pass shadow maps (depth from  yes: Phong, the same map
+                   each light, then a ``sampler2DShadow`` lookup)      faces; the shadows suite
 ``mitsuba_peer``   Mitsuba 3 ``llvm_ad_rgb`` on crosscheck's            yes: crosscheck's plugins
                    converted scene, at 1, 4, 16, 64 spp                 of the thesis model
 ``pyrender_peer``  pyrender offscreen (headless EGL)                   no: its own PBR model,
@@ -26,7 +28,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-PEERS = ("llvmpipe", "mitsuba_peer", "pyrender_peer")
+PEERS = ("llvmpipe", "llvmpipe_shadows", "mitsuba_peer", "pyrender_peer")
 ROOT = Path(__file__).resolve().parents[2]  # the repository: benchmarks/ is not installed
 
 
