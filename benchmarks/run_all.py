@@ -15,7 +15,7 @@ import argparse
 import time
 from pathlib import Path
 
-from benchmarks import kernel_rules, suites, thesis_timing, write_memory
+from benchmarks import kernel_rules, shadows, suites, thesis_timing, write_memory
 from crosscheck.environment import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 SUITES = (
     "thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "interpolation",
-    "antialias", "write",
+    "antialias", "write", "shadows",
 )  # fmt: skip
 
 
@@ -131,6 +131,8 @@ def markdown(result: dict) -> str:
         out += [f"{m['width']} x {m['height']} {m['transparency_scene']}: peak RSS {m['transparency_peak_rss_mib']:.0f} MiB.", ""]
     if "write" in result:
         out += [write_memory.markdown(result["write"]), ""]
+    if "shadows" in result:
+        out += [shadows.markdown(result["shadows"]), ""]
     if "kernels" in result:
         k = result["kernels"]
         out += ["## Kernel rules: scan-stage time ratios, pinned (benchmarks/kernel_rules.py)", "",
@@ -233,6 +235,7 @@ def main(argv=None) -> int:
         "interpolation": suites.interpolation,
         "antialias": suites.antialias,
         "write": lambda *, quick: write_memory.measure(side=2048 if quick else 8192),
+        "shadows": shadows.measure,
     }  # fmt: skip
     import numba
 

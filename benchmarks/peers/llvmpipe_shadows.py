@@ -59,7 +59,8 @@ from scanline.scene import Scene, load_scene
 from scanline.shadow_map import MAP_CUBE, ShadowMapSettings, map_cameras
 
 #: glPolygonOffset(factor, units) of pass 1: the depth bias (slope-scaled, plus a few steps of
-#: the 24-bit depth). Chosen as the smallest pair without acne on the lit cylinder at 256 texels.
+#: the 24-bit depth): a common pair, not swept; with it the cylinder-spots-shadows image is within
+#: 54 dB (256 texels) and 60 dB (1024) PSNR of our map render, no acne seen on the lit cylinder.
 POLYGON_OFFSET = (2.0, 4.0)
 
 _DEPTH_VERTEX = """#version 330 core
