@@ -118,3 +118,17 @@ def test_band_height_can_move_a_pixel_centre_exactly_on_an_edge():
 
 def test_default_options_bit_identical_across_thread_counts():
     assert _identical(_edge_frame(threads=1), _edge_frame(threads=2))
+
+
+SHADOW_SCENES = ["technique/shadow-overlap.toml", "technique/shadow-inside-transparent.toml"]
+
+
+@pytest.mark.parametrize("path", SHADOW_SCENES)
+@pytest.mark.parametrize("shadows", ["volumes", "map"])
+@pytest.mark.parametrize("aa", [None, (2, 2)], ids=["aliased", "aa2x2"])
+def test_shadowed_renders_bit_identical_across_runs_and_threads(path, shadows, aa):
+    """Shadows (issue 9): the shadow polygons' edge table is re-seeded at band starts like the
+    surfaces', and the maps are rendered with the same kernel: no thread count changes a bit."""
+    reference = _render(path, threads=2, band_height=16, shadows=shadows, antialias=aa)
+    assert _identical(reference, _render(path, threads=2, band_height=16, shadows=shadows, antialias=aa))
+    assert _identical(reference, _render(path, threads=1, band_height=16, shadows=shadows, antialias=aa))

@@ -17,7 +17,11 @@ coverage AOV (spans per pixel centre); the layers kernel renders the mesh transp
 a pixel the layer list holds twice (a seam: ``0.75`` instead of ``0.5``) or never counts as
 such. The antialiased modes (``antialias = (m, n)``) read the coverage AOV, which then sums
 the spans covering each of a pixel's ``m * n`` samples, against the exact coverage of the
-samples summed the same way: every strategy runs through them unchanged.
+samples summed the same way: every strategy runs through them unchanged. The shadow mode
+(issue 9) makes the mesh a transparent black caster (``kt = 1/2``) of its shadow on a floor
+behind it, under a sun shining along the view: each floor pixel is seen through the mesh's
+layers and lit through its shadow volumes, ``2^-(layers + volumes)``, so a silhouette edge
+counted twice or a crack between two faces' volumes shows as a wrong power of two.
 """
 
 from __future__ import annotations
@@ -65,6 +69,7 @@ RENDER_MODES = [
     pytest.param({"band_height": 5, "threads": 2, "layers": True}, id="layers-1x1-bands5"),
     pytest.param({"band_height": 5, "threads": 2, "antialias": (2, 2)}, id="opaque-2x2-bands5"),
     pytest.param({"threads": 1, "antialias": (3, 2)}, id="opaque-3x2"),
+    pytest.param({"band_height": 5, "threads": 2, "shadow": True}, id="shadow-volumes-bands5"),
 ]
 
 
@@ -257,7 +262,15 @@ def render_coverage(points, faces, options):
     """
     options = dict(options)
     layers = options.pop("layers", False)
+    shadow = options.pop("shadow", False)
     material = '\nmaterial = { ka = 1.0, kd = 0.0, ks = 0.0, kt = 0.5 }\n[[lights]]\ntype = "ambient"\n' if layers else ""
+    if shadow:  # a black see-through caster, a white floor behind it, a sun along the view
+        material = (
+            '\nmaterial = { ka = 0.0, kd = 0.0, ks = 0.0, kt = 0.5 }\n[render]\nshadows = "volumes"\n'
+            "[[objects]]\npoints = [[-64.0, -64.0, -5.0], [64.0, -64.0, -5.0], [64.0, 64.0, -5.0], [-64.0, 64.0, -5.0]]\n"
+            'faces = [[0, 1, 2, 3]]\nshading = "flat"\nmaterial = { ka = 0.0, kd = 1.0, ks = 0.0 }\n'
+            '[[lights]]\ntype = "directional"\ndirection = [0.0, 0.0, -1.0]\n'
+        )
     half = SIZE // 2
     world = [(float(x) - half, half - float(y), 0.125 * (k % 5)) for k, (x, y) in enumerate(points)]
     text = (
@@ -275,6 +288,11 @@ def render_coverage(points, faces, options):
     scene = scanline.parse_scene(text)
     frame = scanline.render(scene, scanline.RenderOptions(aovs=("coverage",), **options))
     assert_finite(frame)
+    if shadow:
+        assert frame.plan.shadows == "volumes"
+        halves = -np.log2(np.maximum(frame.rgb[..., 0].astype(np.float64), 2.0**-60))
+        assert np.allclose(halves, np.rint(halves), atol=1e-4), "a shadow that is not a power of two"
+        return np.rint(halves) / 2.0  # as many volumes crossed as layers seen: a whole number
     if not layers:
         return frame.aovs["coverage"]
     assert frame.plan.kernel == "layers"
