@@ -336,14 +336,21 @@ class ShadowLine(NamedTuple):
     spans : Spans
         The line's shadow spans; ``n_spans[0]`` of them.
     acc : (S, 4, W) float64
-        Per light and pixel: the depth-fail sums behind the base fragment (count, log kt), then
-        its transmission (r, g, b in columns 0-2) once :func:`count_shadows` is done.
+        Per light and pixel, the base fragment's: volumes, the depth-fail sums behind it (count,
+        log kt r, g, b; zero where no shadow span lies); maps, its transmission (columns 0-2).
     total : (S, 4) float64, through : (S, 3) float64
         One fragment's sums and transmission (layers, antialiasing samples).
     x_scale : float
         Raster x of the shadow spans per shaded pixel's x (1; ``1 / m`` for antialiasing samples).
     buffered : bool
         The bases' transmission is in ``acc`` (the main pass); False: every fragment is looked up.
+    touched : (2,) int64
+        The pixels ``[touched[0], touched[1])`` of ``acc`` the line's shadow spans wrote (zeroed
+        again at the next line: a line pays for its shadow spans' pixels, not for its width).
+    held : (W,) float64
+        The bases' depth keys, +inf where nothing is seen.
+    marked : (W,) bool
+        The pixels whose sums a shadow span changed (the others are lit by every shadow light).
     """
 
     active: ActiveEdges
@@ -355,6 +362,9 @@ class ShadowLine(NamedTuple):
     through: np.ndarray
     x_scale: float
     buffered: bool
+    touched: np.ndarray
+    held: np.ndarray
+    marked: np.ndarray
 
 
 def new_layers(width, pool, old=None):
@@ -716,6 +726,7 @@ def _new_shadow_line(shadows, shadow_edges, line_begin, line_end, width):
         return ShadowLine(
             active, np.full(n_polys, -1, np.int64), spans, np.zeros(1, np.int64),
             np.zeros((n_lights, 4, width)), np.zeros((n_lights, 4)), np.ones((n_lights, 3)), 1.0, True,
+            np.zeros(2, np.int64), np.empty(width), np.zeros(width, np.bool_),
         )  # fmt: skip
 
     return make
@@ -747,23 +758,25 @@ def _sample_shadow_line(shadow, m):
 
 @nb.njit(cache=True, error_model="numpy")
 def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face, shadows, view):
-    """Step 4 for shadows: each base fragment's transmission per shadow light, into ``shadow.acc``.
+    """Step 4 for shadows: each base fragment's state per shadow light, into ``shadow.acc``.
 
     Volumes: the line's shadow spans (its active shadow edges paired, :func:`pair_spans`) add
-    their weights at every pixel where they lie behind the base (depth-fail): the sum is the
-    winding number of the visible point in each light's volumes. A front cap of the base's own
-    face counts as behind when it faces the camera (the point is on its light side: its own
-    face does not shadow it), never by depth. Then per pixel and light: 0 where the opaque
-    count is non-zero, else ``exp`` of the summed ``log kt``.
+    their weights at every pixel where they lie behind the base (depth-fail): the sums are the
+    winding numbers of the visible point in each light's volumes, weighted (the opaque count,
+    ``log kt``). A front cap of the base's own face counts as behind when it faces the camera
+    (the point is on its light side: its own face does not shadow it), never by depth.
+    :func:`shade_line` turns the sums into a transmission (:func:`_transmission`).
 
-    Maps: the base's surface point looked up in each light's map.
+    Maps: the base's surface point looked up in each light's map, its transmission.
     """
     acc = shadow.acc
     n_lights, width = acc.shape[0], acc.shape[2]
     frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
     main_poly = spans.poly
-    acc[:, :, :] = 0.0
     if shadows.technique == SHADOW_VOLUMES and shadow_edges is not None:
+        touched, marked = shadow.touched, shadow.marked
+        acc[:, :, touched[0] : touched[1]] = 0.0  # what the previous line wrote
+        marked[touched[0] : touched[1]] = False
         sp = shadow.spans
         n_spans = 0
         if n_active > 0:
@@ -772,40 +785,70 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
         sp_poly, left, right, inv_width = sp.poly, sp.left, sp.right, sp.inv_width
         poly_light, poly_weight = shadows.poly_light, shadows.poly_weight
         cap_face, cap_front = shadows.poly_cap_face, shadows.poly_cap_front
+        # a pixel with nothing seen has nothing to shadow: its key (stale) becomes +inf, so that
+        # no shadow span lies behind it and the loops below need no test of the count
+        held = shadow.held
+        for i in range(width):
+            held[i] = frag_depth[0, i] if frag_count[i] > 0 else math.inf
+        lo, hi = width, 0
         for q in range(n_spans):
             xl, i0, i1, zl, dzdx = span_pixels(q, left, right, inv_width, width)
+            lo, hi = min(lo, i0), max(hi, i1)
             p = sp_poly[q]
             s = poly_light[p]
             own, front = cap_face[p], cap_front[p]
             w0, w1, w2, w3 = poly_weight[p, 0], poly_weight[p, 1], poly_weight[p, 2], poly_weight[p, 3]
-            for i in range(i0, i1):
-                if frag_count[i] > 0:
-                    face = poly_face[main_poly[frag_span[0, i]]]
-                    z = zl + (i + 0.5 - xl) * dzdx
-                    behind = front if face == own else z > frag_depth[0, i]
+            if own >= 0:  # a front cap: behind by depth, but on its own face by its facing
+                for i in range(i0, i1):
+                    behind = (i + 0.5 - xl) * dzdx + zl > held[i]
+                    if held[i] != math.inf:
+                        if poly_face[main_poly[frag_span[0, i]]] == own:
+                            behind = front
                     if behind:
                         acc[s, 0, i] += w0
                         acc[s, 1, i] += w1
                         acc[s, 2, i] += w2
                         acc[s, 3, i] += w3
-        for s in range(n_lights):
-            for i in range(width):
-                if abs(acc[s, 0, i]) > BLOCKED:
-                    acc[s, 0, i] = acc[s, 1, i] = acc[s, 2, i] = 0.0
-                else:
-                    acc[s, 0, i], acc[s, 1, i], acc[s, 2, i] = (
-                        math.exp(acc[s, 1, i]), math.exp(acc[s, 2, i]), math.exp(acc[s, 3, i]),
-                    )  # fmt: skip
+                        marked[i] = True
+            elif w1 == 0.0 and w2 == 0.0 and w3 == 0.0:  # an opaque caster's side or back cap: the count
+                for i in range(i0, i1):
+                    if (i + 0.5 - xl) * dzdx + zl > held[i]:
+                        acc[s, 0, i] += w0
+                        marked[i] = True
+            else:
+                for i in range(i0, i1):
+                    if (i + 0.5 - xl) * dzdx + zl > held[i]:
+                        acc[s, 0, i] += w0
+                        acc[s, 1, i] += w1
+                        acc[s, 2, i] += w2
+                        acc[s, 3, i] += w3
+                        marked[i] = True
+        touched[0], touched[1] = lo, max(lo, hi)
     elif shadows.technique == SHADOW_MAP:
         m_depth, m_camera, m_first, m_kind, m_params = (
             shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind, shadows.map_params,
         )  # fmt: skip
+        marked = shadow.marked
         for i in range(width):
             if frag_count[i] > 0:
                 px, py, pz = _surface_point(i, j, frag_depth[0, i], view)
+                dark = False
                 for s in range(n_lights):
                     visible = map_visibility(m_depth, m_camera, m_first, m_kind, m_params, s, px, py, pz)
                     acc[s, 0, i] = acc[s, 1, i] = acc[s, 2, i] = visible
+                    dark = dark or visible < 1.0
+                marked[i] = dark
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _transmission(count, log_r, log_g, log_b):
+    """A light's transmission from its depth-fail sums: none through an opaque caster, else the
+    product of the ``kt`` crossed (1 where nothing is: no ``exp`` on the common path)."""
+    if abs(count) > BLOCKED:
+        return 0.0, 0.0, 0.0
+    if log_r == 0.0 and log_g == 0.0 and log_b == 0.0:
+        return 1.0, 1.0, 1.0
+    return math.exp(log_r), math.exp(log_g), math.exp(log_b)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -852,12 +895,7 @@ def _through_at(x, z, face, shadow, shadows):
                 for c in range(4):
                     total[s, c] += poly_weight[p, c]
     for s in range(n_lights):
-        if abs(total[s, 0]) > BLOCKED:
-            through[s, 0] = through[s, 1] = through[s, 2] = 0.0
-        else:
-            through[s, 0], through[s, 1], through[s, 2] = (
-                math.exp(total[s, 1]), math.exp(total[s, 2]), math.exp(total[s, 3]),
-            )  # fmt: skip
+        through[s, 0], through[s, 1], through[s, 2] = _transmission(total[s, 0], total[s, 1], total[s, 2], total[s, 3])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -1125,6 +1163,7 @@ def shade_line(
         receives, face_light_rgb, gouraud_col = shadows.receives, shadows.face_light_rgb, shadows.gouraud_column
         shadow_row, shadow_technique = shadows.light_row, shadows.technique
         through, shadow_acc, buffered, x_scale = shadow.through, shadow.acc, shadow.buffered, shadow.x_scale
+        shadow_marked = shadow.marked
         n_shadow_lights = through.shape[0]
         m_depth, m_camera, m_first, m_kind, m_params = (
             shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind, shadows.map_params,
@@ -1233,10 +1272,12 @@ def shade_line(
                     )  # fmt: skip
                 if shadows is not None:  # (compiled only with shadows)
                     if receives[obj]:
-                        if buffered and not is_layer:  # the base's, from count_shadows
-                            for sl in range(n_shadow_lights):
-                                through[sl, 0], through[sl, 1] = shadow_acc[sl, 0, i], shadow_acc[sl, 1, i]
-                                through[sl, 2] = shadow_acc[sl, 2, i]
+                        if buffered and not is_layer:  # the base's, from count_shadows (marked: not all lit)
+                            for sl in range(n_shadow_lights if shadow_marked[i] else 0):
+                                a0, a1, a2 = shadow_acc[sl, 0, i], shadow_acc[sl, 1, i], shadow_acc[sl, 2, i]
+                                if shadow_technique == SHADOW_VOLUMES:
+                                    a0, a1, a2 = _transmission(a0, a1, a2, shadow_acc[sl, 3, i])
+                                through[sl, 0], through[sl, 1], through[sl, 2] = a0, a1, a2
                         elif shadow_technique == SHADOW_VOLUMES:
                             _through_at((i + 0.5) * x_scale, z_key, face, shadow, shadows)
                         else:  # a map lookup at the fragment's own point
@@ -1244,7 +1285,8 @@ def shade_line(
                             for sl in range(n_shadow_lights):
                                 visible = map_visibility(m_depth, m_camera, m_first, m_kind, m_params, sl, qx, qy, qz)
                                 through[sl, 0] = through[sl, 1] = through[sl, 2] = visible
-                        for sl in range(n_shadow_lights):
+                        lit = buffered and not is_layer and not shadow_marked[i]
+                        for sl in range(0 if lit else n_shadow_lights):
                             tr, tg, tb = through[sl, 0], through[sl, 1], through[sl, 2]
                             if tr < 1.0 or tg < 1.0 or tb < 1.0:  # the light's own term, less what passes
                                 if technique == FLAT:

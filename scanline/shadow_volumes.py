@@ -39,6 +39,7 @@ depth (``cap_face``), so the lit side of a closed object keeps its value bit for
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -214,6 +215,8 @@ def build_shadow_volumes(
                 centre, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
                 if not _sphere_meets_spot(direct, direct.cos_cutoff, centre, radius):
                     continue  # the cone is convex: a caster outside it shadows nothing inside it
+            if not _may_shadow(scene, prepared, o, faces, row):
+                continue  # nothing that receives shadows lies where its shadow can fall
             normals = prepared.n_face_world[faces]
             first = prepared.p_world[prepared.corner_vertex[prepared.face_start[faces]]]
             if directional:
@@ -240,6 +243,52 @@ def build_shadow_volumes(
                 weights = caster_weights(lights, prepared, o, group, row_index, crossings)
                 _add_group(builder, prepared, group, orientation, weights, s, row, directional, reach, diameter)
     return builder.build(np.asarray(rows, np.int64))
+
+
+def _may_shadow(scene: Scene, prepared: PreparedScene, caster: int, faces: np.ndarray, row: np.ndarray) -> bool:
+    """Conservative: can caster ``caster``'s shadow from light ``row`` fall on anything that
+    receives shadows? Its shadow lies beyond it from the light: inside the cone (the cylinder,
+    for a directional light) from the light through its bounding sphere, and for a flat caster
+    (a floor, a wall) on the far side of its plane. A volume that cannot meet any receiver's
+    bounds is not built: a floor under everything costs nothing."""
+    lo_all, hi_all = prepared.object_lo_world, prepared.object_hi_world
+    centre = 0.5 * (lo_all[caster] + hi_all[caster])
+    radius = 0.5 * float(np.linalg.norm(hi_all[caster] - lo_all[caster]))
+    directional = row[L_KIND] == DIRECTIONAL
+    position, direction = row[L_POSITION : L_POSITION + 3], row[L_DIRECTION : L_DIRECTION + 3]
+    normals = prepared.n_face_world[faces]
+    points = prepared.p_world[prepared.corner_vertex[prepared.face_start[faces]]]
+    normal = normals[0]
+    size = max(radius, 1e-300)
+    flat = bool(np.all(normals @ normal > 1.0 - 1e-12)) and bool(np.all(np.abs((points - points[0]) @ normal) < 1e-9 * size))
+    if flat:
+        offset = float(normal @ points[0])
+        light_side = float(normal @ -direction) if directional else float(normal @ position) - offset
+    for o, obj in enumerate(scene.objects):
+        if not obj.receives_shadows or (o == caster and flat):
+            continue  # a flat caster cannot shadow itself
+        lo, hi = lo_all[o], hi_all[o]
+        q = 0.5 * (lo + hi)
+        r = 0.5 * float(np.linalg.norm(hi - lo))
+        if flat and light_side != 0.0:
+            box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            distance = box @ normal - offset  # signed, from the caster's plane
+            if np.all(np.sign(light_side) * distance >= -1e-9 * size):
+                continue  # wholly on the light's side of the flat caster
+        if directional:
+            along = max(float((q - centre) @ direction), 0.0)  # the nearest point of the half-line
+            if np.linalg.norm(q - (centre + along * direction)) > radius + r:
+                continue
+        else:
+            to_caster, to_receiver = centre - position, q - position
+            d_c, d_r = float(np.linalg.norm(to_caster)), float(np.linalg.norm(to_receiver))
+            if d_c > radius and d_r > r:  # neither bounding sphere holds the light
+                cos_angle = float(to_caster @ to_receiver) / (d_c * d_r)
+                angle = math.acos(max(-1.0, min(1.0, cos_angle)))
+                if angle > math.asin(radius / d_c) + math.asin(r / d_r) or d_r + r < d_c - radius:
+                    continue
+        return True
+    return False
 
 
 def _faces_by_object(prepared: PreparedScene) -> list[np.ndarray]:
