@@ -260,7 +260,8 @@ def _may_shadow(scene: Scene, prepared: PreparedScene, caster: int, faces: np.nd
     points = prepared.p_world[prepared.corner_vertex[prepared.face_start[faces]]]
     normal = normals[0]
     size = max(radius, 1e-300)
-    flat = bool(np.all(normals @ normal > 1.0 - 1e-12)) and bool(np.all(np.abs((points - points[0]) @ normal) < 1e-9 * size))
+    coplanar = np.all(np.abs((points - points[0]) @ normal) < 1e-9 * size)
+    flat = bool(np.all(normals @ normal > 1.0 - 1e-12) and coplanar)
     if flat:
         offset = float(normal @ points[0])
         light_side = float(normal @ -direction) if directional else float(normal @ position) - offset

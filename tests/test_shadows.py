@@ -154,7 +154,13 @@ def test_closed_transparent_caster_filters_twice_everywhere_in_its_shadow():
     shadow (a silhouette edge counted twice or missed would show as kt or kt^3)."""
     kt = 0.5
     sphere = scene_object(
-        primitive="sphere", slices=16, stacks=8, translate=[-1.2, 1.0, 0.0], scale=0.8, shading="flat", material={"kt": kt}
+        primitive="sphere",
+        slices=16,
+        stacks=8,
+        translate=[-1.2, 1.0, 0.0],
+        scale=0.8,
+        shading="flat",
+        material={"kt": kt},
     )
     sun = light("directional", direction=[0.5, -1.0, 0.1])
     ambient = light("ambient", intensity=0.1)
@@ -260,7 +266,6 @@ def test_volumes_agree_with_ray_cast_visibility(name):
     prepared = prepare_scene(scene)
     tris, tri_face = _triangles(prepared, np.array([o.casts_shadows for o in scene.objects]))
     face_offset = np.concatenate([[0], np.cumsum([o.mesh.face_count for o in scene.objects])])
-    ambient = tuple(x for x in scene.lights if x.kind == "ambient")
     direct = [x for x in scene.lights if x.kind != "ambient" and x.shadows]
     assert direct
     for lamp in direct:
