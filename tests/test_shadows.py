@@ -361,3 +361,35 @@ def test_every_technique_and_shading_darkens_only(shading, technique):
     assert_finite(shadowed)
     assert np.all(shadowed.rgb <= plain.rgb + 1e-6)
     assert np.any(shadowed.rgb < plain.rgb - 1e-3)
+
+
+def test_a_caster_half_inside_a_spot_cone_shadows_only_inside_it():
+    """The spot's cone limits its shadow like its light: outside the cone the caster changes
+    nothing; inside it the shadow is the caster's (the ray-cast oracle's)."""
+    spot_at, axis, cutoff = np.array([0.0, 3.0, 0.0]), np.array([0.0, -1.0, 0.0]), 25.0
+    sphere = scene_object(primitive="sphere", slices=16, stacks=8, scale=0.7, translate=[1.0, 1.4, 0.2], shading="flat")
+    lamp = light("spot", position=spot_at.tolist(), direction=axis.tolist(), cutoff=cutoff, attenuation=[1.0, 0.0, 0.0])
+    # a Phong floor: the cone is decided per pixel (a flat floor takes the light at its barycentre)
+    floor_phong = FLOOR.replace('shading = "flat"', 'shading = "phong"')
+    assert floor_phong != FLOOR
+    body = floor_phong + sphere + lamp
+    text = TOP + '[render]\nshadows = "volumes"\n' + body
+    darker, floor, _, _ = _shadowed(text, TOP + body)
+    scene = scanline.parse_scene(text)
+    points = _floor_points(scene)
+    to_point = points - spot_at
+    cos_gamma = (to_point @ axis) / np.linalg.norm(to_point, axis=-1)
+    in_cone = cos_gamma >= np.cos(np.radians(cutoff))
+    prepared = prepare_scene(scene)
+    # the sphere straddles the cone: part of its shadow would fall outside it
+    tris, tri_face = _triangles(prepared, np.array([False, True]))
+    blocked = oracle_blocked(points.reshape(-1, 3), np.full(points.size // 3, -1), scene.lights[0], tris, tri_face)
+    blocked = blocked.reshape(in_cone.shape) & floor
+    assert np.any(blocked & ~in_cone) and np.any(blocked & in_cone)
+    assert not np.any(darker & ~in_cone)
+    outline = np.zeros_like(blocked)
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            outline |= np.roll(np.roll(blocked, dj, 0), di, 1) != blocked
+    differ = (darker != (blocked & in_cone)) & floor & ~outline
+    assert not np.any(differ), np.argwhere(differ)[:5].tolist()
