@@ -561,6 +561,8 @@ def test_the_documentation_has_an_example_per_feature():
         "[materials.", 'type = "ambient"', 'type = "point"', 'type = "directional"',
         'type = "spot"', "exponent =", "cutoff =", "flaps =", 'specular = "phong"',
         "rotate = {", "rotate = [", 'shading = "gouraud"', 'type = "open"',
+        'shadows = "volumes"', 'shadows = "map"', 'transparent_casters = "silhouette"', "shadow_map = {",
+        "pcf_taps =", "casts_shadows = false", "receives_shadows = false", "shadows = false",
     ):  # fmt: skip
         assert feature in examples, feature
 
@@ -587,6 +589,18 @@ def test_each_documentation_example_renders_something_lit(index):
     lit = np.abs(rgb - scene.camera.background_linear).max(axis=-1) > 0.05  # differs from the background
     assert lit.mean() > 0.02, f"{lit.mean():.1%} of the pixels show an object"
     assert np.percentile(rgb[lit].max(axis=-1), 90) > 0.2, "the objects are dark"
+
+
+def test_each_shadow_example_casts_a_shadow():
+    """The examples of [render] shadows darken some pixels against the same scene without shadows."""
+    from scanline import RenderOptions, render
+
+    shadowed = [e for e in _doc_examples() if re.search(r'^shadows = "(volumes|map)"', e, flags=re.M)]
+    assert len(shadowed) >= 3
+    for example in shadowed:
+        scene = parse_scene(example, source="example.toml", base=DOC_EXAMPLES)
+        lit, shown = (render(scene, RenderOptions(width_px=96, height_px=72, shadows=s)).rgb for s in ("none", None))
+        assert (lit - shown).max(axis=-1).max() > 0.1 and (shown <= lit + 1e-6).all(), scene.shadows
 
 
 def test_the_mesh_example_is_a_file_of_the_repository():
