@@ -350,7 +350,7 @@ class ShadowLine(NamedTuple):
     held : (W,) float64
         The bases' depth keys, +inf where nothing is seen.
     marked : (W,) bool
-        The pixels whose sums a shadow span changed (the others are lit by every shadow light).
+        The pixels a shadow span covers (the others are lit by every shadow light).
     """
 
     active: ActiveEdges
@@ -753,6 +753,9 @@ def _sample_shadow_line(shadow, m):
         shadow.through,
         1.0 / m,
         False,
+        shadow.touched,
+        shadow.held,
+        shadow.marked,
     )
 
 
@@ -775,8 +778,12 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
     main_poly = spans.poly
     if shadows.technique == SHADOW_VOLUMES and shadow_edges is not None:
         touched, marked = shadow.touched, shadow.marked
-        acc[:, :, touched[0] : touched[1]] = 0.0  # what the previous line wrote
-        marked[touched[0] : touched[1]] = False
+        for s in range(n_lights):  # what the previous line wrote (element loops: a 3D slice is slow)
+            for c in range(4):
+                for i in range(touched[0], touched[1]):
+                    acc[s, c, i] = 0.0
+        for i in range(touched[0], touched[1]):
+            marked[i] = False
         sp = shadow.spans
         n_spans = 0
         if n_active > 0:
@@ -785,15 +792,21 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
         sp_poly, left, right, inv_width = sp.poly, sp.left, sp.right, sp.inv_width
         poly_light, poly_weight = shadows.poly_light, shadows.poly_weight
         cap_face, cap_front = shadows.poly_cap_face, shadows.poly_cap_front
+        lo, hi = width, 0
+        for q in range(n_spans):
+            _, i0, i1, _, _ = span_pixels(q, left, right, inv_width, width)
+            if i1 > i0:
+                lo, hi = min(lo, i0), max(hi, i1)
+                for i in range(i0, i1):
+                    marked[i] = True  # (a hint for shading: the sums there may not be all zero)
+        hi = max(lo, hi)
         # a pixel with nothing seen has nothing to shadow: its key (stale) becomes +inf, so that
         # no shadow span lies behind it and the loops below need no test of the count
         held = shadow.held
-        for i in range(width):
+        for i in range(lo, hi):
             held[i] = frag_depth[0, i] if frag_count[i] > 0 else math.inf
-        lo, hi = width, 0
         for q in range(n_spans):
             xl, i0, i1, zl, dzdx = span_pixels(q, left, right, inv_width, width)
-            lo, hi = min(lo, i0), max(hi, i1)
             p = sp_poly[q]
             s = poly_light[p]
             own, front = cap_face[p], cap_front[p]
@@ -809,12 +822,9 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
                         acc[s, 1, i] += w1
                         acc[s, 2, i] += w2
                         acc[s, 3, i] += w3
-                        marked[i] = True
             elif w1 == 0.0 and w2 == 0.0 and w3 == 0.0:  # an opaque caster's side or back cap: the count
-                for i in range(i0, i1):
-                    if (i + 0.5 - xl) * dzdx + zl > held[i]:
-                        acc[s, 0, i] += w0
-                        marked[i] = True
+                for i in range(i0, i1):  # (branch-free: the loop vectorises)
+                    acc[s, 0, i] += w0 if (i + 0.5 - xl) * dzdx + zl > held[i] else 0.0
             else:
                 for i in range(i0, i1):
                     if (i + 0.5 - xl) * dzdx + zl > held[i]:
@@ -822,8 +832,7 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
                         acc[s, 1, i] += w1
                         acc[s, 2, i] += w2
                         acc[s, 3, i] += w3
-                        marked[i] = True
-        touched[0], touched[1] = lo, max(lo, hi)
+        touched[0], touched[1] = lo, hi
     elif shadows.technique == SHADOW_MAP:
         m_depth, m_camera, m_first, m_kind, m_params = (
             shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind, shadows.map_params,
