@@ -189,13 +189,59 @@ def illuminate(
     r = ambient[0] * materials[obj, M_KA]
     g = ambient[1] * materials[obj, M_KA + 1]
     b = ambient[2] * materials[obj, M_KA + 2]
+    shininess = materials[obj, M_N]
     for k in range(object_lights[obj], object_lights[obj + 1]):
-        tr, tg, tb = light_term(
-            light_index[k], px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, specular_phong
-        )
-        r += tr
-        g += tg
-        b += tb
+        i = light_index[k]
+        kind = light_rows[i, L_KIND]
+        weight = 1.0
+        ax, ay, az = light_rows[i, L_DIRECTION], light_rows[i, L_DIRECTION + 1], light_rows[i, L_DIRECTION + 2]
+        lx, ly, lz = -ax, -ay, -az
+        if kind != DIRECTIONAL:
+            dx = light_rows[i, L_POSITION] - px
+            dy = light_rows[i, L_POSITION + 1] - py
+            dz = light_rows[i, L_POSITION + 2] - pz
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d > 0.0:
+                inv = 1.0 / d
+                lx, ly, lz = dx * inv, dy * inv, dz * inv
+                att = L_ATTENUATION
+                c0, c1, c2 = light_rows[i, att], light_rows[i, att + 1], light_rows[i, att + 2]
+                weight = 1.0 / (c0 + c1 * d + c2 * d * d)
+            else:
+                weight = 0.0  # a light exactly at the point: no direction, contributes nothing
+            if kind == SPOT:
+                # gamma: angle between the spot axis and the direction light -> point
+                cos_gamma = -(lx * ax + ly * ay + lz * az)
+                exponent = light_rows[i, L_EXPONENT]
+                if cos_gamma < light_rows[i, L_COS_CUTOFF]:
+                    weight = 0.0  # outside Warn's cone
+                elif exponent > 0.0:
+                    weight *= power(max(cos_gamma, 0.0), exponent)
+                if not (
+                    light_rows[i, L_FLAPS] <= px <= light_rows[i, L_FLAPS + 1]
+                    and light_rows[i, L_FLAPS + 2] <= py <= light_rows[i, L_FLAPS + 3]
+                    and light_rows[i, L_FLAPS + 4] <= pz <= light_rows[i, L_FLAPS + 5]
+                ):
+                    weight = 0.0  # outside Warn's flaps
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        if n_dot_l > 0.0 and weight > 0.0:
+            if specular_phong:
+                # R: the mirror of L about N
+                rx = 2.0 * n_dot_l * nx - lx
+                ry = 2.0 * n_dot_l * ny - ly
+                rz = 2.0 * n_dot_l * nz - lz
+                s = rx * vx + ry * vy + rz * vz
+            else:
+                hx, hy, hz = lx + vx, ly + vy, lz + vz
+                h = math.sqrt(hx * hx + hy * hy + hz * hz)
+                s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
+            highlight = power(max(s, 0.0), shininess)
+            w0 = weight * light_rows[i, L_INTENSITY]
+            w1 = weight * light_rows[i, L_INTENSITY + 1]
+            w2 = weight * light_rows[i, L_INTENSITY + 2]
+            r += w0 * (materials[obj, M_KD] * n_dot_l + materials[obj, M_KS] * highlight)
+            g += w1 * (materials[obj, M_KD + 1] * n_dot_l + materials[obj, M_KS + 1] * highlight)
+            b += w2 * (materials[obj, M_KD + 2] * n_dot_l + materials[obj, M_KS + 2] * highlight)
     return r, g, b
 
 
@@ -204,7 +250,10 @@ def light_term(i, px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials
     """What direct light ``i`` (a row of the light table) adds at a surface point: linear RGB.
 
     The arguments are :func:`illuminate`'s (``i`` a light-table row); shadows remove or filter
-    this term light by light.
+    this term light by light. The same arithmetic as one turn of :func:`illuminate`'s loop,
+    written out twice on purpose: with :func:`illuminate` calling this (inlined) instead, Numba
+    kept reference counting of the light table's arrays per pixel and the Phong scan of the
+    timing sphere ran 2x slower (6.6-7.8 ms against 3.1-3.3 ms, 400 x 400, one thread).
     """
     r = g = b = 0.0
     shininess = materials[obj, M_N]
