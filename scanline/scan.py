@@ -367,7 +367,7 @@ class ShadowLine(NamedTuple):
     left, right, shading_view
         The surface spans' end rows and the view (a field may not be named ``view``) that
         :func:`shade_line` shades with (the antialiasing pass's: its sub-line's and the finer
-        view), for :func:`_shadow_loss`: the pixel loop hands it only records and scalars.
+        view).
     """
 
     active: ActiveEdges
@@ -1133,16 +1133,230 @@ def _weighted(corner_attr, scratch, first, n, column):
     return a, b, c
 
 
-def _shade_line_kernel(shadowed):
-    """:func:`shade_line`'s kernel, compiled twice from this one source: ``shadowed`` False
-    (a constant: Numba leaves the shadow branches out) for renders without shadows, True for
-    the others, where each technique's branch ends in the shadows' loss (:func:`_shadow_loss`).
+@nb.njit(cache=True, error_model="numpy")
+def shade_line_plain(
+    j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background
+):
+    """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every pixel once
+    (renders without shadows: :func:`shade_line` picks it, see :func:`_shade_line_kernel`).
 
-    Why not one kernel with the shadow code pruned by ``shadows is None``, as the layers' is:
-    measured on the timing sphere (Phong, 400 x 400, one thread, fresh Numba caches), that one
-    kernel scanned in 5.3-5.7 ms against 3.1-3.3 ms before shadows (Numba kept reference
-    counting of the light table's arrays in the pixel loop); the two compiled from one source,
-    3.2-3.4 ms."""
+    ``row`` is ``j`` but for the antialiasing pass, which shades chosen samples of a
+    supersampled line ``j`` (a view ``m`` x ``n`` times the image's) into its own scratch rows,
+    and pixels ``[i0, i1)`` only (the main pass: the whole line); ``background`` False leaves
+    the pixels that hold nothing untouched (the antialiasing pass reads only what it shaded).
+
+    Background where a pixel holds no fragment (colour ``params.background``, depth 0, normal
+    0, ids -1). ``layers``, ``object_mode`` and ``corners`` are None when the scene has no
+    transparent layer, when every object interpolates as the thesis did, and when no object
+    uses mean values: the kernel then compiles without their code (see :func:`scan`).
+    """
+    # every array out of its record once, here: inside the pixel loop a tuple access or an
+    # array handed to a helper costs reference counting per pixel (docs/design.md)
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
+    poly_face, face_object, face_side = surfaces.poly_face, surfaces.face_object, surfaces.face_side
+    n_face, face_rgb, object_shading = surfaces.n_face, surfaces.face_rgb, surfaces.object_shading
+    light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
+    object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
+    out_rgb, out_depth, out_normal = out.rgb, out.depth, out.normal
+    out_object, out_face = out.object, out.face
+    want_depth = out_depth.shape[0] > 0
+    want_normal = out_normal.shape[0] > 0
+    want_ids = out_object.shape[0] > 0
+    normal_col = params.normal_column
+    bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
+    # the view as scalars, once: an array handed to an inlined helper inside the pixel loop
+    # costs reference counting per pixel (10x on a Gouraud frame)
+    perspective = view[V_PERSPECTIVE] != 0.0
+    two_over_width, two_over_height = 2.0 / view[V_WIDTH], 2.0 / view[V_HEIGHT]
+    inv_x_scale, inv_y_scale = view[V_INV_X_SCALE], view[V_INV_Y_SCALE]
+    w = V_WORLD_FROM_CAMERA
+    w00, w01, w02, w03 = view[w], view[w + 1], view[w + 2], view[w + 3]
+    w10, w11, w12, w13 = view[w + 4], view[w + 5], view[w + 6], view[w + 7]
+    w20, w21, w22, w23 = view[w + 8], view[w + 9], view[w + 10], view[w + 11]
+    ex, ey, ez = view[V_EYE], view[V_EYE + 1], view[V_EYE + 2]
+    fx, fy, fz = view[V_FORWARD], view[V_FORWARD + 1], view[V_FORWARD + 2]
+    c = V_CAMERA_FROM_WORLD
+    c00, c01, c02 = view[c], view[c + 1], view[c + 2]
+    c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
+    c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
+
+    if layers is not None:  # (the opaque kernel compiles without this: layers is None)
+        layer_head, layer_depth, layer_span, layer_next = layers.head, layers.depth, layers.span, layers.next
+    if corners is not None:  # (compiled only when an object interpolates by mean values)
+        corner_attr = corners.corner_attr
+        corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
+
+    # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
+    # counting of the kernel's arrays inside the loop)
+    for i in range(i0, i1):
+        layer = -1
+        if layers is not None:
+            layer = layer_head[i]
+        has_base = frag_count[i] > 0
+        if has_base or layer >= 0:
+            # the pixel's fragments nearest first, the layers then the base, composited front to
+            # back: I = sum_n T_n (1 - kt_n) R_n + T_base R_base, T_n the product of the kt in
+            # front of layer n (the thesis' back-to-front I_n = (1 - kt_n) R_n + kt_n I_(n-1)).
+            # Without layers this is the base alone: 0 + 1 * R, exactly R.
+            acc_r = acc_g = acc_b = 0.0
+            through_r = through_g = through_b = 1.0
+            nearest = True
+            more = True
+            while more:
+                is_layer = layer >= 0
+                s, z_key = frag_span[0, i], frag_depth[0, i]  # the base, unless a layer comes first
+                if layers is not None:  # (the opaque kernel compiles without this: layers is None)
+                    if is_layer:
+                        s, z_key = layer_span[layer], layer_depth[layer]
+                face = poly_face[span_poly[s]]
+                obj = face_object[face]
+                technique = object_shading[obj]
+                depth = -1.0 / z_key if perspective else z_key
+                # where the pixel centre lies along its span: screen-space interpolation
+                t = (i + 0.5 - left[s, EDGE_X]) * inv_width[s]
+                mode = SCANLINE
+                if object_mode is not None:
+                    mode = object_mode[obj]
+                mean_value = False
+                if corners is not None:
+                    mean_value = mode == MEAN_VALUE and technique != FLAT
+                nx = ny = nz = 0.0
+                px = py = pz = vx = vy = vz = 0.0
+                if technique == PHONG or mean_value:
+                    # the pixel's camera ray (z = -1) and its surface point at the pixel's depth
+                    rx = ((i + 0.5) * two_over_width - 1.0) * inv_x_scale
+                    ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
+                    if perspective:
+                        # world ray direction; the viewer lies straight back along it
+                        dx = w00 * rx + w01 * ry - w02
+                        dy = w10 * rx + w11 * ry - w12
+                        dz = w20 * rx + w21 * ry - w22
+                        px, py, pz = ex + depth * dx, ey + depth * dy, ez + depth * dz
+                        inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
+                        vx, vy, vz = dx * inv, dy * inv, dz * inv
+                    else:
+                        px = w00 * rx + w01 * ry - w02 * depth + w03
+                        py = w10 * rx + w11 * ry - w12 * depth + w13
+                        pz = w20 * rx + w21 * ry - w22 * depth + w23
+                        vx, vy, vz = -fx, -fy, -fz
+                first_corner = n_corners = 0
+                if corners is not None:
+                    if mean_value:
+                        first_corner, n_corners = mean_value_weights(face, px, py, pz, corners, corner_weight)
+                if technique == FLAT:
+                    r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
+                    side = face_side[face]
+                    nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
+                elif technique == GOURAUD:
+                    q = RGB_COLUMN
+                    r = left[s, q] + t * (right[s, q] - left[s, q])
+                    g = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    b = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if object_mode is not None:
+                        if mode == PERSPECTIVE:
+                            # colour / depth was interpolated: times the depth is the colour (a
+                            # normal needs no restoring: it is only read normalised)
+                            r, g, b = r * depth, g * depth, b * depth
+                    if normal_col >= 0:
+                        q = normal_col
+                        nx = left[s, q] + t * (right[s, q] - left[s, q])
+                        ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                        nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if corners is not None:
+                        if n_corners > 0:
+                            r, g, b = _weighted(corner_attr, corner_weight, first_corner, n_corners, 0)
+                            if normal_col >= 0:
+                                nx, ny, nz = _weighted(
+                                    corner_attr, corner_weight, first_corner, n_corners, normal_col - EDGE_ATTR
+                                )  # fmt: skip
+                else:
+                    q = normal_col
+                    nx = left[s, q] + t * (right[s, q] - left[s, q])
+                    ny = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                    nz = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                    if corners is not None:
+                        if n_corners > 0:
+                            nx, ny, nz = _weighted(
+                                corner_attr, corner_weight, first_corner, n_corners, normal_col - EDGE_ATTR
+                            )  # fmt: skip
+                    length2 = nx * nx + ny * ny + nz * nz
+                    if length2 > 0.0:
+                        inv = 1.0 / math.sqrt(length2)
+                        nx, ny, nz = nx * inv, ny * inv, nz * inv
+                    r, g, b = illuminate(
+                        px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
+                        object_lights, light_index, specular_phong,
+                    )  # fmt: skip
+                if nearest:  # the AOVs are the nearest surface's
+                    nearest = False
+                    if want_depth:
+                        out_depth[row, i] = depth
+                    if want_ids:
+                        out_object[row, i] = obj
+                        out_face[row, i] = face
+                    if want_normal:
+                        # the shading normal in camera space
+                        vnx = c00 * nx + c01 * ny + c02 * nz
+                        vny = c10 * nx + c11 * ny + c12 * nz
+                        vnz = c20 * nx + c21 * ny + c22 * nz
+                        length2 = vnx * vnx + vny * vny + vnz * vnz
+                        inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
+                        out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = (
+                            vnx * inv, vny * inv, vnz * inv,
+                        )  # fmt: skip
+                if layers is not None and is_layer:
+                    kr, kg, kb = materials[obj, M_KT_MAX], materials[obj, M_KT_MAX + 1], materials[obj, M_KT_MAX + 2]
+                    if materials[obj, M_TRANSPARENCY] == KAY_GREENBERG:
+                        # Kay-Greenberg: kt from the slant of the unit shading normal to the view axis
+                        length2 = nx * nx + ny * ny + nz * nz
+                        cos_view = abs(c20 * nx + c21 * ny + c22 * nz)
+                        cos_view = min(cos_view / math.sqrt(length2), 1.0) if length2 > 0.0 else 0.0
+                        slant = 1.0 - power(1.0 - cos_view, materials[obj, M_KT_POWER])
+                        m = M_KT_MIN
+                        k0, k1, k2 = materials[obj, m], materials[obj, m + 1], materials[obj, m + 2]
+                        kr, kg, kb = (kr - k0) * slant + k0, (kg - k1) * slant + k1, (kb - k2) * slant + k2
+                    acc_r += through_r * (1.0 - kr) * r
+                    acc_g += through_g * (1.0 - kg) * g
+                    acc_b += through_b * (1.0 - kb) * b
+                    through_r, through_g, through_b = through_r * kr, through_g * kg, through_b * kb
+                    layer = layer_next[layer]
+                    if layer < 0 and not has_base:
+                        # behind the last layer lies the background
+                        acc_r += through_r * bg_r
+                        acc_g += through_g * bg_g
+                        acc_b += through_b * bg_b
+                        more = False
+                else:
+                    acc_r += through_r * r
+                    acc_g += through_g * g
+                    acc_b += through_b * b
+                    more = False
+            out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = acc_r, acc_g, acc_b
+        elif background:
+            # nothing seen: background colour, depth 0, normal 0, ids -1
+            out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = bg_r, bg_g, bg_b
+            if want_depth:
+                out_depth[row, i] = 0.0
+            if want_ids:
+                out_object[row, i] = -1
+                out_face[row, i] = -1
+            if want_normal:
+                out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = 0.0, 0.0, 0.0
+
+
+def _shade_line_kernel(shadowed):
+    """:func:`shade_line_plain` with the shadows' loss (each shadow light's own term, less what
+    passes) taken from every fragment: the kernel of shadowed renders (``shadowed`` True).
+
+    The shading code is written twice on purpose, measured on the timing sphere (Phong,
+    400 x 400, one thread, fresh Numba caches; 3.1-3.3 ms before shadows): this kernel with its
+    shadow code pruned (by ``shadows is None``, or by ``shadowed`` False) scanned the
+    unshadowed image in 5.3-5.8 ms (Numba kept reference counting of the light table's arrays in
+    the pixel loop); a kernel calling a separate shadow function scanned it in 3.2-3.4 ms but
+    its shadowed renders took 10x longer. Keep the two in step: every test of an unshadowed
+    technique runs the plain kernel, every shadow test this one, and a scene whose shadows fall
+    nowhere renders the same image with both (tests/test_shadows.py)."""
 
     @nb.njit(cache=True, error_model="numpy")
     def shade_line_kernel(
@@ -1206,6 +1420,14 @@ def _shade_line_kernel(shadowed):
         if corners is not None:  # (compiled only when an object interpolates by mean values)
             corner_attr = corners.corner_attr
             corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
+        if shadowed:  # (a constant: the kernel without shadows has none of this)
+            receives, face_light_rgb, gouraud_col = shadows.receives, shadows.face_light_rgb, shadows.gouraud_column
+            shadow_row, shadow_technique = shadows.light_row, shadows.technique
+            through, shadow_acc, buffered, x_scale = shadow.through, shadow.acc, shadow.buffered, shadow.x_scale
+            shadow_marked = shadow.marked
+            n_shadow_lights = through.shape[0]
+            m_depth, m_camera, m_first = shadows.map_depth, shadows.map_camera, shadows.map_light_first
+            m_kind, m_params = shadows.map_light_kind, shadows.map_params
 
         # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
         # counting of the kernel's arrays inside the loop)
@@ -1268,12 +1490,6 @@ def _shade_line_kernel(shadowed):
                         r, g, b = face_rgb[face, 0], face_rgb[face, 1], face_rgb[face, 2]
                         side = face_side[face]
                         nx, ny, nz = side * n_face[face, 0], side * n_face[face, 1], side * n_face[face, 2]
-                        if shadowed:  # what shadows take (see _shadow_loss)
-                            dr, dg, db = _shadow_loss(
-                                i, j, z_key, face, obj, technique, mode, s, t, depth, n_corners, px, py, pz, nx,
-                                ny, nz, vx, vy, vz, is_layer, shadows, shadow,
-                            )  # fmt: skip
-                            r, g, b = r - dr, g - dg, b - db
                     elif technique == GOURAUD:
                         q = RGB_COLUMN
                         r = left[s, q] + t * (right[s, q] - left[s, q])
@@ -1296,12 +1512,6 @@ def _shade_line_kernel(shadowed):
                                     nx, ny, nz = _weighted(
                                         corner_attr, corner_weight, first_corner, n_corners, normal_col - EDGE_ATTR
                                     )  # fmt: skip
-                        if shadowed:  # what shadows take (see _shadow_loss)
-                            dr, dg, db = _shadow_loss(
-                                i, j, z_key, face, obj, technique, mode, s, t, depth, n_corners, px, py, pz, nx,
-                                ny, nz, vx, vy, vz, is_layer, shadows, shadow,
-                            )  # fmt: skip
-                            r, g, b = r - dr, g - dg, b - db
                     else:
                         q = normal_col
                         nx = left[s, q] + t * (right[s, q] - left[s, q])
@@ -1320,12 +1530,55 @@ def _shade_line_kernel(shadowed):
                             px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials, ambient,
                             object_lights, light_index, specular_phong,
                         )  # fmt: skip
-                        if shadowed:  # what shadows take (see _shadow_loss)
-                            dr, dg, db = _shadow_loss(
-                                i, j, z_key, face, obj, technique, mode, s, t, depth, n_corners, px, py, pz, nx,
-                                ny, nz, vx, vy, vz, is_layer, shadows, shadow,
-                            )  # fmt: skip
-                            r, g, b = r - dr, g - dg, b - db
+                    if shadowed:  # (a constant: the kernel without shadows has none of this)
+                        if receives[obj]:
+                            if buffered and not is_layer:  # the base's, from count_shadows (marked: not all lit)
+                                for sl in range(n_shadow_lights if shadow_marked[i] else 0):
+                                    a0, a1, a2 = shadow_acc[sl, 0, i], shadow_acc[sl, 1, i], shadow_acc[sl, 2, i]
+                                    if shadow_technique == SHADOW_VOLUMES:
+                                        a0, a1, a2 = _transmission(a0, a1, a2, shadow_acc[sl, 3, i])
+                                    through[sl, 0], through[sl, 1], through[sl, 2] = a0, a1, a2
+                            elif shadow_technique == SHADOW_VOLUMES:
+                                _through_at((i + 0.5) * x_scale, z_key, face, shadow, shadows)
+                            else:  # a map lookup at the fragment's own point
+                                qx, qy, qz = _surface_point(i, j, z_key, view)
+                                for sl in range(n_shadow_lights):
+                                    visible = map_visibility(
+                                        m_depth, m_camera, m_first, m_kind, m_params, sl, qx, qy, qz
+                                    )
+                                    through[sl, 0] = through[sl, 1] = through[sl, 2] = visible
+                            lit = buffered and not is_layer and not shadow_marked[i]
+                            for sl in range(0 if lit else n_shadow_lights):
+                                tr, tg, tb = through[sl, 0], through[sl, 1], through[sl, 2]
+                                if tr < 1.0 or tg < 1.0 or tb < 1.0:  # the light's own term, less what passes
+                                    if technique == FLAT:
+                                        q = 3 * sl
+                                        cr, cg, cb = (
+                                            face_light_rgb[face, q],
+                                            face_light_rgb[face, q + 1],
+                                            face_light_rgb[face, q + 2],
+                                        )
+                                    elif technique == GOURAUD:
+                                        q = gouraud_col + 3 * sl
+                                        cr = left[s, q] + t * (right[s, q] - left[s, q])
+                                        cg = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
+                                        cb = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
+                                        if object_mode is not None:
+                                            if mode == PERSPECTIVE:
+                                                cr, cg, cb = cr * depth, cg * depth, cb * depth
+                                        if corners is not None:
+                                            if n_corners > 0:
+                                                cr, cg, cb = _weighted(
+                                                    corner_attr, corner_weight, first_corner, n_corners, q - EDGE_ATTR
+                                                )  # fmt: skip
+                                    else:
+                                        cr, cg, cb = light_term(
+                                            shadow_row[sl], px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows,
+                                            materials, specular_phong,
+                                        )  # fmt: skip
+                                    r -= (1.0 - tr) * cr
+                                    g -= (1.0 - tg) * cg
+                                    b -= (1.0 - tb) * cb
                     if nearest:  # the AOVs are the nearest surface's
                         nearest = False
                         if want_depth:
@@ -1389,7 +1642,6 @@ def _shade_line_kernel(shadowed):
     return shade_line_kernel
 
 
-shade_line_plain = _shade_line_kernel(False)
 shade_line_shadowed = _shade_line_kernel(True)
 
 
@@ -1404,89 +1656,13 @@ def shade_line(
     if shadows is None:
         shade_line_plain(
             j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
-            background, shadows, shadow,
+            background,
         )  # fmt: skip
     else:
         shade_line_shadowed(
             j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
             background, shadows, shadow,
         )  # fmt: skip
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _shadow_loss(
-    i, j, z_key, face, obj, technique, mode, s, t, depth, n_corners, px, py, pz, nx, ny, nz, vx, vy, vz, is_layer,
-    shadows, shadow,
-):  # fmt: skip
-    """What shadows take from one fragment of :func:`shade_line` (pixel ``i`` of line ``j``, span
-    ``s`` at ``t``, depth key ``z_key``; its point, normal and viewer for Phong): linear RGB.
-
-    Per shadow light, its transmission ``T`` at the fragment (the base's from
-    :func:`count_shadows`; a layer's or an antialiasing sample's looked up here) and the
-    light's own term ``C`` as the fragment's technique computes it (flat: at the barycentre;
-    Gouraud: interpolated from the light's own corner colours; Phong: at the point):
-    ``sum (1 - T) C``.
-
-    A function of its own, called at the end of each technique's branch of the pixel loop, with
-    records and scalars only: the same work in line in the loop, or a call after the branches
-    (pruned as it is without shadows), made Numba keep reference counting of the light table's
-    arrays per pixel, and the unshadowed Phong scan 2x slower (measured against the commit
-    before shadows; the same code at the end of the branches costs nothing).
-    """
-    loss_r = loss_g = loss_b = 0.0
-    if shadows.receives[obj]:
-        through, acc, marked = shadow.through, shadow.acc, shadow.marked
-        n_lights = through.shape[0]
-        technique_of_shadows = shadows.technique
-        base = shadow.buffered and not is_layer
-        if base:  # the base's, from count_shadows (unmarked: lit by every shadow light)
-            for sl in range(n_lights if marked[i] else 0):
-                a0, a1, a2 = acc[sl, 0, i], acc[sl, 1, i], acc[sl, 2, i]
-                if technique_of_shadows == SHADOW_VOLUMES:
-                    a0, a1, a2 = _transmission(a0, a1, a2, acc[sl, 3, i])
-                through[sl, 0], through[sl, 1], through[sl, 2] = a0, a1, a2
-        elif technique_of_shadows == SHADOW_VOLUMES:
-            _through_at((i + 0.5) * shadow.x_scale, z_key, face, shadow, shadows)
-        else:  # a map lookup at the fragment's own point
-            qx, qy, qz = _surface_point(i, j, z_key, shadow.shading_view)
-            for sl in range(n_lights):
-                visible = map_visibility(
-                    shadows.map_depth, shadows.map_camera, shadows.map_light_first, shadows.map_light_kind,
-                    shadows.map_params, sl, qx, qy, qz,
-                )  # fmt: skip
-                through[sl, 0] = through[sl, 1] = through[sl, 2] = visible
-        left, right = shadow.left, shadow.right
-        for sl in range(0 if base and not marked[i] else n_lights):
-            tr, tg, tb = through[sl, 0], through[sl, 1], through[sl, 2]
-            if tr < 1.0 or tg < 1.0 or tb < 1.0:  # the light's own term, less what passes
-                if technique == FLAT:
-                    q = 3 * sl
-                    terms = shadows.face_light_rgb
-                    cr, cg, cb = terms[face, q], terms[face, q + 1], terms[face, q + 2]
-                elif technique == GOURAUD:
-                    q = shadows.gouraud_column + 3 * sl
-                    cr = left[s, q] + t * (right[s, q] - left[s, q])
-                    cg = left[s, q + 1] + t * (right[s, q + 1] - left[s, q + 1])
-                    cb = left[s, q + 2] + t * (right[s, q + 2] - left[s, q + 2])
-                    if mode == PERSPECTIVE:
-                        cr, cg, cb = cr * depth, cg * depth, cb * depth
-                    if n_corners > 0:  # mean values: the same weights shade_line used
-                        corners = CornerFrames(
-                            shadows.mv_face_start, shadows.mv_face_frame, shadows.mv_corner_uv,
-                            shadows.mv_corner_attr, shadows.mv_max_corners,
-                        )  # fmt: skip
-                        weight = np.empty((corners.max_corners, MV_COLUMNS))
-                        first, count = mean_value_weights(face, px, py, pz, corners, weight)
-                        cr, cg, cb = _weighted(corners.corner_attr, weight, first, count, q - EDGE_ATTR)
-                else:
-                    cr, cg, cb = light_term(
-                        shadows.light_row[sl], px, py, pz, nx, ny, nz, vx, vy, vz, obj, shadows.light_rows,
-                        shadows.materials, shadows.specular_phong,
-                    )  # fmt: skip
-                loss_r += (1.0 - tr) * cr
-                loss_g += (1.0 - tg) * cg
-                loss_b += (1.0 - tb) * cb
-    return loss_r, loss_g, loss_b
 
 
 @nb.njit(cache=True, error_model="numpy")
