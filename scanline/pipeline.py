@@ -27,7 +27,7 @@ from .frame import AOV_NAMES, Frame
 from .illumination import KAY_GREENBERG, M_TRANSPARENCY, OPAQUE, LightTable, build_light_table
 from .interpolation import InterpolationTable, interpolation_table
 from .prepare import SHADING_CODES, PreparedScene, prepared_for
-from .scan import SHADOW_MAP, SHADOW_VOLUMES, CornerFrames, FrameBuffers, ScanParams, ShadowState, Surfaces, scan
+from .scan import SHADOW_MAP, SHADOW_VOLUMES, FrameBuffers, ScanParams, ShadowState, Surfaces, scan
 from .scene.limits import (
     AA_SHADINGS,
     INTERPOLATIONS,
@@ -628,7 +628,7 @@ def build_geometry(
     shadow_edges, shadows, shadow_polygons = None, None, 0
     if plan.shadows != "none":
         shadow_edges, shadows, shadow_polygons = _shadow_stage(
-            scene, prepared, lights, plan, view, options, face_light_rgb, interpolation.corners
+            scene, prepared, lights, plan, view, options, face_light_rgb
         )
         clock.lap("shadows")
     return Geometry(
@@ -670,16 +670,10 @@ def _shadow_light_terms(prepared: PreparedScene, face_side, view: View, lights: 
 
 
 def _shadow_stage(
-    scene: Scene, prepared: PreparedScene, lights: LightTable, plan: RenderPlan, view: View, options, face_light_rgb,
-    corners: CornerFrames | None,
-):  # fmt: skip
+    scene: Scene, prepared: PreparedScene, lights: LightTable, plan: RenderPlan, view: View, options, face_light_rgb
+):
     """The shadow state of the scan: for volumes, the shadow polygons clipped, projected and put
-    in their own edge table (:mod:`scanline.shadow_volumes`); for maps, the maps. The state
-    also carries what shading needs for a light's own term (the light table's rows and
-    materials, the mean-value faces), so that the pixel loop hands nothing else to it."""
-    if corners is None:
-        corners = CornerFrames(np.zeros(1, np.int64), np.zeros((0, 9)), np.zeros((0, 2)), np.zeros((0, 0)), 0)
-    shading = (lights.rows, lights.materials, lights.specular_phong, *corners)
+    in their own edge table (:mod:`scanline.shadow_volumes`); for maps, the maps."""
     rows = np.array(plan.shadow_rows, np.int64)
     receives = np.array([obj.receives_shadows for obj in scene.objects], np.bool_)
     gouraud_column = plan.layout.edge_column("shadow")
@@ -696,7 +690,7 @@ def _shadow_stage(
         state = ShadowState(
             SHADOW_VOLUMES, rows, receives, face_light_rgb, gouraud_column, volumes.light[source].copy(),
             np.ascontiguousarray(volumes.weight[source] * signs[:, None]), volumes.cap_face[source].copy(),
-            signs < 0, *empty_maps, *shading,
+            signs < 0, *empty_maps,
         )  # fmt: skip
         return edges, state, raster.count
     direct = [light for light in scene.lights if light.kind != "ambient"]
@@ -708,7 +702,7 @@ def _shadow_stage(
         scene, [direct[r] for r in rows], settings, casters=[obj.casts_shadows for obj in scene.objects]
     )
     no_polygons = (np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(0, np.bool_))
-    state = ShadowState(SHADOW_MAP, rows, receives, face_light_rgb, gouraud_column, *no_polygons, *maps, *shading)
+    state = ShadowState(SHADOW_MAP, rows, receives, face_light_rgb, gouraud_column, *no_polygons, *maps)
     return None, state, 0
 
 

@@ -164,11 +164,6 @@ class ShadowState(NamedTuple):
         The polygon faces the camera.
     map_depth, map_camera, map_light_first, map_light_kind, map_params
         The map technique's arrays (:func:`scanline.shadow_map.map_visibility`).
-    light_rows, materials, specular_phong
-        The light table's, for each light's own term at a Phong fragment.
-    mv_face_start, mv_face_frame, mv_corner_uv, mv_corner_attr, mv_max_corners
-        The fields of ``scan``'s ``corners`` (:class:`CornerFrames`; zero-length without
-        mean-value objects), for a mean-value Gouraud fragment's light terms.
     """
 
     technique: int
@@ -185,14 +180,6 @@ class ShadowState(NamedTuple):
     map_light_first: np.ndarray
     map_light_kind: np.ndarray
     map_params: np.ndarray
-    light_rows: np.ndarray
-    materials: np.ndarray
-    specular_phong: bool
-    mv_face_start: np.ndarray
-    mv_face_frame: np.ndarray
-    mv_corner_uv: np.ndarray
-    mv_corner_attr: np.ndarray
-    mv_max_corners: int
 
 
 class ScanParams(NamedTuple):
@@ -364,10 +351,6 @@ class ShadowLine(NamedTuple):
         The bases' depth keys, +inf where nothing is seen.
     marked : (W,) bool
         The pixels a shadow span covers (the others are lit by every shadow light).
-    left, right, shading_view
-        The surface spans' end rows and the view (a field may not be named ``view``) that
-        :func:`shade_line` shades with (the antialiasing pass's: its sub-line's and the finer
-        view).
     """
 
     active: ActiveEdges
@@ -382,9 +365,6 @@ class ShadowLine(NamedTuple):
     touched: np.ndarray
     held: np.ndarray
     marked: np.ndarray
-    left: np.ndarray
-    right: np.ndarray
-    shading_view: np.ndarray
 
 
 def new_layers(width, pool, old=None):
@@ -542,7 +522,7 @@ def _scan_band(
         np.zeros(width, np.int64),
     )  # fmt: skip
     layers = new_layers(width, params.layer_pool)
-    shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width, spans, view)
+    shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
     if subsamples is not None:
         rows = sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out)
     n_active = 0
@@ -715,18 +695,18 @@ def span_pixels(s, left, right, inv_width, width):
     return xl, i0, i1, zl, (right[s, EDGE_Z] - zl) * inv_width[s]
 
 
-def new_shadow_line(shadows, shadow_edges, line_begin, line_end, width, spans, view):
+def new_shadow_line(shadows, shadow_edges, line_begin, line_end, width):
     """A band's :class:`ShadowLine` (None without shadows: ``shadows`` None, chosen by its type
     as :func:`new_layers` is, so the kernel compiles without any shadow code)."""
     raise NotImplementedError  # only called from compiled code: see _new_shadow_line
 
 
 @overload(new_shadow_line, jit_options={"cache": True})
-def _new_shadow_line(shadows, shadow_edges, line_begin, line_end, width, spans, view):
+def _new_shadow_line(shadows, shadow_edges, line_begin, line_end, width):
     if isinstance(shadows, types.NoneType):
-        return lambda shadows, shadow_edges, line_begin, line_end, width, spans, view: None
+        return lambda shadows, shadow_edges, line_begin, line_end, width: None
 
-    def make(shadows, shadow_edges, line_begin, line_end, width, spans, view):
+    def make(shadows, shadow_edges, line_begin, line_end, width):
         n_lights = shadows.light_row.shape[0]
         capacity = 0
         n_polys = 1
@@ -746,13 +726,13 @@ def _new_shadow_line(shadows, shadow_edges, line_begin, line_end, width, spans, 
         return ShadowLine(
             active, np.full(n_polys, -1, np.int64), shadow_spans, np.zeros(1, np.int64),
             np.zeros((n_lights, 4, width)), np.zeros((n_lights, 4)), np.ones((n_lights, 3)), 1.0, True,
-            np.zeros(2, np.int64), np.empty(width), np.zeros(width, np.bool_), spans.left, spans.right, view,
+            np.zeros(2, np.int64), np.empty(width), np.zeros(width, np.bool_),
         )  # fmt: skip
 
     return make
 
 
-def sample_shadow_line(shadow, m, spans, view):
+def sample_shadow_line(shadow, m):
     """The main line's :class:`ShadowLine` as the antialiasing pass's samples read it: every
     fragment looked up at its sample's x (``1 / m`` of the finer raster's) on the line's shadow
     spans (None without shadows)."""
@@ -760,10 +740,10 @@ def sample_shadow_line(shadow, m, spans, view):
 
 
 @overload(sample_shadow_line, jit_options={"cache": True})
-def _sample_shadow_line(shadow, m, spans, view):
+def _sample_shadow_line(shadow, m):
     if isinstance(shadow, types.NoneType):
-        return lambda shadow, m, spans, view: None
-    return lambda shadow, m, spans, view: ShadowLine(
+        return lambda shadow, m: None
+    return lambda shadow, m: ShadowLine(
         shadow.active,
         shadow.open_slot,
         shadow.spans,
@@ -776,9 +756,6 @@ def _sample_shadow_line(shadow, m, spans, view):
         shadow.touched,
         shadow.held,
         shadow.marked,
-        spans.left,
-        spans.right,
-        view,
     )
 
 
@@ -2132,7 +2109,7 @@ def antialias_row(
             shade_line(
                 j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
                 lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m, False,
-                shadows, sample_shadow_line(shadow, m, spans_k, rows.fine_view),
+                shadows, sample_shadow_line(shadow, m),
             )  # fmt: skip
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
