@@ -130,7 +130,8 @@ class Runner:
         """``images``: reference key -> image (or a Dask future of it)."""
         scene = self.scenes[job.scene]
         common = {"technique": job.technique, "width": job.width, "height": job.height,
-                  "repeats": self.sweep.repeats, "threads": self.sweep.threads}  # fmt: skip
+                  "repeats": self.sweep.repeats, "budget_s": self.sweep.budget_s,
+                  "threads": self.sweep.threads}  # fmt: skip
         if job.renderer == "scanline":
             by_kind = {kind: images[key] for kind, key in job.references}
             return scanline_task, (scene, by_kind), {"settings": job.settings, **common}
@@ -163,7 +164,8 @@ class Runner:
                 "reference_spp": self.plan.references[key].spp, "reference_key": key, "spp": job.spp,
                 **result["scores"][kind], "time_ms": result["time_ms"], "cpu_ms": result["cpu_ms"],
                 "load_ms": result.get("load_ms"), "setup_ms": result["setup_ms"],
-                "repeats": self.sweep.repeats, "threads": self.sweep.threads, **result["machine"],
+                "repeats": self.sweep.repeats, "timed_renders": result["timed_renders"],
+                "threads": self.sweep.threads, **result["machine"],
             })  # fmt: skip
         self.results.append(rows)
         self.done.update(r["id"] for r in rows)

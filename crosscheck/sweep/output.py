@@ -277,6 +277,15 @@ def _load_text(rows: list[dict]) -> str:
     return f"The highest 1-minute load average a task saw at its start was {top['load_1m']:.2f} on {cpus} CPUs{busy}."
 
 
+def _timed_span(rows: list[dict]) -> str:
+    """How many renders the rows' best times were taken from (rows of older runs lack it)."""
+    counts = [r["timed_renders"] for r in rows if r.get("timed_renders") is not None]
+    if not counts:
+        return "the count was not recorded"
+    low, high = min(counts), max(counts)
+    return f"{low} render{'s' if low > 1 else ''} per row" if low == high else f"{low} to {high} renders per row"
+
+
 # --- writing -------------------------------------------------------------------------------------
 
 
@@ -304,7 +313,8 @@ def write_outputs(out: Path, sweep: Sweep, rows: list[dict], references: list[di
         f"{sweep.reference_spp} spp (a {int(math.isqrt(sweep.reference_spp))}x{int(math.isqrt(sweep.reference_spp))} "
         "grid of centred samples per pixel, box filter: the pixel's mean) of the same size. Metrics are LDR "
         "(sRGB-encoded, clipped); times are warm wall-clock milliseconds, the best of "
-        f"{sweep.repeats} renders, {sweep.threads} thread(s) per task. Ratio: Mitsuba's time at equal error over "
+        f"{sweep.repeats} renders (fewer once the timed renders took {sweep.budget_s:g} s together, at least one: "
+        f"{_timed_span(rows)}), {sweep.threads} thread(s) per task. Ratio: Mitsuba's time at equal error over "
         "the scanline time (above 1: the scanline renderer is faster); `<`/`>`: a bound, the error lies beyond "
         "Mitsuba's curve."
     )

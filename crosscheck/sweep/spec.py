@@ -14,6 +14,7 @@ from :class:`SweepSpec` by ``python -m crosscheck.sweep.schema``)::
 
     [timing]
     repeats = 5                               # warm renders per timing, the best kept
+    budget_s = 2.0                            # ... or fewer, once the timed ones took this long
     threads = 1                               # threads per task (one task per core)
 
     [quick]                                   # what --quick changes (all optional)
@@ -73,6 +74,9 @@ class TimingSpec(_Strict):
 
     repeats: int = Field(5, ge=1, le=1000, strict=True, description="Warm renders timed per task; the best is kept.")
     quick_repeats: int = Field(3, ge=1, le=1000, strict=True, description="The same with --quick.")
+    budget_s: float = Field(2.0, gt=0, le=3600, allow_inf_nan=False,
+                            description="A task stops timing once its timed renders add up to this many seconds "
+                            "(after at least one): a 15 s render is timed once, a 20 ms one `repeats` times.")  # fmt: skip
     threads: int = Field(1, ge=1, le=1024, strict=True, description="Threads of each task's renders "
                          "(scanline kernels and Dr.Jit); 1 gives one task per core.")  # fmt: skip
     seed: int = Field(0, ge=0, strict=True, description="Mitsuba's sampler seed.")
@@ -134,6 +138,7 @@ class Sweep:
     reference_spp: int
     settings: tuple[dict, ...]
     repeats: int
+    budget_s: float
     threads: int
     seed: int
     quick: bool
@@ -213,6 +218,7 @@ def parse_sweep(text: str, *, source: Path, quick: bool = False) -> Sweep:
         reference_spp=reference_spp,
         settings=_settings(spec.settings, source=source),
         repeats=spec.timing.quick_repeats if quick else spec.timing.repeats,
+        budget_s=float(spec.timing.budget_s),
         threads=spec.timing.threads,
         seed=spec.timing.seed,
         quick=quick,

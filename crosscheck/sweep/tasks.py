@@ -18,8 +18,8 @@ need no shared disk) and return plain data, the images and timings the client ke
 records where and when it ran (:func:`machine_record`), so that the report can say how many
 tasks shared a machine while a time was taken.
 
-Times are milliseconds of wall clock, the best of ``repeats`` warm renders (other work only
-ever adds time): ``scanline`` the renderer's own total; ``mitsuba`` its scene load plus its
+Times are milliseconds of wall clock, the best of ``repeats`` warm renders, or of fewer once
+the timed renders add up to ``budget_s`` (at least one; other work only ever adds time): ``scanline`` the renderer's own total; ``mitsuba`` its scene load plus its
 best warm render at ``spp`` (what ``mitsuba_ms`` means in :mod:`crosscheck.references`).
 ``cpu_ms`` is the process CPU time of the same best render. ``setup_ms`` is the part of a
 task that does not grow with the image (Mitsuba's scene load, and the first render's excess
@@ -142,7 +142,8 @@ def row_id(renderer: str, *, technique, settings: dict, reference_key: str, swee
     scene's content, the size and the converter), so that ``--resume`` skips only equals."""
     what = {
         "renderer": renderer, "technique": technique, "settings": settings, "reference": reference_key,
-        "spp": spp, "repeats": sweep.repeats, "threads": sweep.threads, "seed": sweep.seed,
+        "spp": spp, "repeats": sweep.repeats, "budget_s": sweep.budget_s, "threads": sweep.threads,
+        "seed": sweep.seed,
     }  # fmt: skip
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
 
@@ -202,7 +203,7 @@ def reference_task(scene: Scene, *, kind: str, technique, width: int, height: in
 
 
 def scanline_task(scene: Scene, references: dict, *, technique: str, settings: dict, width: int, height: int,
-                  repeats: int, threads: int) -> dict:  # fmt: skip
+                  repeats: int, budget_s: float, threads: int) -> dict:  # fmt: skip
     """Render with the scanline renderer, time it, score it against each reference.
 
     ``references`` maps a reference kind to its (H, W, 3) linear image. Returns ``{"scores":
@@ -216,20 +217,21 @@ def scanline_task(scene: Scene, references: dict, *, technique: str, settings: d
     t0 = time.perf_counter()
     frame = scanline.render(scene, options)  # the first may compile kernels: not timed
     first_ms = (time.perf_counter() - t0) * 1e3
-    best, best_cpu = np.inf, np.inf
-    for _ in range(repeats):
-        c0 = time.process_time()
+    best, best_cpu, spent_s, timed_renders = np.inf, np.inf, 0.0, 0
+    while timed_renders < repeats and (timed_renders == 0 or spent_s < budget_s):
+        t, c0 = time.perf_counter(), time.process_time()
         timed = scanline.render(scene, options)
         cpu_ms = (time.process_time() - c0) * 1e3
+        spent_s, timed_renders = spent_s + time.perf_counter() - t, timed_renders + 1
         if timed.timings_ms["total"] < best:
             best, best_cpu = timed.timings_ms["total"], cpu_ms
     scores = {kind: score(frame.rgb, rgb) for kind, rgb in references.items()}
     return {"scores": scores, "time_ms": best, "cpu_ms": best_cpu, "setup_ms": max(0.0, first_ms - best),
-            "machine": _finish(record, started)}  # fmt: skip
+            "timed_renders": timed_renders, "machine": _finish(record, started)}  # fmt: skip
 
 
 def mitsuba_task(scene: Scene, reference_rgb: np.ndarray, *, kind: str, technique, width: int, height: int,
-                 spp: int, seed: int, repeats: int, threads: int) -> dict:  # fmt: skip
+                 spp: int, seed: int, repeats: int, budget_s: float, threads: int) -> dict:  # fmt: skip
     """Render with Mitsuba at ``spp``, time it (load + best warm render), score it against the
     reference. Returns ``{"scores": {kind: {...}}, "time_ms", "cpu_ms", "machine"}``."""
     started, record = time.perf_counter(), machine_record()
@@ -240,15 +242,16 @@ def mitsuba_task(scene: Scene, reference_rgb: np.ndarray, *, kind: str, techniqu
         t1 = time.perf_counter()
         rgb = mitsuba_render(mi_scene, spp=spp, seed=seed)  # the first compiles the kernel: not timed
         first_ms = (time.perf_counter() - t1) * 1e3
-        best, best_cpu = np.inf, np.inf
-        for _ in range(repeats):
+        best, best_cpu, spent_ms, timed_renders = np.inf, np.inf, 0.0, 0
+        while timed_renders < repeats and (timed_renders == 0 or spent_ms < budget_s * 1e3):
             t, c0 = time.perf_counter(), time.process_time()
             mitsuba_render(mi_scene, spp=spp, seed=seed)
             wall, cpu_ms = (time.perf_counter() - t) * 1e3, (time.process_time() - c0) * 1e3
+            spent_ms, timed_renders = spent_ms + wall, timed_renders + 1
             if wall < best:
                 best, best_cpu = wall, cpu_ms
     return {"scores": {kind: score(rgb, reference_rgb)}, "time_ms": load_ms + best, "cpu_ms": best_cpu,
-            "load_ms": load_ms, "setup_ms": load_ms + max(0.0, first_ms - best),
+            "load_ms": load_ms, "setup_ms": load_ms + max(0.0, first_ms - best), "timed_renders": timed_renders,
             "machine": _finish(record, started)}  # fmt: skip
 
 

@@ -19,6 +19,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from crosscheck_testing import ROOT
 
@@ -95,6 +96,7 @@ def test_in_process_rows_hold_the_schema_and_the_report_is_written(in_process):
         assert row["worker"] == "in-process"
         assert row["reference_spp"] == 16
         assert 0 < row["ssim"] <= 1 and row["flip_ldr"] >= 0 and row["time_ms"] > 0
+        assert 1 <= row["timed_renders"] <= row["repeats"]
     mitsuba_rows = [r for r in in_process if r["renderer"] == "mitsuba"]
     assert {r["spp"] for r in mitsuba_rows} == {1, 4}
     # more samples, closer to the 16-spp reference: Mitsuba's curve falls as it should
@@ -218,6 +220,10 @@ def test_a_worker_killed_mid_sweep_still_gives_the_same_numbers(in_process, cach
         ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [4, 4]', "spp", "expected distinct values"),
         ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[timing]\nrepeats = 0', "timing.repeats",
          "greater than or equal to 1"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[timing]\nbudget_s = 0', "timing.budget_s",
+         "greater than 0"),
+        ('scenes = ["../scenes/thesis/spheres.toml"]\nspp = [1]\n[timing]\nbudget_s = nan', "timing.budget_s",
+         "finite number"),
     ],
 )  # fmt: skip
 def test_a_bad_sweep_file_is_one_line_and_exit_2_and_writes_nothing(text, key, needle, tmp_path, capsys):
@@ -233,6 +239,27 @@ def test_a_bad_sweep_file_is_one_line_and_exit_2_and_writes_nothing(text, key, n
     where = f"{bad}: {key}: " if key else f"{bad}: "
     assert lines[0].startswith(f"crosscheck: error: {where}") and needle in lines[0], lines[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("renderer", ["scanline", "mitsuba"])
+def test_the_time_budget_ends_the_timed_renders_early_but_never_before_one(mitsuba, renderer):
+    from crosscheck.sweep.tasks import mitsuba_task, scanline_task
+    from scanline.scene import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "thesis" / "spheres.toml")
+    common = {"technique": "phong", "width": 16, "height": 16, "repeats": 4, "threads": 1}
+    reference = np.full((16, 16, 3), 0.25, np.float32)
+
+    def timed(budget_s: float) -> int:
+        if renderer == "scanline":
+            result = scanline_task(scene, {"same-mesh": reference}, settings={}, budget_s=budget_s, **common)
+        else:
+            result = mitsuba_task(scene, reference, kind="same-mesh", spp=1, seed=0, budget_s=budget_s, **common)
+        assert result["time_ms"] > 0
+        return result["timed_renders"]
+
+    assert timed(1e-9) == 1  # the first timed render exceeds any budget: it is the only one
+    assert timed(3600.0) == 4  # an ample budget: every repeat
 
 
 def test_missing_sweep_file_and_exclusive_options(tmp_path, capsys):
