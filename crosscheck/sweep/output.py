@@ -319,9 +319,10 @@ def write_outputs(out: Path, sweep: Sweep, rows: list[dict], references: list[di
         "Mitsuba's curve."
     )
     # the geometry of each kind, as the report describes it; a sweep renders it at reference_spp
+    used = {r["reference"] for r in rows} | {r["reference"] for r in references}
     kinds = {
         k: f"{tm.REFERENCE_DESCRIPTIONS[k]} (Here rendered with {sweep.reference_spp} samples per pixel, not one.)"
-        for k in sweep.references
+        for k in tm.REFERENCE_KINDS if k in sweep.references or k in used
     }
     honesty = timing_note(rows)
     md = ["# Sweep: run time against error", "", intro, "", "## Reference kinds", ""]

@@ -101,6 +101,13 @@ def make_plan(sweep: Sweep, scenes: dict[str, Scene]) -> Plan:
         if "true-surface" in kinds and not has_true_surface(scene):
             kinds.remove("true-surface")
             notes.append(f"{sid}: no true-surface reference (an object is not a primitive)")
+        if "same-mesh" in kinds and tm.scene_shadows(scene) != "none":
+            # as the evaluation does: a shadowed render is scored where the reference traces shadows
+            if "exact-shadows" in kinds:
+                kinds.remove("same-mesh")
+            else:
+                kinds[kinds.index("same-mesh")] = "exact-shadows"
+            notes.append(f"{sid}: exact-shadows in place of same-mesh (the scene renders shadows)")
 
         def reference(kind, technique, scale, width, height, sid=sid, scene=scene):
             technique = technique if kind in tm.SAME_MESH_KINDS else None

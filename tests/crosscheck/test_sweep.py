@@ -345,6 +345,20 @@ def test_every_shipped_sweep_file_loads(mitsuba):
     assert thesis.spp == (1, 4, 16, 64, 256) and len(thesis.settings) == 3
 
 
+def test_a_shadowed_scene_is_scored_where_the_reference_traces_shadows(mitsuba):
+    from crosscheck.sweep.spec import load_sweep
+    from crosscheck.sweep.tasks import make_plan
+    from scanline.scene import load_scene
+
+    sweep = load_sweep(ROOT / "sweeps" / "thesis.toml", quick=True)
+    scenes = {sid: load_scene(p) for sid, p in sweep.scenes.items() if sid in ("thesis/shadow-polygon", "thesis/spheres")}
+    plan = make_plan(sweep, scenes)
+    kinds = {(ref.scene, ref.kind) for ref in plan.references.values()}
+    assert ("thesis/shadow-polygon", "exact-shadows") in kinds and ("thesis/spheres", "same-mesh") in kinds
+    assert not {("thesis/shadow-polygon", "same-mesh"), ("thesis/spheres", "exact-shadows")} & kinds
+    assert any("thesis/shadow-polygon: exact-shadows in place of same-mesh" in n for n in plan.notes)
+
+
 def test_a_worker_with_other_software_is_refused(mitsuba):
     from crosscheck.sweep.execute import check_workers, worker_software
     from scanline.errors import InputError
