@@ -107,12 +107,20 @@ def flip(test: np.ndarray, reference: np.ndarray, *, dynamic_range: str) -> tupl
     """
     import flip_evaluator
 
+    reference = np.ascontiguousarray(reference, dtype=np.float32)
+    test = np.ascontiguousarray(test, dtype=np.float32)
+    parameters = {}
+    if dynamic_range == "HDR" and not np.any(reference > 0):
+        # HDR-FLIP picks its exposures from the reference's luminance; an all-black reference
+        # (a scene without light) has none, and the library aborts the process ("Start exposure
+        # must be smaller than stop exposure"): take them from the test image, or, both black,
+        # there is no error at all
+        if not np.any(test > 0):
+            return 0.0, np.zeros(reference.shape[:2])
+        _, _, chosen = flip_evaluator.evaluate(test, reference, "HDR", applyMagma=False)
+        parameters = {k: chosen[k] for k in ("startExposure", "stopExposure", "numExposures")}
     error_map, mean, _ = flip_evaluator.evaluate(
-        np.ascontiguousarray(reference, dtype=np.float32),
-        np.ascontiguousarray(test, dtype=np.float32),
-        dynamic_range,
-        inputsRGB=dynamic_range == "LDR",
-        applyMagma=False,
+        reference, test, dynamic_range, inputsRGB=dynamic_range == "LDR", applyMagma=False, parameters=parameters
     )
     error_map = np.asarray(error_map, dtype=np.float64)
     if error_map.ndim == 3:

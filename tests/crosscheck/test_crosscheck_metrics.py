@@ -93,3 +93,20 @@ def test_laplacian_error_sees_kinks_not_smooth_offsets():
     mask = np.ones((40, 40), bool)
     assert metrics.laplacian_error(offset, smooth, mask) < 1e-9
     assert metrics.laplacian_error(kinked, smooth, mask) > 1e-4
+
+
+def test_an_all_black_reference_is_scored_instead_of_aborting_the_process():
+    # HDR-FLIP takes its exposures from the reference; the library aborts on a black one (a
+    # scene without light), so this runs in a process of its own
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np; from crosscheck import metrics\n"
+        "black = np.zeros((16, 16, 3)); grey = np.full((16, 16, 3), 0.25)\n"
+        "a = metrics.compare(grey, black).as_dict(); b = metrics.compare(black, black).as_dict()\n"
+        "print(a['flip_hdr'] > 0, b['flip_hdr'] == 0, a['flip_ldr'] > 0)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True", "True"]
