@@ -35,7 +35,7 @@ from .. import references as refs
 from ..evaluate import json_number
 from . import RESULTS
 from .spec import Sweep
-from .tasks import Plan, ReferenceJob, RenderJob, mitsuba_task, reference_task, scanline_task
+from .tasks import Plan, ReferenceJob, RenderJob, mitsuba_task, reference_task, scanline_task, work_estimate
 
 #: The references a sweep rendered, with their timings, beside its results.
 REFERENCES = "references.jsonl"
@@ -211,13 +211,18 @@ class Runner:
                     futures[key] = client.submit(_image, cached[key], key=f"cached-reference-{key}", pure=False)
             else:
                 fn, args, kwargs = self.reference_call(ref)
-                rendered = client.submit(fn, *args, **kwargs, key=f"reference-{key}", pure=False)
+                rendered = client.submit(fn, *args, **kwargs, key=f"reference-{key}", pure=False,
+                                         priority=work_estimate(ref.width, ref.height, ref.spp))  # fmt: skip
                 what[rendered.key] = ("reference", ref)
-                futures[key] = client.submit(_rgb_of, rendered, key=f"reference-image-{key}", pure=False)
+                futures[key] = client.submit(_rgb_of, rendered, key=f"reference-image-{key}", pure=False,
+                                             priority=work_estimate(ref.width, ref.height, ref.spp))  # fmt: skip
                 futures[rendered.key] = rendered
         for job in todo:
             fn, args, kwargs = self.job_call(job, futures)
-            future = client.submit(fn, *args, **kwargs, key=f"{job.renderer}-{job.id}", pure=False)
+            # the longest first among the ready ones, so that no long task starts last and leaves
+            # the other workers idle at the end (longest processing time first)
+            future = client.submit(fn, *args, **kwargs, key=f"{job.renderer}-{job.id}", pure=False,
+                                   priority=work_estimate(job.width, job.height, 2 * (job.spp or 1)))  # fmt: skip
             what[future.key] = ("job", job)
             futures[future.key] = future
         pending = [futures[k] for k in what]

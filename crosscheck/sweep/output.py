@@ -277,6 +277,37 @@ def _load_text(rows: list[dict]) -> str:
     return f"The highest 1-minute load average a task saw at its start was {top['load_1m']:.2f} on {cpus} CPUs{busy}."
 
 
+#: Worker counts of the simulated wall time in the summary (:func:`scaling_note`).
+SIMULATED_WORKERS = (1, 4, 16, 64)
+
+
+def scaling_note(rows: list[dict], references: list[dict]) -> str:
+    """This run's own wall time and task time, and a simulation of its recorded task graph on
+    :data:`SIMULATED_WORKERS` workers (:mod:`.simulate`; a lower bound: transfers, the client's
+    work and the scheduler are left out)."""
+    from .simulate import makespan, sweep_graph
+
+    timed = [r for r in [*rows, *references] if r.get("started_at") is not None and r.get("finished_at") is not None]
+    if not timed:
+        return ""
+    tasks = {(r["pid"], r["started_at"]): r for r in timed}  # a scanline task gave one row per reference kind
+    task_s = sum(r["task_ms"] for r in tasks.values()) / 1e3
+    wall_s = max(r["finished_at"] for r in timed) - min(r["started_at"] for r in timed)
+    workers = len({r["worker"] for r in timed})
+    durations, deps, order = sweep_graph(rows, references)
+    simulated = ", ".join(
+        f"{w} worker{'s' if w > 1 else ''} {makespan(durations, deps, order, workers=w) / 1e3:,.0f} s"
+        for w in SIMULATED_WORKERS
+    )
+    return (
+        f"This run: {len(tasks)} tasks, {task_s:,.0f} s of task time, {wall_s:,.0f} s of wall time from the first "
+        f"task's start to the last one's end on {workers} worker{'s' if workers > 1 else ''}. The same task graph "
+        f"simulated (list scheduling of this run's recorded task durations, largest work first as the runner "
+        f"prioritises them; transfers, the client and the scheduler left out: a simulation, not a measurement): "
+        f"{simulated}."
+    )
+
+
 def _timed_span(rows: list[dict]) -> str:
     """How many renders the rows' best times were taken from (rows of older runs lack it)."""
     counts = [r["timed_renders"] for r in rows if r.get("timed_renders") is not None]
@@ -322,9 +353,10 @@ def write_outputs(out: Path, sweep: Sweep, rows: list[dict], references: list[di
     used = {r["reference"] for r in rows} | {r["reference"] for r in references}
     kinds = {
         k: f"{tm.REFERENCE_DESCRIPTIONS[k]} (Here rendered with {sweep.reference_spp} samples per pixel, not one.)"
-        for k in tm.REFERENCE_KINDS if k in sweep.references or k in used
+        for k in tm.REFERENCE_KINDS
+        if k in sweep.references or k in used
     }
-    honesty = timing_note(rows)
+    honesty = f"{timing_note(rows)} {scaling_note(rows, references)}".rstrip()
     md = ["# Sweep: run time against error", "", intro, "", "## Reference kinds", ""]
     md += [f"- `{k}`: {v}" for k, v in kinds.items()]
     md += ["", "## Timings", "", honesty, "", "## Pareto front", ""] + tables.table_markdown(

@@ -2,7 +2,8 @@
 
 :func:`makespan` plays a task graph (durations, dependencies) on ``W`` identical single-task
 workers by list scheduling, as Dask's scheduler does in effect: whenever a worker is free it
-takes the earliest ready task in plan order (references first). Transfers, the client's own
+takes the first ready task in ``order``; :func:`sweep_graph` orders the tasks as the runner
+prioritises them on a cluster (largest work estimate first, :func:`.tasks.work_estimate`). Transfers, the client's own
 work and the scheduler's overhead are left out, so the result is a lower bound of what a
 cluster of such workers would take.
 
@@ -18,6 +19,8 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Callable
+
+from .tasks import work_estimate
 
 
 def makespan(durations: dict[str, float], deps: dict[str, tuple[str, ...]], order: list[str], *, workers: int) -> float:
@@ -81,4 +84,10 @@ def sweep_graph(
         durations[row["id"]] = fixed + (row["task_ms"] - fixed) * ratio(row)
         deps[row["id"]] = tuple(r["reference_key"] for r in group)
         order.append(row["id"])
+    # Dask runs the ready task of the highest priority: the runner's work estimate (longest first)
+    work = {r["id"]: work_estimate(r["width"], r["height"], r["spp"]) for r in references}
+    for group in tasks.values():
+        row = group[0]
+        work[row["id"]] = work_estimate(row["width"], row["height"], 2 * (row["spp"] or 1))
+    order.sort(key=lambda t: -work[t])  # stable: plan order among equals
     return durations, deps, order

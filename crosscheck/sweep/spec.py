@@ -76,7 +76,8 @@ class TimingSpec(_Strict):
     quick_repeats: int = Field(3, ge=1, le=1000, strict=True, description="The same with --quick.")
     budget_s: float = Field(2.0, gt=0, le=3600, allow_inf_nan=False,
                             description="A task stops timing once its timed renders add up to this many seconds "
-                            "(after at least one): a 15 s render is timed once, a 20 ms one `repeats` times.")  # fmt: skip
+                            "(after at least one): a 15 s render is timed once, a 20 ms one `repeats` "
+                            "times.")  # fmt: skip
     threads: int = Field(1, ge=1, le=1024, strict=True, description="Threads of each task's renders "
                          "(scanline kernels and Dr.Jit); 1 gives one task per core.")  # fmt: skip
     seed: int = Field(0, ge=0, strict=True, description="Mitsuba's sampler seed.")

@@ -19,8 +19,9 @@ records where and when it ran (:func:`machine_record`), so that the report can s
 tasks shared a machine while a time was taken.
 
 Times are milliseconds of wall clock, the best of ``repeats`` warm renders, or of fewer once
-the timed renders add up to ``budget_s`` (at least one; other work only ever adds time): ``scanline`` the renderer's own total; ``mitsuba`` its scene load plus its
-best warm render at ``spp`` (what ``mitsuba_ms`` means in :mod:`crosscheck.references`).
+the timed renders add up to ``budget_s`` (at least one; other work only ever adds time):
+``scanline`` the renderer's own total; ``mitsuba`` its scene load plus its best warm render
+at ``spp`` (what ``mitsuba_ms`` means in :mod:`crosscheck.references`).
 ``cpu_ms`` is the process CPU time of the same best render. ``setup_ms`` is the part of a
 task that does not grow with the image (Mitsuba's scene load, and the first render's excess
 over the best one: kernel compilation), for the wall-time projection (:mod:`.simulate`).
@@ -94,9 +95,15 @@ class Plan:
 def make_plan(sweep: Sweep, scenes: dict[str, Scene]) -> Plan:
     """Every reference image and render task of a sweep, in a stable order."""
     references: dict[str, ReferenceJob] = {}
+    curves: dict[tuple[str, str], None] = {}  # (scene, reference key): each scene its own Mitsuba curve
     jobs: list[RenderJob] = []
     notes: list[str] = []
     for sid, scene in scenes.items():
+        # the scene file's own text: what decides its scanline renders beyond the reference's key
+        # (which digests the geometry, lights and camera, not `[render] antialias`, say): two
+        # files alike in all that, as thesis/spheres and thesis/spheres-aa, are two scenes' rows
+        source = sweep.scenes.get(sid)
+        text_key = hashlib.sha256(source.read_bytes()).hexdigest()[:16] if source is not None else None
         kinds = list(sweep.references)
         if "true-surface" in kinds and not has_true_surface(scene):
             kinds.remove("true-surface")
@@ -117,6 +124,7 @@ def make_plan(sweep: Sweep, scenes: dict[str, Scene]) -> Plan:
             key = refs.key_of(fields)
             references.setdefault(key, ReferenceJob(key, sid, kind, technique, scale, width, height,
                                                     sweep.reference_spp, fields))  # fmt: skip
+            curves.setdefault((sid, key))
             return key
 
         cam = scene.camera
@@ -125,17 +133,26 @@ def make_plan(sweep: Sweep, scenes: dict[str, Scene]) -> Plan:
                 width, height = sweep.size_of(cam.width_px, cam.height_px, settings["scale"])
                 pairs = tuple((k, reference(k, technique, settings["scale"], width, height)) for k in kinds)
                 rows = tuple(
-                    row_id("scanline", technique=technique, settings=settings, reference_key=key, sweep=sweep)
+                    row_id("scanline", technique=technique, settings=settings, reference_key=key, sweep=sweep,
+                           scene=sid, scene_text=text_key)
                     for _, key in pairs
-                )
+                )  # fmt: skip
                 jobs.append(RenderJob("scanline", sid, technique, settings, width, height, None, pairs, rows))
-    for key, ref in list(references.items()):
+    for sid, key in curves:  # a reference two scenes share is rendered once, and curved for each
+        ref = references[key]
         for spp in sweep.spp:
             rid = row_id("mitsuba", technique=ref.technique, settings={"scale": ref.scale}, reference_key=key,
-                         sweep=sweep, spp=spp)  # fmt: skip
-            jobs.append(RenderJob("mitsuba", ref.scene, ref.technique, {"scale": ref.scale}, ref.width, ref.height,
+                         sweep=sweep, spp=spp, scene=sid)  # fmt: skip
+            jobs.append(RenderJob("mitsuba", sid, ref.technique, {"scale": ref.scale}, ref.width, ref.height,
                                   spp, ((ref.kind, key),), (rid,)))  # fmt: skip
     return Plan(references, tuple(jobs), tuple(notes))
+
+
+def work_estimate(width: int, height: int, samples: int) -> int:
+    """A task's work in samples, for ordering only: a reference renders ``spp`` samples per pixel
+    once; a Mitsuba task at least twice (the untimed first render and one timed); a scanline
+    task counts as two Mitsuba samples per pixel (its renders are that cheap at these sizes)."""
+    return int(width) * int(height) * int(samples)
 
 
 def has_true_surface(scene: Scene) -> bool:
@@ -144,13 +161,16 @@ def has_true_surface(scene: Scene) -> bool:
     return all(obj.primitive is not None and obj.primitive.get("kind") for obj in scene.objects)
 
 
-def row_id(renderer: str, *, technique, settings: dict, reference_key: str, sweep: Sweep, spp=None) -> str:
+def row_id(renderer: str, *, technique, settings: dict, reference_key: str, sweep: Sweep, spp=None, scene=None,
+           scene_text=None) -> str:  # fmt: skip
     """A row's identity: everything that decides its numbers (the reference's key holds the
-    scene's content, the size and the converter), so that ``--resume`` skips only equals."""
+    scene's geometry, lights and camera, the size and the converter; ``scene_text`` digests the
+    scene file, whose ``[render]`` table the key leaves out), and the scene it belongs to, so
+    that ``--resume`` skips only equals and two alike scenes never share a row."""
     what = {
         "renderer": renderer, "technique": technique, "settings": settings, "reference": reference_key,
         "spp": spp, "repeats": sweep.repeats, "budget_s": sweep.budget_s, "threads": sweep.threads,
-        "seed": sweep.seed,
+        "seed": sweep.seed, "scene": scene, "scene_text": scene_text,
     }  # fmt: skip
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
 

@@ -133,7 +133,9 @@ def test_cli_two_workers_give_the_in_process_numbers(in_process, tmp_path):
     assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in rows)
     html = (out / "index.html").read_text()
     assert "Pareto front" in html and "Time ratio at equal error" in html and "data:image/png;base64," in html
-    assert "tasks on host" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "tasks on host" in summary
+    assert "on 2 workers" in summary and "simulated" in summary and "64 workers" in summary
 
 
 def test_resume_after_an_interruption_finishes_with_the_same_numbers(in_process, cache, tmp_path, monkeypatch,
@@ -273,7 +275,10 @@ def test_missing_sweep_file_and_exclusive_options(tmp_path, capsys):
 
 def test_an_unreachable_scheduler_is_one_line(mitsuba, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("crosscheck.sweep.CONNECT_TIMEOUT_S", 2)
-    assert main(["sweep", str(EXAMPLE), "--quick", "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "-q"]) == 2
+    assert (
+        main(["sweep", str(EXAMPLE), "--quick", "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "-q"])
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--scheduler: expected a reachable Dask scheduler at 'tcp://127.0.0.1:9'" in err[0]
 
@@ -327,6 +332,23 @@ def test_sweep_graph_scales_all_but_the_setup(in_process, cache, tmp_path):
     assert deps[order[0]] == (r["reference_key"],)
 
 
+def test_the_simulated_order_is_the_runners_priority_largest_work_first():
+    def row(rid, renderer, spp, side, started):
+        return {"id": rid, "renderer": renderer, "spp": spp, "width": side, "height": side, "pid": 1,
+                "started_at": started, "task_ms": 10.0, "setup_ms": 0.0, "reference_key": "ref"}  # fmt: skip
+
+    references = [{"id": "ref", "task_ms": 50.0, "load_ms": 0.0, "width": 8, "height": 8, "spp": 16}]
+    rows = [
+        row("scan", "scanline", None, 64, 1.0),
+        row("m1", "mitsuba", 1, 32, 2.0),
+        row("m64", "mitsuba", 64, 16, 3.0),
+    ]
+    _, deps, order = sweep_graph(rows, references)
+    # work in samples: m64 16*16*128, scan 64*64*2, m1 32*32*2, the reference 8*8*16
+    assert order == ["m64", "scan", "m1", "ref"]
+    assert deps["m64"] == ("ref",)
+
+
 def test_the_committed_json_schema_is_current():
     from crosscheck.sweep import schema
 
@@ -351,12 +373,37 @@ def test_a_shadowed_scene_is_scored_where_the_reference_traces_shadows(mitsuba):
     from scanline.scene import load_scene
 
     sweep = load_sweep(ROOT / "sweeps" / "thesis.toml", quick=True)
-    scenes = {sid: load_scene(p) for sid, p in sweep.scenes.items() if sid in ("thesis/shadow-polygon", "thesis/spheres")}
+    scenes = {
+        sid: load_scene(p) for sid, p in sweep.scenes.items() if sid in ("thesis/shadow-polygon", "thesis/spheres")
+    }
     plan = make_plan(sweep, scenes)
     kinds = {(ref.scene, ref.kind) for ref in plan.references.values()}
     assert ("thesis/shadow-polygon", "exact-shadows") in kinds and ("thesis/spheres", "same-mesh") in kinds
     assert not {("thesis/shadow-polygon", "same-mesh"), ("thesis/spheres", "exact-shadows")} & kinds
     assert any("thesis/shadow-polygon: exact-shadows in place of same-mesh" in n for n in plan.notes)
+
+
+def test_two_alike_scenes_keep_their_own_rows_and_share_their_references(mitsuba):
+    # thesis/spheres-aa is thesis/spheres with [render] antialias = [4, 4]: the same references,
+    # other scanline renders; once they shared row ids, and the antialiased rows were dropped
+    from crosscheck.sweep.spec import load_sweep
+    from crosscheck.sweep.tasks import make_plan
+    from scanline.scene import load_scene
+
+    sweep = load_sweep(ROOT / "sweeps" / "thesis.toml", quick=True)
+    scenes = {sid: load_scene(p) for sid, p in sweep.scenes.items() if sid in ("thesis/spheres", "thesis/spheres-aa")}
+    plan = make_plan(sweep, scenes)
+    row_ids = [rid for job in plan.jobs for rid in job.rows]
+    assert len(row_ids) == len(set(row_ids))
+    by_scene = {sid: [j for j in plan.jobs if j.scene == sid] for sid in scenes}
+    assert len(by_scene["thesis/spheres"]) == len(by_scene["thesis/spheres-aa"]) > 0
+    for renderer in ("scanline", "mitsuba"):
+        a = {(j.technique, j.width, j.spp, j.references) for j in by_scene["thesis/spheres"] if j.renderer == renderer}
+        b = {
+            (j.technique, j.width, j.spp, j.references) for j in by_scene["thesis/spheres-aa"] if j.renderer == renderer
+        }
+        assert a == b and a  # the same references, each scene its own rows
+    assert len(plan.references) == len({key for job in plan.jobs for _, key in job.references})
 
 
 def test_a_worker_with_other_software_is_refused(mitsuba):
