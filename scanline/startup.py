@@ -37,7 +37,7 @@ def process_age_ms() -> float | None:
     return max(0.0, (uptime_s - start_ticks / os.sysconf("SC_CLK_TCK")) * 1e3)
 
 
-def _kernels() -> list:
+def scanline_kernels() -> list:
     """The cached Numba dispatchers of the scanline modules imported so far."""
     from numba.core.dispatcher import Dispatcher
 
@@ -63,7 +63,7 @@ def kernel_cache_empty() -> bool:
     from . import pipeline  # noqa: F401  (imports every stage module and its kernels)
 
     try:
-        kernels = list({id(k): k for k in _kernels()}.values())
+        kernels = list({id(k): k for k in scanline_kernels()}.values())
         # Numba's IndexDataCacheFile: an empty index when it is missing or stale
         missing = sum(not kernel._cache._cache_file._load_index() for kernel in kernels)
         return len(kernels) > 0 and 2 * missing > len(kernels)
