@@ -32,6 +32,10 @@ import numba as nb
 import numpy as np
 
 N_PLANES = 5
+# below this many faces the stage runs on one thread (waking the others costs more), above it
+# in chunks of CHUNK faces (the cull stage's figures)
+PARALLEL_MIN_ITEMS = 16384
+CHUNK = 4096
 # a projected face whose corners all lie within this many pixels of one line has no area
 FLAT_PX = 1e-9
 
@@ -78,11 +82,15 @@ def clip_and_project(
     """
     if face_over_depth is None or not view.perspective:
         face_over_depth = np.zeros(len(face_side), np.bool_)
-    arrays = _clip_and_project(
+    args = (
         face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth,
         np.ascontiguousarray(view.camera_from_world[:3, :]), view.x_scale, view.y_scale,
         view.perspective, view.near, float(view.width_px), float(view.height_px),
     )  # fmt: skip
+    if len(face_side) < PARALLEL_MIN_ITEMS:
+        arrays = _clip_and_project(*args)
+    else:
+        arrays = _clip_and_project_parallel(*args, CHUNK)
     return RasterPolygons(*arrays)
 
 
@@ -225,14 +233,96 @@ def _clip_and_project(
     face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
     x_scale, y_scale, perspective, near, width, height,
 ):  # fmt: skip
+    """Every face, on one thread: the stage's arrays (see :class:`RasterPolygons`)."""
     n_faces = len(face_side)
     n_attr = corner_attr.shape[1]
-    cap = len(corner_vertex) + N_PLANES * n_faces
     poly_start = np.empty(n_faces + 1, np.int64)
     poly_face = np.empty(n_faces, np.int64)
-    out = np.empty((cap, 3 + n_attr))  # raster x, y, depth key, then the attributes
+    out = np.empty((_capacity(face_start, 0, n_faces), 3 + n_attr))  # raster x, y, depth key, attributes
+    poly_start[0] = 0
+    n_polys, n_out = _clip_range(
+        0, n_faces, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
+        x_scale, y_scale, perspective, near, width, height, out, 0, poly_start, poly_face, 0,
+    )  # fmt: skip
+    return _split(out[:n_out], poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy())
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _clip_and_project_parallel(
+    face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
+    x_scale, y_scale, perspective, near, width, height, chunk,
+):  # fmt: skip
+    """:func:`_clip_and_project` on every thread: chunks of ``chunk`` faces clip into their
+    own stretch of one buffer (room for all their corners and every clipper's new ones), then
+    the stretches are packed in chunk order, so the result is the serial kernel's, bit for bit,
+    whatever the number of threads."""
+    n_faces = len(face_side)
+    n_attr = corner_attr.shape[1]
+    n_chunks = (n_faces + chunk - 1) // chunk
+    room = np.zeros(n_chunks + 1, np.int64)  # where each chunk's stretch of `out` starts
+    for c in range(n_chunks):
+        room[c + 1] = room[c] + _capacity(face_start, c * chunk, min(n_faces, (c + 1) * chunk))
+    out = np.empty((room[n_chunks], 3 + n_attr))
+    local_start = np.empty(n_faces + n_chunks, np.int64)  # per chunk: its polygons' starts, from 0
+    local_face = np.empty(n_faces, np.int64)
+    made = np.zeros((n_chunks, 2), np.int64)  # polygons and vertices each chunk kept
+    for c in nb.prange(n_chunks):
+        f0, f1 = c * chunk, min(n_faces, (c + 1) * chunk)
+        local_start[f0 + c] = 0
+        made[c, 0], made[c, 1] = _clip_range(
+            f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
+            x_scale, y_scale, perspective, near, width, height, out, room[c], local_start[f0 + c:], local_face, f0,
+        )  # fmt: skip
+    polys_before = np.zeros(n_chunks + 1, np.int64)
+    vertices_before = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        polys_before[c + 1] = polys_before[c] + made[c, 0]
+        vertices_before[c + 1] = vertices_before[c] + made[c, 1]
+    n_polys, n_out = polys_before[n_chunks], vertices_before[n_chunks]
+    packed = np.empty((n_out, 3 + n_attr))
+    poly_start = np.empty(n_polys + 1, np.int64)
+    poly_face = np.empty(n_polys, np.int64)
+    poly_start[0] = 0
+    for c in nb.prange(n_chunks):
+        f0 = c * chunk
+        for r in range(made[c, 1]):
+            for q in range(3 + n_attr):
+                packed[vertices_before[c] + r, q] = out[room[c] + r, q]
+        for k in range(made[c, 0]):
+            poly_face[polys_before[c] + k] = local_face[f0 + k]
+            poly_start[polys_before[c] + k + 1] = vertices_before[c] + local_start[f0 + c + k + 1]
+    return _split(packed, poly_start, poly_face)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _capacity(face_start, f0, f1):
+    """Rows the clipped faces ``[f0, f1)`` can need: their corners, and one new corner per
+    clipping plane and face."""
+    return face_start[f1] - face_start[f0] + N_PLANES * (f1 - f0)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _split(out, poly_start, poly_face):
+    """The stage's arrays from the packed vertex rows (x, y, depth key, then attributes)."""
+    x_raster = out[:, 0].copy()
+    y_raster = out[:, 1].copy()
+    z_key = out[:, 2].copy()
+    attr = np.ascontiguousarray(out[:, 3:])
+    return poly_start, poly_face, x_raster, y_raster, z_key, attr
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _clip_range(
+    f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
+    x_scale, y_scale, perspective, near, width, height, out, out_base, poly_start, poly_face, face_base,
+):  # fmt: skip
+    """Clip and project faces ``[f0, f1)`` into ``out`` from row ``out_base``: polygon ``k``
+    of the range is face ``poly_face[face_base + k]`` with vertices ``out[out_base +
+    poly_start[k] : out_base + poly_start[k + 1]]`` (``poly_start[0]`` is 0, set by the caller).
+    Returns (polygons, vertex rows) kept."""
+    n_attr = corner_attr.shape[1]
     max_corners = 0
-    for f in range(n_faces):
+    for f in range(f0, f1):
         max_corners = max(max_corners, face_start[f + 1] - face_start[f])
     # two ping-pong buffers for the clipper
     buf_a = np.empty((max_corners + N_PLANES, 3 + n_attr))
@@ -240,10 +330,9 @@ def _clip_and_project(
     m = camera_from_world
     n_polys = 0
     n_out = 0
-    poly_start[0] = 0
     # (no `continue` and no array-taking inlined helper in this loop: either keeps Numba's
     # reference counting of the arrays inside it, per face)
-    for f in range(n_faces):
+    for f in range(f0, f1):
         n = 0
         if face_side[f] != 0:
             s, e = face_start[f], face_start[f + 1]
@@ -277,13 +366,9 @@ def _clip_and_project(
         if n >= 3:
             for c in range(n):
                 for q in range(3 + n_attr):
-                    out[n_out + c, q] = buf_a[c, q]
+                    out[out_base + n_out + c, q] = buf_a[c, q]
             n_out += n
-            poly_face[n_polys] = f
+            poly_face[face_base + n_polys] = f
             n_polys += 1
             poly_start[n_polys] = n_out
-    x_raster = out[:n_out, 0].copy()
-    y_raster = out[:n_out, 1].copy()
-    z_key = out[:n_out, 2].copy()
-    attr = np.ascontiguousarray(out[:n_out, 3:])
-    return poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy(), x_raster, y_raster, z_key, attr
+    return n_polys, n_out

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .clip import RasterPolygons
+from .clip import CHUNK, PARALLEL_MIN_ITEMS, RasterPolygons
 
 # The columns of an edge's ``start`` and ``step`` rows: one row type for entering, sorting and
 # stepping, whatever the edge carries.
@@ -70,27 +70,86 @@ def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: i
     """Build the edges of every raster polygon and bucket them by entering scanline.
 
     An edge reaching into a later band is bucketed again at that band's first scanline
-    (``band_height`` scanlines per band), where the scan re-seeds it exactly.
+    (``band_height`` scanlines per band), where the scan re-seeds it exactly. Large tables
+    are built on every thread (:func:`_build_parallel`), with the same result bit for bit.
     """
-    arrays = _build(
+    args = (
         polygons.poly_start, polygons.x_raster, polygons.y_raster, polygons.z_key, polygons.attr,
         height_px, band_height,
     )  # fmt: skip
+    if polygons.count < PARALLEL_MIN_ITEMS:
+        arrays = _build(*args)
+    else:
+        arrays = _build_parallel(*args, CHUNK)
     return EdgeTable(*arrays)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _build(poly_start, xs, ys, zs, attr, height, band_height):
+    """Every polygon's edges and their Y-bucket, on one thread."""
+    n_attr = attr.shape[1]
+    cap = len(xs)  # a polygon has at most as many edges as vertices
+    poly = np.empty(cap, np.int64)
+    first = np.empty(cap, np.int64)
+    last = np.empty(cap, np.int64)
+    start = np.empty((cap, EDGE_ATTR + n_attr))
+    step = np.empty((cap, EDGE_ATTR + n_attr))
+    n = _edge_range(0, len(poly_start) - 1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, 0)
+    first, start, step = first[:n].copy(), start[:n].copy(), step[:n].copy()
+    count, line_edge = _bucket(first, last[:n], height, band_height)
+    _sort_lines(0, height, count, line_edge, first, start, step)
+    return poly[:n].copy(), first, last[:n].copy(), start, step, count, line_edge
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
+    """:func:`_build` on every thread: chunks of ``chunk`` polygons write their edges into
+    their own stretch of the arrays (room for one edge per vertex), packed in chunk order;
+    the buckets are sorted line by line in parallel. The serial kernel's result, bit for bit."""
     n_polys = len(poly_start) - 1
     n_attr = attr.shape[1]
+    n_chunks = (n_polys + chunk - 1) // chunk
     cap = len(xs)
     poly = np.empty(cap, np.int64)
     first = np.empty(cap, np.int64)
     last = np.empty(cap, np.int64)
     start = np.empty((cap, EDGE_ATTR + n_attr))
     step = np.empty((cap, EDGE_ATTR + n_attr))
-    n = 0
-    for p in range(n_polys):
+    made = np.zeros(n_chunks, np.int64)
+    for c in nb.prange(n_chunks):
+        p0, p1 = c * chunk, min(n_polys, (c + 1) * chunk)
+        made[c] = _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step,
+                              poly_start[p0])  # fmt: skip
+    before = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        before[c + 1] = before[c] + made[c]
+    n = before[n_chunks]
+    poly_out = np.empty(n, np.int64)
+    first_out = np.empty(n, np.int64)
+    last_out = np.empty(n, np.int64)
+    start_out = np.empty((n, EDGE_ATTR + n_attr))
+    step_out = np.empty((n, EDGE_ATTR + n_attr))
+    for c in nb.prange(n_chunks):
+        base = poly_start[c * chunk]
+        for k in range(made[c]):
+            e, r = before[c] + k, base + k
+            poly_out[e], first_out[e], last_out[e] = poly[r], first[r], last[r]
+            for q in range(EDGE_ATTR + n_attr):
+                start_out[e, q] = start[r, q]
+                step_out[e, q] = step[r, q]
+    count, line_edge = _bucket(first_out, last_out, height, band_height)
+    line_chunk = 64
+    for c in nb.prange((height + line_chunk - 1) // line_chunk):
+        _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first_out, start_out, step_out)
+    return poly_out, first_out, last_out, start_out, step_out, count, line_edge
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, base):
+    """The edges of polygons ``[p0, p1)``, written from entry ``base`` on; returns how many."""
+    n_attr = attr.shape[1]
+    n = base
+    for p in range(p0, p1):
         s, e = poly_start[p], poly_start[p + 1]
         for v in range(s, e):
             w = v + 1 if v + 1 < e else s
@@ -114,7 +173,14 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
                     step[n, EDGE_ATTR + k] = (attr[b, k] - attr[t, k]) * inv_dy
                     start[n, EDGE_ATTR + k] = attr[t, k] + dy * step[n, EDGE_ATTR + k]
                 n += 1
-    # Y-bucket: an entry where each edge starts, plus one at each later band it reaches
+    return n - base
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bucket(first, last, height, band_height):
+    """The Y-bucket of edges (their first and last scanlines): an entry where each edge
+    starts, plus one at each later band it reaches; unsorted within a line."""
+    n = len(first)
     count = np.zeros(height + 1, np.int64)
     for k in range(n):
         count[first[k] + 1] += 1
@@ -131,8 +197,14 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
             j = band * band_height
             line_edge[fill[j]] = k
             fill[j] += 1
-    # each bucket sorted by the x its edges enter at, so the scan merges them in one pass
-    for j in range(height):
+    return count, line_edge
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _sort_lines(j0, j1, count, line_edge, first, start, step):
+    """Sort the buckets of lines ``[j0, j1)`` by the x their edges enter at (stable), so the
+    scan merges them in one pass."""
+    for j in range(j0, j1):
         b0, b1 = count[j], count[j + 1]
         if b1 - b0 > 1:
             bucket = line_edge[b0:b1]
@@ -141,4 +213,3 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
                 e = bucket[k]
                 x_enter[k] = start[e, EDGE_X] + (j - first[e]) * step[e, EDGE_X]
             line_edge[b0:b1] = bucket[np.argsort(x_enter, kind="mergesort")]
-    return poly[:n].copy(), first[:n].copy(), last[:n].copy(), start[:n].copy(), step[:n].copy(), count, line_edge
