@@ -34,6 +34,12 @@ class Mesh:
     face_vertices: np.ndarray
     normals: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        # read-only, as the frozen record around them: a scene is a value, and the prepare
+        # stage's result is reused for the same scene object (prepare.prepared_for), so an
+        # array changed in place would render a stale preparation; change a copy instead
+        freeze(self.points, self.face_start, self.face_vertices, self.normals)
+
     @property
     def face_count(self) -> int:
         return len(self.face_start) - 1
@@ -59,6 +65,13 @@ class Mesh:
 
     def faces(self) -> list[np.ndarray]:
         return [self.face_vertices[s:e] for s, e in zip(self.face_start[:-1], self.face_start[1:], strict=True)]
+
+
+def freeze(*arrays) -> None:
+    """Make NumPy arrays read-only in place (None and non-arrays are passed over)."""
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.flags.writeable = False
 
 
 def offsets_from_lengths(lengths: np.ndarray) -> np.ndarray:

@@ -96,7 +96,10 @@ def prepared_for(scene: Scene, *, shading: str | None = None) -> PreparedScene:
     it cannot change: ``scanline.render(scene, options)`` called again for the same scene (an
     animation of the camera, a parameter sweep) reuses it instead of transforming every vertex
     and computing every normal again. Kept for the :data:`KEEP_PREPARED` most recent
-    (scene, shading) pairs, and only while the scene object lives (a weak reference).
+    (scene, shading) pairs, and only while the scene object lives (a weak reference). What
+    the stage reads cannot change under it: the records are frozen and their arrays (the
+    meshes' points, faces and normals, each object's transform) read-only, so a changed scene
+    is a new object (``dataclasses.replace``) and is prepared anew.
     """
     for i, (ref, kept_shading, prepared) in enumerate(_KEPT):
         if ref() is scene and kept_shading == shading:

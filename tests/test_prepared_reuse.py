@@ -6,6 +6,7 @@ import dataclasses
 import gc
 
 import numpy as np
+import pytest
 
 import scanline
 from scanline import prepare
@@ -50,3 +51,22 @@ def test_a_dropped_scene_is_not_kept():
     assert all(ref() is not None for ref, _, _ in prepare._KEPT)
     assert prepare._KEPT[0][0]() is alive
     assert len(prepare._KEPT) <= prepare.KEEP_PREPARED
+
+
+def test_what_the_prepare_stage_reads_cannot_change_in_place():
+    # a reused preparation could only go stale if an array of the scene changed under it
+    scene = _scene()
+    scanline.render(scene)
+    obj = scene.objects[0]
+    for array in (obj.mesh.points, obj.mesh.face_start, obj.mesh.face_vertices, obj.world_from_model):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = array[0] + 1
+    # the way to change it: a copy, in a new scene object, prepared anew
+    points = obj.mesh.points.copy()
+    points *= 0.5
+    smaller = dataclasses.replace(
+        scene, objects=(dataclasses.replace(obj, mesh=dataclasses.replace(obj.mesh, points=points)),)
+    )
+    assert np.count_nonzero(scanline.render(smaller).rgb.sum(axis=2)) < np.count_nonzero(
+        scanline.render(scene).rgb.sum(axis=2)
+    )

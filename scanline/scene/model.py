@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mesh import Mesh
+from ..mesh import Mesh, freeze
 
 NO_CUTOFF = -2.0
 """The cosine of a spot's Warn cone when it has none: below every ``cos(gamma)``, so nothing is cut."""
@@ -118,6 +118,9 @@ class SceneObject:
     interpolation: str = "scanline"
     casts_shadows: bool = True
     receives_shadows: bool = True
+
+    def __post_init__(self) -> None:
+        freeze(self.world_from_model)  # read-only, as the mesh's arrays (scanline.mesh.Mesh)
 
 
 @dataclass(frozen=True)
