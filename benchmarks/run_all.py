@@ -53,15 +53,29 @@ def markdown(result: dict) -> str:
     if "peers" in result:
         p = result["peers"]
         out += ["## Peers: scanline vs Mesa llvmpipe (same scene, camera and model)", "",
-                "| scene | faces | size | shading | scanline (ms) | scanline, fresh buffers (ms) | llvmpipe (ms) | ratio | PSNR vs llvmpipe (dB) |",
+                "Each cell: interleaved rounds (a scanline frame loop, then llvmpipe in its own process, the "
+                "same number of frames); the times are the medians over the rounds, the ratio the median of "
+                "the rounds' ratios with its min-max.", "",
+                "| scene | faces | size | shading | scanline (ms) | scanline, fresh buffers (ms) | llvmpipe (ms) "
+                "| ratio (min-max, rounds) | PSNR vs llvmpipe (dB) |",
                 "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for r in p["rows"]:
             llvm = f"{r['llvmpipe_ms']:.2f}" if "llvmpipe_ms" in r else "n/a"
-            ratio = f"{r['ratio_scanline_over_llvmpipe']:.2f}" if "ratio_scanline_over_llvmpipe" in r else "n/a"
+            ratio = "n/a"
+            if "ratio_scanline_over_llvmpipe" in r:
+                ratio = f"{r['ratio_scanline_over_llvmpipe']:.2f}"
+                if "ratio_min" in r:
+                    ratio += f" ({r['ratio_min']:.2f}-{r['ratio_max']:.2f}, {r['rounds']})"
             ps = f"{r['psnr_db_vs_llvmpipe']:.1f}" if "psnr_db_vs_llvmpipe" in r else "n/a"
             out.append(
                 f"| {r['scene']} | {r['faces']} | {r['width']}x{r['height']} | {r['shading']} | {r['scanline_ms']:.2f} | {r.get('scanline_fresh_buffers_ms', float('nan')):.2f} | {llvm} | {ratio} | {ps} |"
             )
+        if p.get("largest"):
+            big = p["largest"]
+            out += ["", f"Where the time goes in the largest case ({big['scene']}, {big['faces']} faces, "
+                    f"{big['width']}x{big['height']}, {big['shading']}; `frame.timings_ms` of its last frame):", "",
+                    "| stage | ms |", "|---|---|"]  # fmt: skip
+            out += [f"| {stage} | {ms:.2f} |" for stage, ms in big["stages_ms"].items()]
         out += ["", f"llvmpipe 4x MSAA: {p['msaa']}", f"Mitsuba (ms by spp): {p['mitsuba_ms_by_spp']}",
                 f"pyrender: {p['pyrender']}", ""]  # fmt: skip
     if "error" in result and "points" in result["error"]:
@@ -84,7 +98,14 @@ def markdown(result: dict) -> str:
         out += ["## Cold start (fresh process to the first 400 x 400 image)", "",
                 f"- empty JIT cache: {c['empty_cache']['process_ms']:.0f} ms",
                 f"- warm JIT cache: {c['warm_cache_median_process_ms']:.0f} ms (import to image {c['warm_cache_median_import_to_image_ms']:.0f} ms)",
-                f"- the package's own cache: {c['package_cache_median_process_ms']:.0f} ms", ""]  # fmt: skip
+                f"- the package's own cache: {c['package_cache_median_process_ms']:.0f} ms"]  # fmt: skip
+        if "warmup_s" in c:
+            out += [f"- `python -m scanline.warmup` into an empty cache (what `make setup` runs once on a new machine): "
+                    f"{c['warmup_s']:.1f} s; the first image after it: {c['first_image_after_warmup_process_ms']:.0f} ms",
+                    f"- `scanline render` timing sphere to a 400 x 400 PNG, fresh process, warm cache: median "
+                    f"{c['cli_png_400_warm_median_ms']:.0f} ms (target 500 ms; runs "
+                    f"{', '.join(f'{v:.0f}' for v in c['cli_png_400_warm_ms'])})"]  # fmt: skip
+        out.append("")
     if "features" in result:
         out += [
             "## Feature cost (present but unused vs absent)",

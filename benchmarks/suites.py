@@ -79,38 +79,108 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
 # --- suite 2: peers ---------------------------------------------------------------------------
 
 
+#: Interleaved rounds of each peer-table cell (scanline block, then llvmpipe block): the
+#: ratio is reported as the median of the rounds' ratios with its min-max (a noisy machine).
+PEER_ROUNDS = 5
+#: Faces above which a peer cell times fewer frames per round (a frame is 0.1-0.5 s there).
+BIG_MESH_FACES = 200_000
+
+
+def _million_face_scenes(folder: Path) -> list[Path]:
+    """The issue-12 peer scenes, written into ``folder``: the timing sphere as 1000 x 500
+    (500 000 quads: llvmpipe draws them as 998 000 triangles), as 1000 x 1000 (1 000 000 faces),
+    and a 1000 x 1000-quad height-field terrain (a binary PLY beside its scene file)."""
+    base = SPHERE_100K.read_text()
+    paths = []
+    for name, slices, stacks in (("sphere-998k-triangles", 1000, 500), ("sphere-1m", 1000, 1000)):
+        path = folder / f"{name}.toml"
+        text = base.replace("slices = 400", f"slices = {slices}").replace("stacks = 250", f"stacks = {stacks}")
+        path.write_text(text)
+        paths.append(path)
+    divisions = 1000
+    t = np.linspace(-0.5, 0.5, divisions + 1)
+    xs, zs = np.meshgrid(t, t, indexing="ij")
+    ys = 0.05 * np.sin(17 * xs) * np.cos(13 * zs)
+    points = np.stack([xs.ravel(), ys.ravel(), zs.ravel()], axis=1).astype("<f4")
+    n = divisions + 1
+    i, k = np.meshgrid(np.arange(divisions), np.arange(divisions), indexing="ij")
+    a = (i * n + k).ravel()
+    quads = np.stack([a, a + 1, a + n + 1, a + n], axis=1).astype("<i4")
+    faces = np.zeros(len(quads), dtype=[("n", "u1"), ("v", "<i4", (4,))])
+    faces["n"], faces["v"] = 4, quads
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(points)}\nproperty float x\n"
+              f"property float y\nproperty float z\nelement face {len(quads)}\n"
+              "property list uchar int vertex_indices\nend_header\n")  # fmt: skip
+    (folder / "terrain-1m.ply").write_bytes(header.encode() + points.tobytes() + faces.tobytes())
+    terrain = base.split("[[objects]]")[0] + (
+        '[[objects]]\nname = "terrain"\nmesh = "terrain-1m.ply"\nscale = 2.5\nrotate = [35.0, 0.0, 0.0]\n'
+        'shading = "phong"\nmaterial = { ka = [0.2, 0.2, 0.2], kd = [0.7, 0.55, 0.2], ks = [0.5, 0.5, 0.5], '
+        "n = 25.0 }\n\n[[lights]]" + base.split("[[lights]]", 1)[1]
+    )  # fmt: skip
+    (folder / "terrain-1m.toml").write_text(terrain)
+    return [*paths, folder / "terrain-1m.toml"]
+
+
+def peer_cell(path: Path, scene, *, width: int, height: int, shading: str, frames: int, rounds: int,
+              image: Path) -> dict:  # fmt: skip
+    """One cell of the peer table: ``rounds`` interleaved rounds of the scanline renderer (a
+    frame loop of ``frames``) and llvmpipe (a process of its own timing ``frames``), each
+    round's ratio of the two medians; the row holds the medians over the rounds, the median
+    ratio and its min-max, and the scanline frame's stage timings."""
+    from benchmarks.peers import PeerFailed, run_peer
+
+    options = scanline.RenderOptions(width_px=width, height_px=height, shading=shading)
+    row = {"scene": path.stem, "faces": scene.face_count, "width": width, "height": height, "shading": shading,
+           "rounds": rounds, "frames_per_round": frames}  # fmt: skip
+    ours_ms, fresh_ms, peer_ms, ratios = [], [], [], []
+    for round_ in range(rounds):
+        ours = time_scanline(scene, options, repeats=frames, warmup=3 if round_ == 0 else 1)
+        ours_ms.append(ours["median_ms"])
+        fresh_ms.append(ours["fresh_buffers_ms"])
+        row["scanline_with_prepare_ms"] = ours["total_with_prepare_ms"]
+        row["stages_ms"] = {k: round(v, 3) for k, v in ours["frame"].timings_ms.items()}
+        try:
+            record = run_peer("llvmpipe", str(path), "--width", str(width), "--height", str(height),
+                              "--shading", shading, "--repeats", str(frames), "--image", str(image))  # fmt: skip
+        except PeerFailed as error:
+            row["llvmpipe"] = f"unavailable: {error}"
+            rounds = round_ + 1
+            break
+        peer_ms.append(1e3 * record["frame"]["median_s"])
+        ratios.append(ours_ms[-1] / peer_ms[-1])
+    row["scanline_ms"] = statistics.median(ours_ms)
+    row["scanline_fresh_buffers_ms"] = statistics.median(fresh_ms)
+    if ratios:
+        row.update(llvmpipe_ms=statistics.median(peer_ms), ratio_scanline_over_llvmpipe=statistics.median(ratios),
+                   ratio_min=min(ratios), ratio_max=max(ratios),
+                   psnr_db_vs_llvmpipe=psnr(ours["frame"].rgb, np.load(image)))  # fmt: skip
+    return row
+
+
 def peers(*, quick: bool) -> dict:
+    """The peer table (every cell: :func:`peer_cell`), the timing sphere against llvmpipe 4x
+    MSAA, Mitsuba by spp and pyrender. The full run adds the 3840 x 2160 timing sphere, the
+    100k-face sphere and the million-face scenes (:func:`_million_face_scenes`) at 400 x 400
+    and 1920 x 1080, and the stage timings of the largest case."""
     from benchmarks.peers import PeerFailed, run_peer
 
     repeats = 10 if quick else 40
-    cases = [(TIMING_SPHERE, 400, 400), (TIMING_SPHERE, 1920, 1080)]
-    if not quick:
-        cases += [(SPHERE_100K, 400, 400), (SPHERE_100K, 1920, 1080)]
+    rounds = 2 if quick else PEER_ROUNDS
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        cases = [(TIMING_SPHERE, 400, 400), (TIMING_SPHERE, 1920, 1080)]
+        if not quick:
+            cases.append((TIMING_SPHERE, 3840, 2160))
+            for path in (SPHERE_100K, *_million_face_scenes(Path(tmp))):
+                cases += [(path, 400, 400), (path, 1920, 1080)]
         for path, width, height in cases:
             scene = scanline.load_scene(path)
+            frames = repeats if scene.face_count < BIG_MESH_FACES else max(5, repeats // 4)
             for shading in ("gouraud", "phong"):
-                options = scanline.RenderOptions(width_px=width, height_px=height, shading=shading)
-                ours = time_scanline(scene, options, repeats=repeats)
-                row = {
-                    "scene": path.stem, "faces": scene.face_count, "width": width, "height": height,
-                    "shading": shading, "scanline_ms": ours["median_ms"],
-                    "scanline_fresh_buffers_ms": ours["fresh_buffers_ms"],
-                    "scanline_with_prepare_ms": ours["total_with_prepare_ms"],
-                }  # fmt: skip
                 image = Path(tmp) / f"{path.stem}-{shading}-{width}.npy"
-                try:
-                    record = run_peer(
-                        "llvmpipe", str(path), "--width", str(width), "--height", str(height),
-                        "--shading", shading, "--repeats", str(repeats), "--image", str(image),
-                    )  # fmt: skip
-                    row["llvmpipe_ms"] = 1e3 * record["frame"]["median_s"]
-                    row["ratio_scanline_over_llvmpipe"] = row["scanline_ms"] / row["llvmpipe_ms"]
-                    row["psnr_db_vs_llvmpipe"] = psnr(ours["frame"].rgb, np.load(image))
-                except PeerFailed as error:
-                    row["llvmpipe"] = f"unavailable: {error}"
-                rows.append(row)
+                rows.append(peer_cell(path, scene, width=width, height=height, shading=shading, frames=frames,
+                                      rounds=rounds, image=image))  # fmt: skip
+        largest = max(rows, key=lambda r: (r["faces"] * r["width"] * r["height"], r["shading"] == "phong"))
         msaa = {}
         try:
             record = run_peer("llvmpipe", str(TIMING_SPHERE), "--shading", "phong", "--msaa", "4",
@@ -132,7 +202,9 @@ def peers(*, quick: bool) -> dict:
             pyrender = {"phong_400_ms": 1e3 * record["frame"]["median_s"]}
         except PeerFailed as error:
             pyrender = {"unavailable": str(error)}
-    return {"rows": rows, "msaa": msaa, "mitsuba_ms_by_spp": mitsuba, "pyrender": pyrender}
+    return {"rows": rows, "largest": {k: largest[k] for k in ("scene", "faces", "width", "height", "shading",
+                                                               "stages_ms")},
+            "msaa": msaa, "mitsuba_ms_by_spp": mitsuba, "pyrender": pyrender}  # fmt: skip
 
 
 # --- suite 3: run time against error ----------------------------------------------------------
@@ -262,16 +334,36 @@ def cold_start(*, quick: bool) -> dict:
                              env=env, capture_output=True, text=True, check=True, cwd=ROOT)  # fmt: skip
         return {"process_ms": 1e3 * (time.perf_counter() - start), "import_to_image_ms": float(out.stdout.split()[-1])}
 
+    def command(env, png: Path) -> float:
+        """``scanline render`` of the timing sphere to a 400 x 400 PNG in a fresh process, ms."""
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "scanline", "render", str(TIMING_SPHERE), "-o", str(png)],
+                       env=env, capture_output=True, text=True, check=True, cwd=ROOT)  # fmt: skip
+        return 1e3 * (time.perf_counter() - start)
+
+    runs = 2 if quick else 5
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         empty = once(env)
-        warm = [once(env) for _ in range(2 if quick else 5)]
-    installed = [once(dict(os.environ)) for _ in range(2 if quick else 5)]
+        warm = [once(env) for _ in range(runs)]
+    with tempfile.TemporaryDirectory() as cache:  # what `make setup` does on a new machine
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "scanline.warmup"], env=env, capture_output=True, text=True,
+                       check=True, cwd=ROOT)  # fmt: skip
+        warmup_s = time.perf_counter() - start
+        after_warmup = once(env)
+        cli_ms = [command(env, Path(cache) / "first.png") for _ in range(runs)]
+    installed = [once(dict(os.environ)) for _ in range(runs)]
     return {
         "empty_cache": empty,
         "warm_cache_median_process_ms": statistics.median(w["process_ms"] for w in warm),
         "warm_cache_median_import_to_image_ms": statistics.median(w["import_to_image_ms"] for w in warm),
         "package_cache_median_process_ms": statistics.median(w["process_ms"] for w in installed),
+        "warmup_s": warmup_s,
+        "first_image_after_warmup_process_ms": after_warmup["process_ms"],
+        "cli_png_400_warm_median_ms": statistics.median(cli_ms),
+        "cli_png_400_warm_ms": cli_ms,
     }
 
 

@@ -1,6 +1,7 @@
 """Sweep benchmark (issue 15): a sweep in-process against ``--workers N``, and a projection.
 
-    python -m benchmarks.sweep [--sweep sweeps/thesis.toml] [--workers 2] [-o benchmarks/results/sweep.json]
+    python -m benchmarks.sweep [--sweep sweeps/thesis.toml] [--workers 2] [--full reports/sweep-thesis]
+                               [-o benchmarks/results/sweep.json]
 
 (from the repository root). Runs the sweep at ``--quick`` size twice, each with an empty
 reference cache of its own (so both render every reference): in-process, then on a
@@ -15,6 +16,10 @@ full size by the pixel count (the scene load and kernel compilation, ``setup_ms`
 :func:`crosscheck.sweep.simulate.makespan` (list scheduling; transfers and the client's work
 left out: a lower bound). When the file's ``[quick]`` table changes scenes or spp, the graph is
 the quick one's, and the output says so.
+
+With ``--full DIR`` (default ``reports/sweep-thesis`` when it holds a run), the full-size run
+recorded there is read as well: its measured wall time and task time, and the same simulation
+played on its own recorded durations (nothing scaled: the full-size graph as it ran).
 
 The machine must be otherwise idle for the wall times to mean anything; the machine record
 (load average included) is written with the results.
@@ -35,6 +40,7 @@ from crosscheck.environment import machine_info
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SWEEP = ROOT / "sweeps" / "thesis.toml"
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "sweep.json"
+DEFAULT_FULL = ROOT / "reports" / "sweep-thesis"
 PROJECTED_WORKERS = (1, 4, 16, 64)
 TARGET_SPEEDUP = 1.7
 SCORES = ("psnr_db", "ssim", "flip_ldr")
@@ -91,6 +97,25 @@ def projection(sweep_path: Path, run) -> dict:
     }
 
 
+def measured_full(folder: Path) -> dict:
+    """A finished full-size run's own figures (module docstring), from its JSON lines."""
+    from crosscheck.sweep.simulate import makespan, sweep_graph
+
+    rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
+    references = [json.loads(line) for line in (folder / "references.jsonl").read_text().splitlines()]
+    timed = rows + references
+    tasks = {(r["pid"], r["started_at"]): r for r in timed}
+    durations, deps, order = sweep_graph(rows, references)
+    return {
+        "folder": str(folder.relative_to(ROOT) if folder.resolve().is_relative_to(ROOT) else folder),
+        "tasks": len(tasks),
+        "workers": len({r["worker"] for r in timed}),
+        "task_sum_s": sum(r["task_ms"] for r in tasks.values()) / 1e3,
+        "wall_s": max(r["finished_at"] for r in timed) - min(r["started_at"] for r in timed),
+        "simulated_wall_s": {str(w): makespan(durations, deps, order, workers=w) / 1e3 for w in PROJECTED_WORKERS},
+    }
+
+
 def markdown(result: dict) -> str:
     p = result["projection"]
     lines = [
@@ -114,6 +139,18 @@ def markdown(result: dict) -> str:
         "|---|---|",
     ]
     lines += [f"| {w} | {s:.0f} |" for w, s in p["wall_s"].items()]
+    full = result.get("full")
+    if full:
+        lines += [
+            "",
+            f"The full-size run in `{full['folder']}` (measured): {full['tasks']} tasks, {full['task_sum_s']:.0f} s of "
+            f"task time, {full['wall_s']:.0f} s of wall time on {full['workers']} workers. Its own recorded task "
+            "graph simulated (list scheduling, nothing scaled; a simulation, not a measurement):",
+            "",
+            "| workers | simulated wall s |",
+            "|---|---|",
+        ]
+        lines += [f"| {w} | {s:.0f} |" for w, s in full["simulated_wall_s"].items()]
     return "\n".join(lines) + "\n"
 
 
@@ -122,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sweep", type=Path, default=DEFAULT_SWEEP, help="sweep file (run at --quick size)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the parallel run")
     parser.add_argument("-o", "--output", type=Path, default=DEFAULT_OUT, help="results JSON (a .md beside it)")
+    parser.add_argument("--full", type=Path, default=DEFAULT_FULL, help="a full-size run's folder to report too")
     args = parser.parse_args(argv)
     machine = machine_info()
     with tempfile.TemporaryDirectory(prefix="sweep-bench-") as scratch:
@@ -140,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
             "same_scores": same_scores(Path(serial.written["results"]), Path(parallel.written["results"])),
             "projection": projection(args.sweep, serial),
         }  # fmt: skip
+    if (args.full / "results.jsonl").is_file():
+        result["full"] = measured_full(args.full)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
     text = markdown(result)

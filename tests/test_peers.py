@@ -257,6 +257,25 @@ def test_run_peer_times_a_scene_in_its_own_process(gl_available, tmp_path):
     assert np.load(image).shape == (24, 32, 3)
 
 
+def test_a_peer_table_cell_interleaves_rounds_and_reports_the_ratio_spread(gl_available, tmp_path):
+    from benchmarks import suites
+
+    scene = suites.scanline.load_scene(suites.TIMING_SPHERE)
+    row = suites.peer_cell(suites.TIMING_SPHERE, scene, width=48, height=32, shading="phong", frames=2, rounds=3,
+                           image=tmp_path / "cell.npy")  # fmt: skip
+    assert row["rounds"] == 3 and row["faces"] == scene.face_count
+    assert row["ratio_min"] <= row["ratio_scanline_over_llvmpipe"] <= row["ratio_max"]
+    assert row["scanline_ms"] > 0 and row["llvmpipe_ms"] > 0 and row["psnr_db_vs_llvmpipe"] > 30
+    assert {"total", "scan"} <= row["stages_ms"].keys()
+
+
+def test_the_million_face_peer_scenes_have_the_faces_they_are_named_for(tmp_path):
+    from benchmarks import suites
+
+    counts = {p.stem: suites.scanline.load_scene(p).face_count for p in suites._million_face_scenes(tmp_path)}
+    assert counts == {"sphere-998k-triangles": 500_000, "sphere-1m": 1_000_000, "terrain-1m": 1_000_000}
+
+
 def _triangle_obj(path: Path, mesh) -> None:
     """Write a mesh as a Wavefront OBJ of triangles (fans of its faces)."""
     lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in mesh.points]
