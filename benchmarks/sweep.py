@@ -99,19 +99,19 @@ def projection(sweep_path: Path, run) -> dict:
 
 def measured_full(folder: Path) -> dict:
     """A finished full-size run's own figures (module docstring), from its JSON lines."""
+    from crosscheck.sweep.output import run_span
     from crosscheck.sweep.simulate import makespan, sweep_graph
 
     rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
     references = [json.loads(line) for line in (folder / "references.jsonl").read_text().splitlines()]
-    timed = rows + references
-    tasks = {(r["pid"], r["started_at"]): r for r in timed}
+    tasks, task_s, wall_s, peak = run_span(rows, references)
     durations, deps, order = sweep_graph(rows, references)
     return {
-        "folder": str(folder.relative_to(ROOT) if folder.resolve().is_relative_to(ROOT) else folder),
-        "tasks": len(tasks),
-        "workers": len({r["worker"] for r in timed}),
-        "task_sum_s": sum(r["task_ms"] for r in tasks.values()) / 1e3,
-        "wall_s": max(r["finished_at"] for r in timed) - min(r["started_at"] for r in timed),
+        "folder": str(folder.resolve().relative_to(ROOT) if folder.resolve().is_relative_to(ROOT) else folder),
+        "tasks": tasks,
+        "workers": peak,
+        "task_sum_s": task_s,
+        "wall_s": wall_s,
         "simulated_wall_s": {str(w): makespan(durations, deps, order, workers=w) / 1e3 for w in PROJECTED_WORKERS},
     }
 
@@ -144,7 +144,7 @@ def markdown(result: dict) -> str:
         lines += [
             "",
             f"The full-size run in `{full['folder']}` (measured): {full['tasks']} tasks, {full['task_sum_s']:.0f} s of "
-            f"task time, {full['wall_s']:.0f} s of wall time on {full['workers']} workers. Its own recorded task "
+            f"task time in {full['wall_s']:.0f} s of wall time (while any task ran), at most {full['workers']} tasks at once. Its own recorded task "
             "graph simulated (list scheduling, nothing scaled; a simulation, not a measurement):",
             "",
             "| workers | simulated wall s |",

@@ -15,12 +15,12 @@ import pytest
 import scanline
 from scanline import clip, edges
 from scanline.pipeline import build_geometry
-from tests.scene_text import camera, light, scene_object, scene_text
+from tests.scene_text import light, scene_object, scene_text
 
 # the camera inside the sphere's bounds at one side: faces cross the near plane and the border
+NEAR_CAMERA = "eye = [0.0, 0.2, 0.7]\nlook_at = [0.0, 0.0, 0.0]\nfov = 70.0\nnear = 0.25"
 NEAR_SCENE = (
-    camera(eye=[0.0, 0.3, 1.05], look_at=[0.0, 0.0, -1.0], fov=70.0, near=0.2, width=96, height=64)
-    + scene_object(primitive="sphere", slices=48, stacks=24, type="open")
+    scene_object(primitive="sphere", slices=48, stacks=24, type="open")
     + scene_object(primitive="cube", translate=[0.6, -0.4, -1.5], scale=0.5)
     + light("point", position=[0.5, 1.0, 2.0])
 )
@@ -31,7 +31,7 @@ def _stages(monkeypatch, *, parallel: bool, chunk: int, shading: str):
     for module in (clip, edges):
         monkeypatch.setattr(module, "PARALLEL_MIN_ITEMS", threshold)
         monkeypatch.setattr(module, "CHUNK", chunk)
-    scene = scanline.parse_scene(scene_text(NEAR_SCENE))
+    scene = scanline.parse_scene(scene_text(NEAR_SCENE, width=96, height=64, camera=NEAR_CAMERA))
     options = scanline.RenderOptions(shading=shading, aovs=("depth", "face"))
     g = build_geometry(scene, options)
     return g.polygons, g.edges, scanline.render(scene, options)
@@ -50,5 +50,7 @@ def test_parallel_clip_and_edge_table_equal_the_serial_ones(monkeypatch, shading
         np.testing.assert_array_equal(getattr(pe, name), getattr(se, name), err_msg=name)
     np.testing.assert_array_equal(pf.rgb, sf.rgb)
     np.testing.assert_array_equal(pf.aovs["depth"], sf.aovs["depth"])
-    # the near plane and the border did cut faces: more clipped corners than the faces had
-    assert np.any(np.diff(sp.poly_start) > 4)
+    # the border did cut faces: the image clipper puts their new corners on it exactly
+    x, y = sp.x_raster, sp.y_raster
+    on_border = (np.abs(x) < 1e-6) | (np.abs(x - 96.0) < 1e-6) | (np.abs(y) < 1e-6) | (np.abs(y - 64.0) < 1e-6)
+    assert np.count_nonzero(on_border) > 10

@@ -281,27 +281,41 @@ def _load_text(rows: list[dict]) -> str:
 SIMULATED_WORKERS = (1, 4, 16, 64)
 
 
+def run_span(rows: list[dict], references: list[dict]) -> tuple[int, float, float, int]:
+    """(tasks, task seconds, wall seconds while any task ran, most tasks at once) of a run's
+    records: a scanline task gave one row per reference kind (one task per process and start);
+    the pause between a run and its ``--resume`` is left out of the wall time."""
+    timed = [r for r in [*rows, *references] if r.get("started_at") is not None and r.get("finished_at") is not None]
+    tasks = {(r["pid"], r["started_at"]): r for r in timed}
+    task_s = sum(r["task_ms"] for r in tasks.values()) / 1e3
+    wall_s, end, running, peak = 0.0, -math.inf, 0, 0
+    for start, finish in sorted((r["started_at"], r["finished_at"]) for r in tasks.values()):
+        wall_s += max(0.0, finish - max(start, end))
+        end = max(end, finish)
+    events = sorted([(r["started_at"], 1) for r in tasks.values()] + [(r["finished_at"], -1) for r in tasks.values()])
+    for _, step in events:
+        running += step
+        peak = max(peak, running)
+    return len(tasks), task_s, wall_s, peak
+
+
 def scaling_note(rows: list[dict], references: list[dict]) -> str:
     """This run's own wall time and task time, and a simulation of its recorded task graph on
     :data:`SIMULATED_WORKERS` workers (:mod:`.simulate`; a lower bound: transfers, the client's
     work and the scheduler are left out)."""
     from .simulate import makespan, sweep_graph
 
-    timed = [r for r in [*rows, *references] if r.get("started_at") is not None and r.get("finished_at") is not None]
-    if not timed:
+    tasks, task_s, wall_s, workers = run_span(rows, references)
+    if not tasks:
         return ""
-    tasks = {(r["pid"], r["started_at"]): r for r in timed}  # a scanline task gave one row per reference kind
-    task_s = sum(r["task_ms"] for r in tasks.values()) / 1e3
-    wall_s = max(r["finished_at"] for r in timed) - min(r["started_at"] for r in timed)
-    workers = len({r["worker"] for r in timed})
     durations, deps, order = sweep_graph(rows, references)
     simulated = ", ".join(
         f"{w} worker{'s' if w > 1 else ''} {makespan(durations, deps, order, workers=w) / 1e3:,.0f} s"
         for w in SIMULATED_WORKERS
     )
     return (
-        f"This run: {len(tasks)} tasks, {task_s:,.0f} s of task time, {wall_s:,.0f} s of wall time from the first "
-        f"task's start to the last one's end on {workers} worker{'s' if workers > 1 else ''}. The same task graph "
+        f"This run: {tasks} tasks, {task_s:,.0f} s of task time in {wall_s:,.0f} s of wall time (while any "
+        f"task ran), at most {workers} task{'s' if workers > 1 else ''} at once. The same task graph "
         f"simulated (list scheduling of this run's recorded task durations, largest work first as the runner "
         f"prioritises them; transfers, the client and the scheduler left out: a simulation, not a measurement): "
         f"{simulated}."

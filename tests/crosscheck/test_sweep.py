@@ -135,7 +135,7 @@ def test_cli_two_workers_give_the_in_process_numbers(in_process, tmp_path):
     assert "Pareto front" in html and "Time ratio at equal error" in html and "data:image/png;base64," in html
     summary = (out / "summary.md").read_text()
     assert "tasks on host" in summary
-    assert "on 2 workers" in summary and "simulated" in summary and "64 workers" in summary
+    assert "at most 2 tasks at once" in summary and "simulated" in summary and "64 workers" in summary
 
 
 def test_resume_after_an_interruption_finishes_with_the_same_numbers(in_process, cache, tmp_path, monkeypatch,
