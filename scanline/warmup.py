@@ -8,7 +8,7 @@ machine, announced on stderr, see :mod:`scanline.startup`).
 
 A kernel is compiled once per combination of argument types, and the types follow the
 options: with or without AOVs, transparent layers, antialiasing, shadow volumes or maps, a
-shading override. :data:`CASES` renders every scene of ``scenes/thesis`` and
+shading override, one thread or several. :func:`cases` renders every scene of ``scenes/thesis`` and
 ``scenes/technique`` at a few pixels with each such combination, which is what the commands
 ask for; the image size does not change a type. ``tests/test_warmup.py`` checks, in an empty
 cache, that after the warm-up the demo's, ``scanline render``'s and the quick report's
@@ -49,6 +49,9 @@ VARIANTS = (
     {"interpolation": "mean-value"},
 )
 SHADINGS = (None, "flat", "gouraud", "phong")
+#: Each case on one thread and on two: a small image scans on the calling thread
+#: (``scan_bands_serial``), a large one on every thread (``scan_bands``), two kernels.
+THREADS = (1, 2)
 
 
 def cases(root: Path) -> Iterator[tuple[Path, dict]]:
@@ -85,11 +88,12 @@ def warm_up(root: Path, *, out=sys.stderr) -> tuple[int, int, float]:
         if path not in loaded_scenes:
             loaded_scenes[path] = load_scene(path)
         scene = loaded_scenes[path]
-        fields = {"width_px": SIDE_PX, "height_px": SIDE_PX, **options}
-        try:
-            render(scene, RenderOptions(**fields))
-        except InputError as error:  # an option this scene refuses (e.g. a shading it lacks)
-            print(f"scanline warm-up: skipped {path.name} with {options}: {error}", file=out)
+        for threads in THREADS:
+            fields = {"width_px": SIDE_PX, "height_px": SIDE_PX, "threads": threads, **options}
+            try:
+                render(scene, RenderOptions(**fields))
+            except InputError as error:  # an option this scene refuses (e.g. a shading it lacks)
+                print(f"scanline warm-up: skipped {path.name} with {options}: {error}", file=out)
     compiled, loaded = kernel_cache_counts()
     return compiled, loaded, time.perf_counter() - started
 
