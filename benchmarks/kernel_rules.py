@@ -1,6 +1,6 @@
 """The guard of the Numba rules (docs/design.md): the scan kernel's cost per technique, pinned.
 
-    python -m benchmarks.kernel_rules [--quick]
+    python -m benchmarks.kernel_rules [--quick] [--asm]
 
 An innocent-looking edit of a per-pixel loop (an array taken out of a record inside it, an
 array handed to a helper, an early exit in the wrong place) has cost this project 5-13x on
@@ -13,16 +13,27 @@ Gouraud and Phong shading interleaved, takes the median scan-stage time of each
 on this project's machine when the kernels took their records (see the closing note of the
 records issue). Exit status 1 when a ratio leaves its range; ``make bench`` records the
 figures in benchmarks/results/latest.json.
+
+It also checks that the Phong model's run kernel (``illumination.illuminate_run``, docs/design.md
+"The Phong pixels by runs") still vectorises: compiled afresh, its packed double-precision
+instructions are counted by register width (``--asm`` prints them alone); none is a break
+(exit 1), as a slip of the rules makes the loops scalar without changing a pixel.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import sys
+from collections import Counter
+
+import numba as nb
+import numpy as np
 
 import scanline
 from benchmarks.suites import TIMING_SPHERE
+from scanline import illumination as il
 from scanline.prepare import prepare_scene
 
 TECHNIQUES = ("flat", "gouraud", "phong")
@@ -33,8 +44,26 @@ SIZE_PX = 400
 # and honest change; a broken pixel loop has cost 5x or more.
 PINNED = {
     "gouraud/flat": (0.5, 2.0),
-    "phong/gouraud": (1.5, 6.0),
+    # Phong / Gouraud 2.95 then; 1.9-2.0 since the Phong pixels go by vectorised runs (the
+    # range's low end moved from 1.5 to 1.0 with it)
+    "phong/gouraud": (1.0, 6.0),
 }
+
+
+def packed_instructions() -> dict[str, int]:
+    """The packed double-precision instructions (``...pd`` on ``xmm``, ``ymm`` or ``zmm`` registers)
+    of :func:`scanline.illumination.illuminate_run`, compiled afresh (the assembly of a cached
+    kernel is not kept), by register, and its packed square roots (``sqrtpd``: the distance to
+    a point light, found only when that loop is vectorised; the scalar loop has ``sqrtsd``)."""
+    kernel = nb.njit(error_model="numpy")(il.illuminate_run.py_func)
+    rows = np.zeros((1, il.LIGHT_COLUMNS))
+    rows[0, il.L_KIND] = il.POINT
+    materials = np.zeros((1, il.MATERIAL_COLUMNS))
+    materials[0, il.M_N] = 25.0
+    kernel(np.zeros(il.RUN_SCRATCH), 8, 0, rows, materials, np.ones(3), np.array([0, 1]), np.array([0]), True)
+    asm = kernel.inspect_asm(kernel.signatures[0])
+    width = Counter(re.findall(r"\bv?\w+pd\s[^\n]*%([xyz])mm", asm))
+    return {**{f"{register}mm": width[register] for register in "xyz"}, "sqrtpd": len(re.findall(r"\bv?sqrtpd\b", asm))}
 
 
 def scan_times_ms(*, rounds: int) -> dict[str, float]:
@@ -68,13 +97,20 @@ def kernel_ratios(*, quick: bool) -> dict:
         name: {"ratio": value, "range": list(PINNED[name]), "ok": PINNED[name][0] <= value <= PINNED[name][1]}
         for name, value in ratios.items()
     }
-    return {"scene": "timing sphere", "size_px": SIZE_PX, "scan_ms": scan_ms, "ratios": checks}
+    packed = packed_instructions()
+    vectorised = {"packed": packed, "ok": packed["sqrtpd"] > 0}
+    return {"scene": "timing sphere", "size_px": SIZE_PX, "scan_ms": scan_ms, "ratios": checks,
+            "vectorised": vectorised}  # fmt: skip
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.kernel_rules", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer rounds")
+    parser.add_argument("--asm", action="store_true", help="only count the run kernel's packed instructions")
     args = parser.parse_args(argv)
+    if args.asm:
+        print(f"illuminate_run: packed double-precision instructions {packed_instructions()}")
+        return 0
     result = kernel_ratios(quick=args.quick)
     for technique, ms in result["scan_ms"].items():
         print(f"scan {technique:8s} {ms:7.3f} ms (median, {SIZE_PX} x {SIZE_PX})")
@@ -85,6 +121,10 @@ def main(argv=None) -> int:
         print(f"{name:14s} {check['ratio']:6.2f}  (pinned {lo:g}..{hi:g}) {verdict}")
         if not check["ok"]:
             broken.append(name)
+    check = result["vectorised"]
+    print(f"illuminate_run packed {check['packed']} {'ok' if check['ok'] else 'NOT VECTORISED'}")
+    if not check["ok"]:
+        broken.append("illuminate_run vectorised")
     if broken:
         print(f"kernel rules: {', '.join(broken)} out of range: a per-pixel loop got slower (docs/design.md)")
         return 1

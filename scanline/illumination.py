@@ -64,6 +64,9 @@ class LightTable(NamedTuple):
         ``object_light[object_light_start[o]:object_light_start[o + 1]]``.
     specular_phong : bool
         True for the mirror-vector ("phong") specular, False for the half-way ("blinn") one.
+    object_run : (O,) bool
+        Objects whose model :func:`illuminate_run` evaluates (the Phong scan's fast lane): every
+        exponent whole up to 1024 (:func:`run_applies`).
     """
 
     rows: np.ndarray
@@ -72,6 +75,7 @@ class LightTable(NamedTuple):
     object_light_start: np.ndarray
     object_light: np.ndarray
     specular_phong: bool
+    object_run: np.ndarray
 
 
 def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str, transparency: bool = True) -> LightTable:
@@ -117,13 +121,18 @@ def build_light_table(scene: Scene, prepared: PreparedScene, *, specular: str, t
         materials[o, M_KT_POWER] = m.kt_power
         if transparency and m.transparent:
             materials[o, M_TRANSPARENCY] = KAY_GREENBERG if m.transparency == "kay-greenberg" else LINEAR
+    object_light_start, object_light = np.array(starts, dtype=np.int64), np.array(reach, dtype=np.int64)
+    object_run = np.array(
+        [run_applies(o, rows, materials, object_light_start, object_light) for o in range(len(scene.objects))], bool
+    )  # fmt: skip
     return LightTable(
         rows=rows,
         materials=materials,
         ambient=scene.ambient,
-        object_light_start=np.array(starts, dtype=np.int64),
-        object_light=np.array(reach, dtype=np.int64),
+        object_light_start=object_light_start,
+        object_light=object_light,
         specular_phong=specular == "phong",
+        object_run=object_run,
     )
 
 
@@ -307,4 +316,150 @@ def light_term(i, px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials
         r = w0 * (materials[obj, M_KD] * n_dot_l + materials[obj, M_KS] * highlight)
         g = w1 * (materials[obj, M_KD + 1] * n_dot_l + materials[obj, M_KS + 1] * highlight)
         b = w2 * (materials[obj, M_KD + 2] * n_dot_l + materials[obj, M_KS + 2] * highlight)
+    return r, g, b
+
+
+# --- the model over a run of pixels ------------------------------------------------------------
+#
+# The Phong scan's pixels, a run of one span at a time, go through :func:`illuminate_run`:
+# the same arithmetic as :func:`illuminate`, bit for bit, laid out so that LLVM vectorises it.
+# The run's normals, points and viewer directions sit in rows of one flat scratch array
+# (structure of arrays; rows ``RUN_*``, each ``RUN_CHUNK`` long, at constant offsets of one
+# base pointer: the loop's dependences are then provably distant, where separate arrays would
+# need more run-time alias checks than LLVM makes); the light loop is outside the pixel loop,
+# each light kind its own branch-free pixel loop (what the scalar code branches on becomes a
+# select), and whole exponents are raised by a fixed number of squarings (:func:`power_bits`).
+# Evidence: ``python -m benchmarks.kernel_rules --asm`` counts the packed (``ymm``/``zmm``)
+# double-precision instructions of the compiled run kernel (docs/performance.md).
+
+RUN_CHUNK = 64  # pixels per run at most (a longer span is shaded in runs of this many)
+RUN_NX, RUN_NY, RUN_NZ = 0, RUN_CHUNK, 2 * RUN_CHUNK  # unit shading normal, world space
+RUN_PX, RUN_PY, RUN_PZ = 3 * RUN_CHUNK, 4 * RUN_CHUNK, 5 * RUN_CHUNK  # surface point, world space
+RUN_VX, RUN_VY, RUN_VZ = 6 * RUN_CHUNK, 7 * RUN_CHUNK, 8 * RUN_CHUNK  # unit direction to the viewer
+RUN_R, RUN_G, RUN_B = 9 * RUN_CHUNK, 10 * RUN_CHUNK, 11 * RUN_CHUNK  # the colour, linear RGB
+RUN_DEPTH = 12 * RUN_CHUNK  # camera-space depth (the depth AOV)
+RUN_SCRATCH = 13 * RUN_CHUNK  # the scratch array's length
+WHOLE_BITS = 11  # power_bits raises to whole exponents below 2 ** 11 (power's: up to 1024)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def whole_exponent(exponent):
+    """``exponent`` as a whole number when :func:`power` raises it by repeated squaring, else -1."""
+    whole = int(exponent)
+    return whole if whole == exponent and 0 <= whole <= 1024 else -1
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def power_bits(base, whole):
+    """:func:`power`'s repeated squaring for a whole exponent below ``2 ** WHOLE_BITS``, as a fixed
+    number of steps (no data-dependent loop: a pixel loop calling it still vectorises). The
+    products are :func:`power`'s, in its order: bit for bit the same value."""
+    out = 1.0
+    for bit in range(WHOLE_BITS):
+        if (whole >> bit) & 1:
+            out *= base
+        base *= base
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def run_applies(obj, light_rows, materials, object_lights, light_index):
+    """Whether :func:`illuminate_run` shades object ``obj``: every exponent of its model (its
+    highlight exponent, a reaching spot's exponent) whole up to 1024, as :func:`power` raises
+    by squaring (elsewhere ``power`` uses ``pow``, and the pixels are shaded one by one)."""
+    ok = whole_exponent(materials[obj, M_N]) >= 0
+    for k in range(object_lights[obj], object_lights[obj + 1]):
+        i = light_index[k]
+        if light_rows[i, L_KIND] == SPOT and light_rows[i, L_EXPONENT] > 0.0:
+            ok = ok and whole_exponent(light_rows[i, L_EXPONENT]) >= 0
+    return ok
+
+
+@nb.njit(cache=True, error_model="numpy")
+def illuminate_run(run, n, obj, light_rows, materials, ambient, object_lights, light_index, specular_phong):
+    """:func:`illuminate` at the ``n`` points of a run (``n <= RUN_CHUNK``), from the scratch
+    ``run``'s rows ``RUN_N*``, ``RUN_P*``, ``RUN_V*``, into its ``RUN_R``, ``RUN_G``, ``RUN_B``;
+    for an object :func:`run_applies` to.
+
+    (The helpers of the pixel loops take and return scalars only: an array handed to an
+    inlined helper gets reference counting in the loop, and the loop no longer vectorises.)
+    """
+    shininess = whole_exponent(materials[obj, M_N])
+    r0 = ambient[0] * materials[obj, M_KA]
+    g0 = ambient[1] * materials[obj, M_KA + 1]
+    b0 = ambient[2] * materials[obj, M_KA + 2]
+    for p in range(n):
+        run[RUN_R + p], run[RUN_G + p], run[RUN_B + p] = r0, g0, b0
+    kd0, kd1, kd2 = materials[obj, M_KD], materials[obj, M_KD + 1], materials[obj, M_KD + 2]
+    ks0, ks1, ks2 = materials[obj, M_KS], materials[obj, M_KS + 1], materials[obj, M_KS + 2]
+    for k in range(object_lights[obj], object_lights[obj + 1]):
+        i = light_index[k]
+        kind = light_rows[i, L_KIND]
+        ax, ay, az = light_rows[i, L_DIRECTION], light_rows[i, L_DIRECTION + 1], light_rows[i, L_DIRECTION + 2]
+        qx, qy, qz = light_rows[i, L_POSITION], light_rows[i, L_POSITION + 1], light_rows[i, L_POSITION + 2]
+        c0, c1, c2 = light_rows[i, L_ATTENUATION], light_rows[i, L_ATTENUATION + 1], light_rows[i, L_ATTENUATION + 2]
+        i0, i1, i2 = light_rows[i, L_INTENSITY], light_rows[i, L_INTENSITY + 1], light_rows[i, L_INTENSITY + 2]
+        cutoff, spot_whole = light_rows[i, L_COS_CUTOFF], whole_exponent(light_rows[i, L_EXPONENT])
+        spot_power = light_rows[i, L_EXPONENT] > 0.0
+        f = L_FLAPS
+        x_lo, x_hi, y_lo, y_hi = light_rows[i, f], light_rows[i, f + 1], light_rows[i, f + 2], light_rows[i, f + 3]
+        z_lo, z_hi = light_rows[i, f + 4], light_rows[i, f + 5]
+        # one branch-free pixel loop per light kind (and specular form)
+        if kind == DIRECTIONAL:
+            lx, ly, lz = -ax, -ay, -az
+            for p in range(n):
+                dr, dg, db = _light_adds(
+                    run[RUN_NX + p], run[RUN_NY + p], run[RUN_NZ + p], run[RUN_VX + p], run[RUN_VY + p],
+                    run[RUN_VZ + p], lx, ly, lz, 1.0, i0, i1, i2, kd0, kd1, kd2, ks0, ks1, ks2, shininess,
+                    specular_phong,
+                )  # fmt: skip
+                run[RUN_R + p] += dr
+                run[RUN_G + p] += dg
+                run[RUN_B + p] += db
+        else:
+            spot = kind == SPOT
+            for p in range(n):
+                px, py, pz = run[RUN_PX + p], run[RUN_PY + p], run[RUN_PZ + p]
+                dx, dy, dz = qx - px, qy - py, qz - pz
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                inv = 1.0 / d
+                apart = d > 0.0  # a light exactly at the point: no direction, contributes nothing
+                lx = dx * inv if apart else -ax
+                ly = dy * inv if apart else -ay
+                lz = dz * inv if apart else -az
+                weight = 1.0 / (c0 + c1 * d + c2 * d * d) if apart else 0.0
+                if spot:
+                    # Warn's cone, exponent and flaps, illuminate's branches as selects
+                    cos_gamma = -(lx * ax + ly * ay + lz * az)
+                    lit = weight * power_bits(max(cos_gamma, 0.0), spot_whole) if spot_power else weight
+                    inside = (x_lo <= px) & (px <= x_hi) & (y_lo <= py) & (py <= y_hi) & (z_lo <= pz) & (pz <= z_hi)
+                    weight = lit if (not (cos_gamma < cutoff)) & inside else 0.0
+                dr, dg, db = _light_adds(
+                    run[RUN_NX + p], run[RUN_NY + p], run[RUN_NZ + p], run[RUN_VX + p], run[RUN_VY + p],
+                    run[RUN_VZ + p], lx, ly, lz, weight, i0, i1, i2, kd0, kd1, kd2, ks0, ks1, ks2, shininess,
+                    specular_phong,
+                )  # fmt: skip
+                run[RUN_R + p] += dr
+                run[RUN_G + p] += dg
+                run[RUN_B + p] += db
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _light_adds(nx, ny, nz, vx, vy, vz, lx, ly, lz, weight, i0, i1, i2, kd0, kd1, kd2, ks0, ks1, ks2, shininess,
+                specular_phong):  # fmt: skip
+    """One light's diffuse and specular terms at a point of a run (0 where :func:`illuminate`
+    adds nothing): linear RGB."""
+    n_dot_l = nx * lx + ny * ly + nz * lz
+    if specular_phong:
+        s = (2.0 * n_dot_l * nx - lx) * vx + (2.0 * n_dot_l * ny - ly) * vy + (2.0 * n_dot_l * nz - lz) * vz
+    else:
+        hx, hy, hz = lx + vx, ly + vy, lz + vz
+        h = math.sqrt(hx * hx + hy * hy + hz * hz)
+        s = (nx * hx + ny * hy + nz * hz) / h if h > 0.0 else 0.0
+    highlight = power_bits(max(s, 0.0), shininess)
+    lit = (n_dot_l > 0.0) & (weight > 0.0)
+    w0, w1, w2 = weight * i0, weight * i1, weight * i2
+    r = w0 * (kd0 * n_dot_l + ks0 * highlight) if lit else 0.0
+    g = w1 * (kd1 * n_dot_l + ks1 * highlight) if lit else 0.0
+    b = w2 * (kd2 * n_dot_l + ks2 * highlight) if lit else 0.0
     return r, g, b

@@ -57,7 +57,32 @@ from .camera import (
     V_WORLD_FROM_CAMERA,
 )
 from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
-from .illumination import KAY_GREENBERG, M_KT_MAX, M_KT_MIN, M_KT_POWER, M_TRANSPARENCY, illuminate, light_term, power
+from .illumination import (
+    KAY_GREENBERG,
+    M_KT_MAX,
+    M_KT_MIN,
+    M_KT_POWER,
+    M_TRANSPARENCY,
+    RUN_B,
+    RUN_CHUNK,
+    RUN_DEPTH,
+    RUN_G,
+    RUN_NX,
+    RUN_NY,
+    RUN_NZ,
+    RUN_PX,
+    RUN_PY,
+    RUN_PZ,
+    RUN_R,
+    RUN_SCRATCH,
+    RUN_VX,
+    RUN_VY,
+    RUN_VZ,
+    illuminate,
+    illuminate_run,
+    light_term,
+    power,
+)
 from .shadow_map import map_visibility
 
 DEPTH_TIE = 1e-10  # relative depth-key difference below which two surfaces tie
@@ -297,12 +322,17 @@ class Fragments(NamedTuple):
         fragment covers its whole pixel.
     count : (W,) int64
         Base fragments held per pixel (0: nothing opaque, the background is the base).
+    run : (RUN_SCRATCH,) float64, run_index : (2, RUN_CHUNK) int64
+        The band's scratch for :func:`shade_phong_line`: a chunk of pixels in structure of
+        arrays (rows ``RUN_*``), and their pixel and face.
     """
 
     depth: np.ndarray
     span: np.ndarray
     mask: np.ndarray
     count: np.ndarray
+    run: np.ndarray
+    run_index: np.ndarray
 
 
 class Layers(NamedTuple):
@@ -519,7 +549,7 @@ def _scan_band(
     mask_rows = k if params.samples_per_pixel > 1 else 0
     fragments = Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((mask_rows, width), np.uint64),
-        np.zeros(width, np.int64),
+        np.zeros(width, np.int64), np.empty(RUN_SCRATCH), np.empty((2, RUN_CHUNK), np.int64),
     )  # fmt: skip
     layers = new_layers(width, params.layer_pool)
     shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
@@ -1164,6 +1194,13 @@ def shade_line_plain(
         corner_attr = corners.corner_attr
         corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
 
+    # the pixels that show an opaque Phong surface alone went by runs (shade_line: without mean
+    # values, in a scene with a Phong object, which carries the normal column)
+    by_run = False
+    if corners is None:
+        by_run = normal_col >= 0
+    object_run = lights.object_run
+
     # (no `continue` in the per-pixel loop: an early exit makes Numba keep reference
     # counting of the kernel's arrays inside the loop)
     for i in range(i0, i1):
@@ -1171,7 +1208,13 @@ def shade_line_plain(
         if layers is not None:
             layer = layer_head[i]
         has_base = frag_count[i] > 0
-        if has_base or layer >= 0:
+        shaded = False  # by shade_phong_line
+        if by_run and has_base and layer < 0:
+            run_obj = face_object[poly_face[span_poly[frag_span[0, i]]]]
+            shaded = object_shading[run_obj] == PHONG and object_run[run_obj]
+        if shaded:
+            pass
+        elif has_base or layer >= 0:
             # the pixel's fragments nearest first, the layers then the base, composited front to
             # back: I = sum_n T_n (1 - kt_n) R_n + T_base R_base, T_n the product of the kt in
             # front of layer n (the thesis' back-to-front I_n = (1 - kt_n) R_n + kt_n I_(n-1)).
@@ -1320,6 +1363,152 @@ def shade_line_plain(
                 out_face[row, i] = -1
             if want_normal:
                 out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, normal_col, out):
+    """Shade the pixels ``[i0, i1)`` of line ``j`` that show one opaque Phong surface alone, into
+    row ``row`` of ``out``: the per-pixel path's fast lane (:func:`shade_line_plain` calls it
+    first and leaves these pixels to it).
+
+    The pixels go in runs of one span, gathered into chunks of up to ``RUN_CHUNK`` pixels of one
+    object in the structure-of-arrays scratch ``fragments.run``: per run a pixel loop writes the
+    interpolated unit normal, the surface point on the pixel's ray and the direction to the
+    viewer; per chunk :func:`~scanline.illumination.illuminate_run` evaluates the model with
+    the light loop outside the pixel loops, and the colours and AOVs are written. Bit for bit the
+    per-pixel path's values (the same operations in the same order), several pixels per
+    instruction (illumination.py, "the model over a run").
+    """
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
+    run, run_index = fragments.run, fragments.run_index
+    poly_face, face_object, object_shading = surfaces.poly_face, surfaces.face_object, surfaces.object_shading
+    object_run = lights.object_run
+    if layers is not None:  # (the opaque kernel compiles without this: layers is None)
+        layer_head = layers.head
+    perspective = view[V_PERSPECTIVE] != 0.0
+    two_over_width, two_over_height = 2.0 / view[V_WIDTH], 2.0 / view[V_HEIGHT]
+    inv_x_scale, inv_y_scale = view[V_INV_X_SCALE], view[V_INV_Y_SCALE]
+    w = V_WORLD_FROM_CAMERA
+    w00, w01, w02, w03 = view[w], view[w + 1], view[w + 2], view[w + 3]
+    w10, w11, w12, w13 = view[w + 4], view[w + 5], view[w + 6], view[w + 7]
+    w20, w21, w22, w23 = view[w + 8], view[w + 9], view[w + 10], view[w + 11]
+    ex, ey, ez = view[V_EYE], view[V_EYE + 1], view[V_EYE + 2]
+    fx, fy, fz = view[V_FORWARD], view[V_FORWARD + 1], view[V_FORWARD + 2]
+    ry = (1.0 - (j + 0.5) * two_over_height) * inv_y_scale
+    q = normal_col
+    fill = 0  # pixels in the chunk
+    chunk_obj = -1
+    i = i0
+    # (no helper taking arrays in these loops: reference counting per call, and no vectorising)
+    while i < i1:
+        end = i + 1
+        # the pixels this pass shades: the base alone (no layer in front) on an opaque Phong
+        # object whose model illuminate_run evaluates (LightTable.object_run)
+        alone = frag_count[i] > 0
+        if layers is not None:
+            alone = alone and layer_head[i] < 0
+        s = face = obj = -1
+        if alone:
+            s = frag_span[0, i]
+            face = poly_face[span_poly[s]]
+            obj = face_object[face]
+        if alone and object_shading[obj] == PHONG and object_run[obj]:
+            if fill > 0 and obj != chunk_obj:
+                _flush_chunk(row, fill, chunk_obj, run, run_index, lights, view, out)
+                fill = 0
+            chunk_obj = obj
+            last = min(i1, i + RUN_CHUNK - fill)
+            more = end < last
+            while more:
+                more = frag_count[end] > 0 and frag_span[0, end] == s
+                if layers is not None:
+                    more = more and layer_head[end] < 0
+                if more:
+                    end += 1
+                    more = end < last
+            left_x, inv_w = left[s, EDGE_X], inv_width[s]
+            l_nx, l_ny, l_nz = left[s, q], left[s, q + 1], left[s, q + 2]
+            d_nx, d_ny, d_nz = right[s, q] - l_nx, right[s, q + 1] - l_ny, right[s, q + 2] - l_nz
+            # views from the run's first pixel and chunk slot: indices p >= 0 that LLVM can see
+            # are not negative (a possibly negative index is wrapped, and the loop stays scalar)
+            z_keys, at = frag_depth[0, i:end], run[fill:]
+            for p in range(end - i):
+                x = i + p
+                z_key = z_keys[p]
+                depth = -1.0 / z_key if perspective else z_key
+                t = (x + 0.5 - left_x) * inv_w
+                rx = ((x + 0.5) * two_over_width - 1.0) * inv_x_scale
+                if perspective:
+                    # world ray direction; the viewer lies straight back along it
+                    dx = w00 * rx + w01 * ry - w02
+                    dy = w10 * rx + w11 * ry - w12
+                    dz = w20 * rx + w21 * ry - w22
+                    inv = -1.0 / math.sqrt(rx * rx + ry * ry + 1.0)  # |R d| = |d|
+                    at[RUN_PX + p], at[RUN_PY + p], at[RUN_PZ + p] = ex + depth * dx, ey + depth * dy, ez + depth * dz
+                    at[RUN_VX + p], at[RUN_VY + p], at[RUN_VZ + p] = dx * inv, dy * inv, dz * inv
+                else:
+                    at[RUN_PX + p] = w00 * rx + w01 * ry - w02 * depth + w03
+                    at[RUN_PY + p] = w10 * rx + w11 * ry - w12 * depth + w13
+                    at[RUN_PZ + p] = w20 * rx + w21 * ry - w22 * depth + w23
+                    at[RUN_VX + p], at[RUN_VY + p], at[RUN_VZ + p] = -fx, -fy, -fz
+                nx, ny, nz = l_nx + t * d_nx, l_ny + t * d_ny, l_nz + t * d_nz
+                length2 = nx * nx + ny * ny + nz * nz
+                inv = 1.0 / math.sqrt(length2)
+                unit = length2 > 0.0
+                at[RUN_NX + p] = nx * inv if unit else nx
+                at[RUN_NY + p] = ny * inv if unit else ny
+                at[RUN_NZ + p] = nz * inv if unit else nz
+                at[RUN_DEPTH + p] = depth
+            for p in range(end - i):
+                run_index[0, fill + p] = i + p
+                run_index[1, fill + p] = face
+            fill += end - i
+            if fill == RUN_CHUNK:
+                _flush_chunk(row, fill, chunk_obj, run, run_index, lights, view, out)
+                fill = 0
+        i = end
+    if fill > 0:
+        _flush_chunk(row, fill, chunk_obj, run, run_index, lights, view, out)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _flush_chunk(row, n, obj, run, run_index, lights, view, out):
+    """The model at the chunk's ``n`` pixels (of object ``obj``), and their colours and AOVs written."""
+    illuminate_run(
+        run, n, obj, lights.rows, lights.materials, lights.ambient, lights.object_light_start, lights.object_light,
+        lights.specular_phong,
+    )  # fmt: skip
+    out_rgb = out.rgb
+    for p in range(n):
+        # (the per-pixel path composites the base alone: 0 + 1 * r, exactly r)
+        i = run_index[0, p]
+        out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = run[RUN_R + p], run[RUN_G + p], run[RUN_B + p]
+    if out.depth.shape[0] > 0:
+        out_depth = out.depth
+        for p in range(n):
+            out_depth[row, run_index[0, p]] = run[RUN_DEPTH + p]
+    if out.object.shape[0] > 0:
+        out_object, out_face = out.object, out.face
+        for p in range(n):
+            out_object[row, run_index[0, p]] = obj
+            out_face[row, run_index[0, p]] = run_index[1, p]
+    if out.normal.shape[0] > 0:
+        # the shading normal in camera space
+        c = V_CAMERA_FROM_WORLD
+        c00, c01, c02 = view[c], view[c + 1], view[c + 2]
+        c10, c11, c12 = view[c + 3], view[c + 4], view[c + 5]
+        c20, c21, c22 = view[c + 6], view[c + 7], view[c + 8]
+        out_normal = out.normal
+        for p in range(n):
+            nx, ny, nz = run[RUN_NX + p], run[RUN_NY + p], run[RUN_NZ + p]
+            vnx = c00 * nx + c01 * ny + c02 * nz
+            vny = c10 * nx + c11 * ny + c12 * nz
+            vnz = c20 * nx + c21 * ny + c22 * nz
+            length2 = vnx * vnx + vny * vny + vnz * vnz
+            inv = 1.0 / math.sqrt(length2) if length2 > 0.0 else 0.0
+            i = run_index[0, p]
+            out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = vnx * inv, vny * inv, vnz * inv
 
 
 def _shade_line_kernel(shadowed):
@@ -1628,9 +1817,14 @@ def shade_line(
     shadows, shadow,
 ):  # fmt: skip
     """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every
-    pixel once: :func:`shade_line_plain` when ``shadows`` is None, else
-    :func:`shade_line_shadowed` (see :func:`_shade_line_kernel`)."""
+    pixel once: :func:`shade_line_plain` when ``shadows`` is None (after
+    :func:`shade_phong_line`, which shades the opaque Phong pixels by runs, where no object
+    interpolates by mean values), else :func:`shade_line_shadowed` (see :func:`_shade_line_kernel`)."""
     if shadows is None:
+        if corners is None:
+            if params.normal_column >= 0:  # first the pixels that show an opaque Phong surface alone
+                shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, params.normal_column,
+                                 out)  # fmt: skip
         shade_line_plain(
             j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
             background,
@@ -1951,7 +2145,7 @@ def antialias_row(
             rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
             rows.span_layer_key[k],
         )  # fmt: skip
-        frags_k = Fragments(depth[k], span[k], no_masks, count[k])
+        frags_k = Fragments(depth[k], span[k], no_masks, count[k], fragments.run, fragments.run_index)
         n_old = n_sub
         n_sub = enter_edges(line, subsamples, rows.active, n_sub)
         n_spans = 0
@@ -2104,7 +2298,7 @@ def antialias_row(
             rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
             rows.span_layer_key[k],
         )  # fmt: skip
-        frags_k = Fragments(depth[k], span[k], no_masks, rows.shade_count[k])
+        frags_k = Fragments(depth[k], span[k], no_masks, rows.shade_count[k], fragments.run, fragments.run_index)
         if last_pixel >= first_pixel:
             shade_line(
                 j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,

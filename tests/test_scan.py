@@ -15,7 +15,7 @@ import pytest
 import scanline
 from scanline.camera import VIEW_COLUMNS, make_view
 from scanline.edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable, build_edge_table
-from scanline.illumination import LIGHT_COLUMNS, MATERIAL_COLUMNS, LightTable
+from scanline.illumination import LIGHT_COLUMNS, MATERIAL_COLUMNS, RUN_CHUNK, RUN_SCRATCH, LightTable
 from scanline.pipeline import RenderOptions, build_geometry
 from scanline.scan import (
     FLAT,
@@ -62,7 +62,7 @@ def _spans(rows_left, rows_right, polys) -> Spans:
 def _fragments(width: int, k: int = 1, *, masks: bool = True) -> Fragments:
     return Fragments(
         np.empty((k, width)), np.empty((k, width), np.int64), np.empty((k if masks else 0, width), np.uint64),
-        np.zeros(width, np.int64),
+        np.zeros(width, np.int64), np.empty(RUN_SCRATCH), np.empty((2, RUN_CHUNK), np.int64),
     )  # fmt: skip
 
 
@@ -104,7 +104,7 @@ def _no_lights(n_objects: int) -> LightTable:
     return LightTable(
         rows=np.zeros((0, LIGHT_COLUMNS)), materials=np.zeros((n_objects, MATERIAL_COLUMNS)), ambient=np.zeros(3),
         object_light_start=np.zeros(n_objects + 1, np.int64), object_light=np.zeros(0, np.int64),
-        specular_phong=False,
+        specular_phong=False, object_run=np.ones(n_objects, bool),
     )  # fmt: skip
 
 
