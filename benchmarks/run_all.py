@@ -1,6 +1,10 @@
 """``make bench``: every benchmark suite, written to benchmarks/results/latest.{json,md} and plots.
 
-    python -m benchmarks.run_all [--quick] [--only SUITE,...]   (SUITES below)
+    python -m benchmarks.run_all [--quick] [--only SUITE,...] [--keep-others]   (SUITES below)
+
+``--keep-others`` (with ``--only``) replaces the chosen suites in latest.json/latest.md and
+keeps the other suites of the last run as they were; every suite records when it ran
+(latest.json's ``measured_at``), and the report's header lists the runs it holds.
 
 (from the repository root, where ``benchmarks`` is importable).
 
@@ -12,6 +16,7 @@ counts are recorded with the results.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -40,6 +45,11 @@ def thesis(*, quick: bool) -> dict:
 
 def markdown(result: dict) -> str:
     out = [f"# Benchmarks ({result['date']})", "", f"Machine: {result['machine']}", ""]
+    measured_at = result.get("measured_at", {})
+    if len(set(measured_at.values())) > 1:
+        by_date = {d: [k for k, v in measured_at.items() if v == d] for d in sorted(set(measured_at.values()))}
+        out += ["Suites from more than one run (`--keep-others`): "
+                + "; ".join(f"{d}: {', '.join(names)}" for d, names in by_date.items()), ""]  # fmt: skip
     if "thesis" in result:
         out += ["## The thesis' timing table (400 x 400, 760 faces)", "",
                 "| shading | transparency | light | thesis (s) | ours (ms) | speed-up |", "|---|---|---|---|---|---|"]  # fmt: skip
@@ -163,6 +173,10 @@ def markdown(result: dict) -> str:
             out.append(f"| {name} | {check['ratio']:.2f} | {lo:g}..{hi:g} | {'ok' if check['ok'] else 'OUT OF RANGE'} |")
         times = ", ".join(f"{t} {ms:.3f} ms" for t, ms in k["scan_ms"].items())
         out += ["", f"Median scan-stage times, {k['size_px']} x {k['size_px']} {k['scene']}: {times}.", ""]
+        if "vectorised" in k:
+            v = k["vectorised"]
+            out += [f"The Phong run kernel (illuminate_run) compiled afresh: packed double-precision instructions "
+                    f"{v['packed']}: {'vectorised' if v['ok'] else 'NOT VECTORISED'}.", ""]  # fmt: skip
     return "\n".join(out)
 
 
@@ -244,6 +258,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.run_all", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats, smaller cases")
     parser.add_argument("--only", default=",".join(SUITES))
+    parser.add_argument("--keep-others", action="store_true", help="keep the last run's other suites")
     args = parser.parse_args(argv)
     chosen = [s for s in args.only.split(",") if s]
     unknown = set(chosen) - set(SUITES)
@@ -264,11 +279,19 @@ def main(argv=None) -> int:
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         "machine": {**machine_info(), "numba_threads": numba.config.NUMBA_NUM_THREADS},
         "quick": args.quick,
+        "measured_at": {},
     }
+    if args.keep_others and (RESULTS / "latest.json").exists():
+        last = json.loads((RESULTS / "latest.json").read_text())
+        for name in SUITES:
+            if name in last and name not in chosen:
+                result[name] = last[name]
+                result["measured_at"][name] = last.get("measured_at", {}).get(name, last["date"])
     for name in chosen:
         start = time.perf_counter()
         print(f"[bench] {name} ...", flush=True)
         result[name] = runners[name](quick=args.quick)
+        result["measured_at"][name] = result["date"]
         print(f"[bench] {name} done in {time.perf_counter() - start:.0f} s", flush=True)
     suites.main_json(result, RESULTS / "latest.json")
     (RESULTS / "latest.md").write_text(markdown(result))
@@ -277,8 +300,10 @@ def main(argv=None) -> int:
     print(markdown(result))
     print(f"[bench] wrote {RESULTS / 'latest.json'} and {RESULTS / 'latest.md'}")
     broken = [name for name, check in result.get("kernels", {}).get("ratios", {}).items() if not check["ok"]]
+    if not result.get("kernels", {}).get("vectorised", {}).get("ok", True):
+        broken.append("the Phong run kernel is not vectorised")
     if broken:
-        print(f"[bench] kernel rules broken: {', '.join(broken)} out of the pinned range (docs/design.md)")
+        print(f"[bench] kernel rules broken: {', '.join(broken)} (docs/design.md)")
         return 1
     return 0
 
