@@ -279,19 +279,24 @@ def _clip_and_project_parallel(
         polys_before[c + 1] = polys_before[c] + made[c, 0]
         vertices_before[c + 1] = vertices_before[c] + made[c, 1]
     n_polys, n_out = polys_before[n_chunks], vertices_before[n_chunks]
-    packed = np.empty((n_out, 3 + n_attr))
+    # packed straight into the stage's arrays (one pass over the vertices, not a packed copy
+    # and then _split's: on a million faces each pass is a hundred megabytes written)
+    x_raster, y_raster, z_key = np.empty(n_out), np.empty(n_out), np.empty(n_out)
+    attr = np.empty((n_out, n_attr))
     poly_start = np.empty(n_polys + 1, np.int64)
     poly_face = np.empty(n_polys, np.int64)
     poly_start[0] = 0
     for c in nb.prange(n_chunks):
         f0 = c * chunk
         for r in range(made[c, 1]):
-            for q in range(3 + n_attr):
-                packed[vertices_before[c] + r, q] = out[room[c] + r, q]
+            row, at = room[c] + r, vertices_before[c] + r
+            x_raster[at], y_raster[at], z_key[at] = out[row, 0], out[row, 1], out[row, 2]
+            for q in range(n_attr):
+                attr[at, q] = out[row, 3 + q]
         for k in range(made[c, 0]):
             poly_face[polys_before[c] + k] = local_face[f0 + k]
             poly_start[polys_before[c] + k + 1] = vertices_before[c] + local_start[f0 + c + k + 1]
-    return _split(packed, poly_start, poly_face)
+    return poly_start, poly_face, x_raster, y_raster, z_key, attr
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -103,23 +103,16 @@ def _build(poly_start, xs, ys, zs, attr, height, band_height):
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
-    """:func:`_build` on every thread: chunks of ``chunk`` polygons write their edges into
-    their own stretch of the arrays (room for one edge per vertex), packed in chunk order;
-    the buckets are sorted line by line in parallel. The serial kernel's result, bit for bit."""
+    """:func:`_build` on every thread: chunks of ``chunk`` polygons count their edges, then write
+    them straight into their own stretch of the arrays, in chunk order (no packing copy: on a
+    million faces the edge rows are a few hundred megabytes); the buckets are sorted line by
+    line in parallel. The serial kernel's result, bit for bit."""
     n_polys = len(poly_start) - 1
     n_attr = attr.shape[1]
     n_chunks = (n_polys + chunk - 1) // chunk
-    cap = len(xs)
-    poly = np.empty(cap, np.int64)
-    first = np.empty(cap, np.int64)
-    last = np.empty(cap, np.int64)
-    start = np.empty((cap, EDGE_ATTR + n_attr))
-    step = np.empty((cap, EDGE_ATTR + n_attr))
     made = np.zeros(n_chunks, np.int64)
     for c in nb.prange(n_chunks):
-        p0, p1 = c * chunk, min(n_polys, (c + 1) * chunk)
-        made[c] = _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step,
-                              poly_start[p0])  # fmt: skip
+        made[c] = _edge_count(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, ys, height)
     before = np.zeros(n_chunks + 1, np.int64)
     for c in range(n_chunks):
         before[c + 1] = before[c] + made[c]
@@ -130,18 +123,35 @@ def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
     start_out = np.empty((n, EDGE_ATTR + n_attr))
     step_out = np.empty((n, EDGE_ATTR + n_attr))
     for c in nb.prange(n_chunks):
-        base = poly_start[c * chunk]
-        for k in range(made[c]):
-            e, r = before[c] + k, base + k
-            poly_out[e], first_out[e], last_out[e] = poly[r], first[r], last[r]
-            for q in range(EDGE_ATTR + n_attr):
-                start_out[e, q] = start[r, q]
-                step_out[e, q] = step[r, q]
+        p0, p1 = c * chunk, min(n_polys, (c + 1) * chunk)
+        _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly_out, first_out, last_out, start_out, step_out,
+                    before[c])  # fmt: skip
     count, line_edge = _bucket(first_out, last_out, height, band_height)
     line_chunk = 64
     for c in nb.prange((height + line_chunk - 1) // line_chunk):
         _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first_out, start_out, step_out)
     return poly_out, first_out, last_out, start_out, step_out, count, line_edge
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _edge_lines(y_top, y_bottom, height):
+    """The first and last scanline (centres at ``j + 0.5``) an edge from ``y_top`` down to
+    ``y_bottom`` crosses, clamped to the image; ``last < first``: it crosses none."""
+    return max(math.ceil(y_top - 0.5), 0), min(math.ceil(y_bottom - 0.5) - 1, height - 1)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _edge_count(p0, p1, poly_start, ys, height):
+    """How many edges :func:`_edge_range` makes of polygons ``[p0, p1)`` (the same test)."""
+    n = 0
+    for p in range(p0, p1):
+        s, e = poly_start[p], poly_start[p + 1]
+        for v in range(s, e):
+            w = v + 1 if v + 1 < e else s
+            y_top, y_bottom = min(ys[v], ys[w]), max(ys[v], ys[w])
+            j0, j1 = _edge_lines(y_top, y_bottom, height)
+            n += j1 >= j0
+    return n
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -157,8 +167,7 @@ def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last,
                 t, b = v, w
             else:
                 t, b = w, v
-            j0 = max(math.ceil(ys[t] - 0.5), 0)
-            j1 = min(math.ceil(ys[b] - 0.5) - 1, height - 1)
+            j0, j1 = _edge_lines(ys[t], ys[b], height)
             if j1 >= j0:  # else horizontal, or between two scanline centres
                 inv_dy = 1.0 / (ys[b] - ys[t])
                 dy = (j0 + 0.5) - ys[t]  # from the top end to the first scanline centre
