@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 SUITES = (
     "thesis", "peers", "error", "scaling", "cold", "features", "memory", "kernels", "transparency", "interpolation",
-    "antialias", "write", "shadows",
+    "antialias", "write", "shadows", "api",
 )  # fmt: skip
 
 
@@ -164,6 +164,15 @@ def markdown(result: dict) -> str:
         out += [write_memory.markdown(result["write"]), ""]
     if "shadows" in result:
         out += [shadows.markdown(result["shadows"]), ""]
+    if "api" in result:
+        a = result["api"]
+        out += [f"## The plain API call against the frame loop ({a['scene']}, 400 x 400; target {a['target']})", "",
+                "`scanline.render(scene, options)` (prepare and plan from their caches, new output arrays) against "
+                f"the frame loop (`prepared=`, `out=`); medians of {a['rounds']} interleaved rounds.", "",
+                "| case | frame loop (ms) | plain call (ms) | ratio | |", "|---|---|---|---|---|"]  # fmt: skip
+        out += [f"| {k} | {c['frame_loop_ms']:.2f} | {c['plain_call_ms']:.2f} | {c['ratio']:.2f} | "
+                f"{'met' if c['met'] else 'not met'} |" for k, c in a["cases"].items()]  # fmt: skip
+        out.append("")
     if "kernels" in result:
         k = result["kernels"]
         out += ["## Kernel rules: scan-stage time ratios, pinned (benchmarks/kernel_rules.py)", "",
@@ -271,7 +280,7 @@ def main(argv=None) -> int:
         "interpolation": suites.interpolation,
         "antialias": suites.antialias,
         "write": lambda *, quick: write_memory.measure(side=2048 if quick else 8192),
-        "shadows": shadows.measure,
+        "shadows": shadows.measure, "api": suites.api_call,
     }  # fmt: skip
     import numba
 

@@ -519,6 +519,41 @@ def _frame_timer(scene, options):
     return timer
 
 
+#: Issue 12's target: the plain API call at most this many times the frame loop's frame.
+API_CALL_TARGET = 1.25
+
+
+def api_call(*, quick: bool) -> dict:
+    """Issue 12: the plain API call ``scanline.render(scene, options)`` (no ``prepared``, no ``out``:
+    the prepare stage and the plan from their caches, new output arrays) against the frame loop
+    (``prepared=`` and ``out=`` reused), the timing sphere at 400 x 400, each shading, on one
+    thread and on all; interleaved rounds, the median wall time of each, and their ratio."""
+    rounds = 30 if quick else 200
+    scene = scanline.load_scene(TIMING_SPHERE)
+    out = {"scene": TIMING_SPHERE.stem, "size": [400, 400], "rounds": rounds, "target": f"<= {API_CALL_TARGET:g}",
+           "cases": {}}  # fmt: skip
+    for threads in (1, None):
+        for shading in ("flat", "gouraud", "phong"):
+            options = scanline.RenderOptions(width_px=400, height_px=400, shading=shading, threads=threads)
+            prepared = prepare_scene(scene, shading=shading)
+            frame = scanline.render(scene, options, prepared=prepared)
+            scanline.render(scene, options)  # the caches filled
+            loop, plain = [], []
+            for _ in range(rounds):
+                start = time.perf_counter()
+                frame = scanline.render(scene, options, prepared=prepared, out=frame)
+                loop.append(time.perf_counter() - start)
+                start = time.perf_counter()
+                scanline.render(scene, options)
+                plain.append(time.perf_counter() - start)
+            loop_ms, plain_ms = 1e3 * statistics.median(loop), 1e3 * statistics.median(plain)
+            out["cases"][f"{shading}, {threads or 'all'} thread{'s' if threads != 1 else ''}"] = {
+                "frame_loop_ms": loop_ms, "plain_call_ms": plain_ms, "ratio": plain_ms / loop_ms,
+                "met": plain_ms / loop_ms <= API_CALL_TARGET,
+            }  # fmt: skip
+    return out
+
+
 def interpolation(*, quick: bool) -> dict:
     """Issue 13: the cost of ``perspective`` and ``mean-value`` against ``scanline`` (the thesis'),
     side by side: the timing sphere (quads, 400 x 400) and a field of concave stars, Gouraud and
