@@ -1366,7 +1366,8 @@ def shade_line_plain(
 
 
 @nb.njit(cache=True, error_model="numpy")
-def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, normal_col, out):
+def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, normal_col, out, background,
+                     background_rgb):  # fmt: skip
     """Shade the pixels ``[i0, i1)`` of line ``j`` that show one opaque Phong surface alone, into
     row ``row`` of ``out``: the per-pixel path's fast lane (:func:`shade_line_plain` calls it
     first and leaves these pixels to it).
@@ -1378,8 +1379,16 @@ def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights,
     the light loop outside the pixel loops, and the colours and AOVs are written. Bit for bit the
     per-pixel path's values (the same operations in the same order), several pixels per
     instruction (illumination.py, "the model over a run").
+
+    With ``background`` True the pixels that hold nothing get the background as in
+    :func:`shade_line_plain` (colour ``background_rgb``, depth 0, normal 0, ids -1). Returns
+    how many pixels are left to the per-pixel path (0: :func:`shade_line` skips it).
     """
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    out_rgb, out_depth, out_normal, out_object, out_face = out.rgb, out.depth, out.normal, out.object, out.face
+    want_depth, want_normal, want_ids = out_depth.shape[0] > 0, out_normal.shape[0] > 0, out_object.shape[0] > 0
+    bg_r, bg_g, bg_b = background_rgb[0], background_rgb[1], background_rgb[2]
+    others = 0
     frag_depth, frag_span, frag_count = fragments.depth, fragments.span, fragments.count
     run, run_index = fragments.run, fragments.run_index
     poly_face, face_object, object_shading = surfaces.poly_face, surfaces.face_object, surfaces.object_shading
@@ -1406,8 +1415,10 @@ def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights,
         # the pixels this pass shades: the base alone (no layer in front) on an opaque Phong
         # object whose model illuminate_run evaluates (LightTable.object_run)
         alone = frag_count[i] > 0
+        empty = not alone
         if layers is not None:
             alone = alone and layer_head[i] < 0
+            empty = empty and layer_head[i] < 0
         s = face = obj = -1
         if alone:
             s = frag_span[0, i]
@@ -1467,9 +1478,22 @@ def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights,
             if fill == RUN_CHUNK:
                 _flush_chunk(row, fill, chunk_obj, run, run_index, lights, view, out)
                 fill = 0
+        elif not empty:
+            others += 1
+        elif background:
+            # nothing seen: background colour, depth 0, normal 0, ids -1 (as shade_line_plain)
+            out_rgb[row, i, 0], out_rgb[row, i, 1], out_rgb[row, i, 2] = bg_r, bg_g, bg_b
+            if want_depth:
+                out_depth[row, i] = 0.0
+            if want_ids:
+                out_object[row, i] = -1
+                out_face[row, i] = -1
+            if want_normal:
+                out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = 0.0, 0.0, 0.0
         i = end
     if fill > 0:
         _flush_chunk(row, fill, chunk_obj, run, run_index, lights, view, out)
+    return others
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -1819,16 +1843,21 @@ def shade_line(
     """Shade line ``j`` from its fragment buffer into row ``row`` of the frame buffers, every
     pixel once: :func:`shade_line_plain` when ``shadows`` is None (after
     :func:`shade_phong_line`, which shades the opaque Phong pixels by runs, where no object
-    interpolates by mean values), else :func:`shade_line_shadowed` (see :func:`_shade_line_kernel`)."""
+    interpolates by mean values, and the background: the per-pixel loop runs only where it
+    left pixels), else :func:`shade_line_shadowed` (see :func:`_shade_line_kernel`)."""
     if shadows is None:
+        others = 1
         if corners is None:
             if params.normal_column >= 0:  # first the pixels that show an opaque Phong surface alone
-                shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, params.normal_column,
-                                 out)  # fmt: skip
-        shade_line_plain(
-            j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
-            background,
-        )  # fmt: skip
+                others = shade_phong_line(
+                    j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, params.normal_column, out,
+                    background, params.background,
+                )  # fmt: skip
+        if others > 0:  # (none left: a line of Phong surfaces and background)
+            shade_line_plain(
+                j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
+                background,
+            )  # fmt: skip
     else:
         shade_line_shadowed(
             j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1,
