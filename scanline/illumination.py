@@ -329,10 +329,11 @@ def light_term(i, px, py, pz, nx, ny, nz, vx, vy, vz, obj, light_rows, materials
 # need more run-time alias checks than LLVM makes); the light loop is outside the pixel loop,
 # each light kind its own branch-free pixel loop (what the scalar code branches on becomes a
 # select), and whole exponents are raised by a fixed number of squarings (:func:`power_bits`).
-# Evidence: ``python -m benchmarks.kernel_rules --asm`` counts the packed (``ymm``/``zmm``)
-# double-precision instructions of the compiled run kernel (docs/performance.md).
+# Evidence: ``python -m benchmarks.kernel_rules --asm`` counts the packed (``xmm``/``ymm``/``zmm``)
+# double-precision instructions of the run kernel compiled afresh (docs/design.md, "The Phong
+# pixels by runs").
 
-RUN_CHUNK = 64  # pixels per run at most (a longer span is shaded in runs of this many)
+RUN_CHUNK = 64  # pixels per chunk at most (a longer span is shaded in several)
 RUN_NX, RUN_NY, RUN_NZ = 0, RUN_CHUNK, 2 * RUN_CHUNK  # unit shading normal, world space
 RUN_PX, RUN_PY, RUN_PZ = 3 * RUN_CHUNK, 4 * RUN_CHUNK, 5 * RUN_CHUNK  # surface point, world space
 RUN_VX, RUN_VY, RUN_VZ = 6 * RUN_CHUNK, 7 * RUN_CHUNK, 8 * RUN_CHUNK  # unit direction to the viewer

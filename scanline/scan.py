@@ -1369,8 +1369,8 @@ def shade_line_plain(
 def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, normal_col, out, background,
                      background_rgb):  # fmt: skip
     """Shade the pixels ``[i0, i1)`` of line ``j`` that show one opaque Phong surface alone, into
-    row ``row`` of ``out``: the per-pixel path's fast lane (:func:`shade_line_plain` calls it
-    first and leaves these pixels to it).
+    row ``row`` of ``out``: the per-pixel path's fast lane (:func:`shade_line` calls it first;
+    :func:`shade_line_plain` leaves these pixels to it).
 
     The pixels go in runs of one span, gathered into chunks of up to ``RUN_CHUNK`` pixels of one
     object in the structure-of-arrays scratch ``fragments.run``: per run a pixel loop writes the
