@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
+
 N_PLANES = 5
 # below this many faces the stage runs on one thread (waking the others costs more), above it
 # in chunks of CHUNK faces (the cull stage's figures)

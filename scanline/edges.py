@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .clip import CHUNK, PARALLEL_MIN_ITEMS, RasterPolygons
 
 # The columns of an edge's ``start`` and ``step`` rows: one row type for entering, sorting and

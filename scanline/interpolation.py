@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .scan import MEAN_VALUE, PERSPECTIVE, SCANLINE, CornerFrames
 from .scene.limits import INTERPOLATIONS
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .camera import View, make_view
 from .clip import RasterPolygons, clip_and_project
 from .cull import CHUNK, PARALLEL_MIN_ITEMS, cull_faces

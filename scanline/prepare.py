@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .scene.model import Scene
 
 SHADING_CODES = {"flat": 0, "gouraud": 1, "phong": 2}

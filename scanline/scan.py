@@ -45,6 +45,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .camera import (
     V_CAMERA_FROM_WORLD,
     V_EYE,

@@ -22,6 +22,7 @@ import math
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .cull import CHUNK, PARALLEL_MIN_ITEMS
 from .illumination import illuminate
 

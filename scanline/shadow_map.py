@@ -120,6 +120,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
 from .camera import make_view
 from .scene.model import Camera, Light, Scene
 
