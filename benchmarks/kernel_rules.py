@@ -16,16 +16,21 @@ figures in benchmarks/results/latest.json.
 
 It also checks that the Phong model's run kernel (``illumination.illuminate_run``, docs/design.md
 "The Phong pixels by runs") still vectorises: compiled afresh, its packed double-precision
-instructions are counted by register width (``--asm`` prints them alone); none is a break
-(exit 1), as a slip of the rules makes the loops scalar without changing a pixel.
+instructions are counted by register width; none is a break (exit 1), as a slip of the rules
+makes the loops scalar without changing a pixel. ``--asm`` prints them alone, and the square
+roots of the whole opaque scan kernel compiled afresh (a minute: packed ones in the run
+lane's geometry and point-light loops, scalar ones in the per-pixel path).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
+import subprocess
 import sys
+import tempfile
 from collections import Counter
 
 import numba as nb
@@ -64,6 +69,28 @@ def packed_instructions() -> dict[str, int]:
     asm = kernel.inspect_asm(kernel.signatures[0])
     width = Counter(re.findall(r"\bv?\w+pd\s[^\n]*%([xyz])mm", asm))
     return {**{f"{register}mm": width[register] for register in "xyz"}, "sqrtpd": len(re.findall(r"\bv?sqrtpd\b", asm))}
+
+
+SCAN_ASM_PROBE = """
+import re, scanline
+from scanline import scan
+scene = scanline.load_scene({scene!r})
+scanline.render(scene, scanline.RenderOptions(width_px=64, height_px=64, shading="phong", threads=1))
+asm = scan.scan_bands_serial.inspect_asm(scan.scan_bands_serial.signatures[0])
+print(len(re.findall(r"\\bvsqrtpd\\b", asm)), len(re.findall(r"\\bvsqrtsd\\b", asm)))
+"""
+
+
+def scan_kernel_square_roots() -> dict[str, int]:
+    """The packed and scalar square roots (``vsqrtpd``, ``vsqrtsd``) of the opaque scan kernel
+    as it renders the timing sphere with Phong shading on one thread, compiled afresh in a
+    process of its own with an empty cache (a minute: the kernel and everything it calls)."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        probe = SCAN_ASM_PROBE.format(scene=str(TIMING_SPHERE))
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, env=env)
+    packed, scalar = (int(x) for x in done.stdout.split()[-2:])
+    return {"vsqrtpd": packed, "vsqrtsd": scalar}
 
 
 def scan_times_ms(*, rounds: int) -> dict[str, float]:
@@ -110,6 +137,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.asm:
         print(f"illuminate_run: packed double-precision instructions {packed_instructions()}")
+        print(f"the opaque scan kernel (timing sphere, Phong, one thread): square roots {scan_kernel_square_roots()}")
         return 0
     result = kernel_ratios(quick=args.quick)
     for technique, ms in result["scan_ms"].items():
