@@ -1412,6 +1412,17 @@ def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights,
     i = i0
     # (no helper taking arrays in these loops: reference counting per call, and no vectorising)
     while i < i1:
+        if not background:  # (antialiasing's samples: few hold anything, and nothing is written to the others)
+            more = True
+            while more:
+                more = frag_count[i] <= 0
+                if layers is not None:
+                    more = more and layer_head[i] < 0
+                if more:
+                    i += 1
+                    more = i < i1
+            if i >= i1:
+                break
         end = i + 1
         # the pixels this pass shades: the base alone (no layer in front) on an opaque Phong
         # object whose model illuminate_run evaluates (LightTable.object_run)
@@ -1923,11 +1934,11 @@ class Representatives(NamedTuple):
     """The opaque kernel's adaptive antialiasing: one sample per pixel and sub-line, and the edge pixels."""
 
     depth: np.ndarray  # (n, W)
-    span: np.ndarray  # (n, W) int64
-    count: np.ndarray  # (n, W) int64
+    face: np.ndarray  # (n, W) int64: the face it sees, -1 none
     cover: np.ndarray  # (n, W) int32: spans covering it (the coverage AOV)
     edge: np.ndarray  # (W,) bool: the row's edge pixels
     next_edge: np.ndarray  # (W + 1,) int64: the first edge pixel at or after each pixel (W: none)
+    centre: np.ndarray  # (W,) int64: the face the main pass saw at each pixel centre, -1 none
 
 
 GROUP_CENTRE, GROUP_BACKGROUND = -2, -1
@@ -1957,8 +1968,8 @@ def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view
     coverage_shape = (n, sub_width) if out.coverage.shape[0] > 0 else (0, 0)
     layer_width = sub_width if layered else 0
     reps = Representatives(
-        np.empty((n, width)), np.empty((n, width), np.int64), np.zeros((n, width), np.int64),
-        np.zeros((n, width), np.int32), np.zeros(width, np.bool_), np.full(width + 1, width, np.int64),
+        np.empty((n, width)), np.full((n, width), -1, np.int64), np.zeros((n, width), np.int32),
+        np.zeros(width, np.bool_), np.full(width + 1, width, np.int64), np.full(width, -1, np.int64),
     )  # fmt: skip
     return SampleRows(
         active, np.full(params.n_polys, -1, np.int64),
@@ -2006,14 +2017,6 @@ def _shade_layers(rows, k, layers):
     return make
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _choose(rows, layers, k, u):
-    """Sample ``(k, u)`` is shaded: its base and its layers go to the shading buffers."""
-    rows.shade_count[k, u] = rows.count[k, u]
-    if layers is not None:
-        rows.shade_head[k, u] = rows.layer_head[k, u]
-
-
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _nearer(z, face, held, held_face, empty):
     """Whether a fragment at depth key ``z`` of ``face`` beats the held one (the scan's tie rule)."""
@@ -2024,24 +2027,18 @@ def _nearer(z, face, held, held_face, empty):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _mark_and_represent(k, spans, n_spans, surfaces, rows, m):
-    """Sub-line ``k`` (opaque kernel): mark the pixels a span boundary falls inside (between two of
-    their samples), and resolve one sample per pixel (its ``m // 2``-th): where no boundary falls,
-    every span covering it covers the pixel's ``m`` samples, so it sees what they all see (but
-    for two surfaces crossing in depth inside the pixel, which is not subdivided)."""
+def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cover, edge, m):
+    """One sub-line (opaque kernel): mark the pixels a span boundary falls inside (between two of
+    their samples), and resolve one sample per pixel (its ``m // 2``-th) into ``rep_depth`` and
+    ``rep_face`` (-1: nothing), counting the spans over it in ``rep_cover`` (empty: no coverage
+    AOV): where no boundary falls, every span covering it covers the pixel's ``m`` samples, so it
+    sees what they all see (but for two surfaces crossing in depth inside the pixel, which is not
+    subdivided). The arrays are the sub-line's own, not the :class:`SampleRows` record: a record
+    of some thirty arrays passed to a call costs a reference count on each."""
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
-    poly_face = surfaces.poly_face
-    width = rows.reps.edge.shape[0]
-    reps = rows.reps
-    rep_depth, rep_span, rep_count, rep_cover, edge = (
-        reps.depth[k],
-        reps.span[k],
-        reps.count[k],
-        reps.cover[k],
-        reps.edge,
-    )
-    want_coverage = rows.coverage.shape[0] > 0
-    rep_count[:] = 0
+    width = edge.shape[0]
+    want_coverage = rep_cover.shape[0] > 0
+    rep_face[:] = -1
     if want_coverage:
         rep_cover[:] = 0
     r0 = m // 2
@@ -2059,27 +2056,26 @@ def _mark_and_represent(k, spans, n_spans, surfaces, rows, m):
                 if want_coverage:
                     rep_cover[p] += 1
                 z = zl + (p * m + r0 + 0.5 - xl) * dzdx
-                held_face = poly_face[span_poly[rep_span[p]]] if rep_count[p] > 0 else -1
-                if _nearer(z, face, rep_depth[p], held_face, rep_count[p] == 0):
-                    rep_depth[p], rep_span[p], rep_count[p] = z, s, 1
+                held_face = rep_face[p]
+                if _nearer(z, face, rep_depth[p], held_face, held_face < 0):
+                    rep_depth[p], rep_face[p] = z, face
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _resolve_edge_samples(k, n_spans, surfaces, rows, m):
-    """Sub-line ``k``'s samples in the row's edge pixels (opaque kernel): the nearest fragment of
-    each, as :func:`resolve_visibility` resolves pixels, walking only the edge pixels a span crosses."""
-    span_poly, left, right = rows.span_poly[k], rows.span_left[k], rows.span_right[k]
-    inv_width = rows.span_inv_width[k]
-    poly_face = surfaces.poly_face
-    width = rows.reps.edge.shape[0]
-    depth, span, count, next_edge = rows.depth[k, 0], rows.span[k, 0], rows.count[k], rows.reps.next_edge
-    want_coverage = rows.coverage.shape[0] > 0
+def _resolve_edge_samples(spans, n_spans, poly_face, depth, span, count, coverage, next_edge, m):
+    """One sub-line's samples in the row's edge pixels (opaque kernel): the nearest fragment of
+    each (``depth``, ``span``, ``count`` of the sub-line's samples; ``coverage`` its coverage row,
+    or empty), as :func:`resolve_visibility` resolves pixels, walking only the edge pixels a span
+    crosses (``next_edge``: the first edge pixel at or after each pixel)."""
+    span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
+    width = next_edge.shape[0] - 1
+    want_coverage = coverage.shape[0] > 0
     p = next_edge[0]
     while p < width:  # the edge pixels' samples start empty
         for u in range(p * m, (p + 1) * m):
             count[u] = 0
             if want_coverage:
-                rows.coverage[k, u] = 0
+                coverage[u] = 0
         p = next_edge[p + 1]
     for s in range(n_spans):
         xl, u0, u1, zl, dzdx = span_pixels(s, left, right, inv_width, width * m)
@@ -2089,7 +2085,7 @@ def _resolve_edge_samples(k, n_spans, surfaces, rows, m):
             while p * m < u1:
                 for u in range(max(u0, p * m), min(u1, (p + 1) * m)):
                     if want_coverage:
-                        rows.coverage[k, u] += 1
+                        coverage[u] += 1
                     z = zl + (u + 0.5 - xl) * dzdx
                     held_face = poly_face[span_poly[span[u]]] if count[u] > 0 else -1
                     if _nearer(z, face, depth[u], held_face, count[u] == 0):
@@ -2123,15 +2119,17 @@ def _same_layers(a, b, span_a, next_a, poly_a, span_b, next_b, poly_b, poly_face
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _sees_centre(rows, layers, spans, k, u, centre_face, centre_head, poly_face):
+def _sees_centre(sample_poly, sample_span, sample_count, sample_head, sample_layer_span, sample_layer_next, layers,
+                 spans, k, u, centre_face, centre_head, poly_face):  # fmt: skip
     """Whether sample ``(k, u)`` sees what the pixel centre sees: its base face and (layers
-    kernel) its layers' faces, in order (``layers`` None: the opaque kernel, faces only)."""
-    face = poly_face[rows.span_poly[k, rows.span[k, 0, u]]] if rows.count[k, u] > 0 else -1
+    kernel) its layers' faces, in order (``layers`` None: the opaque kernel, faces only). The
+    ``sample_*`` arrays are the :class:`SampleRows`' spans' polygons, bases and layer lists."""
+    face = poly_face[sample_poly[k, sample_span[k, 0, u]]] if sample_count[k, u] > 0 else -1
     same = face == centre_face
     if layers is not None:
         same = same and _same_layers(
-            centre_head, rows.layer_head[k, u], layers.span, layers.next, spans.poly, rows.layer_span[k],
-            rows.layer_next[k], rows.span_poly[k], poly_face,
+            centre_head, sample_head[k, u], layers.span, layers.next, spans.poly, sample_layer_span[k],
+            sample_layer_next[k], sample_poly[k], poly_face,
         )  # fmt: skip
     return same
 
@@ -2167,7 +2165,9 @@ def antialias_row(
     count, depth, span = rows.count, rows.depth, rows.span
     no_masks = np.empty((0, count.shape[1]), np.uint64)
     n_spans_of = np.zeros(n, np.int64)
-    rows.reps.edge[:] = False
+    reps = rows.reps
+    reps.edge[:] = False
+    no_cover = reps.cover[0, :0]
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
         line = j * n + k
@@ -2184,7 +2184,10 @@ def antialias_row(
             n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
         n_spans_of[k] = n_spans
         if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
-            _mark_and_represent(k, spans_k, n_spans, surfaces, rows, m)
+            _mark_and_represent(
+                spans_k, n_spans, poly_face, reps.depth[k], reps.face[k],
+                reps.cover[k] if rows.coverage.shape[0] > 0 else no_cover, reps.edge, m,
+            )  # fmt: skip
         else:  # every sample: its base and its layers
             if rows.coverage.shape[0] > 0:
                 rows.coverage[k, :] = 0
@@ -2197,27 +2200,39 @@ def antialias_row(
     if layers is None:
         # the edge pixels: a boundary inside, or a sub-line whose sample sees another face than the
         # centre; then their samples' visibility
-        edge = rows.reps.edge
-        for i in range(width):
-            centre_face = -1
-            if has_line:
+        edge, centre, next_edge = reps.edge, reps.centre, reps.next_edge
+        centre[:] = -1
+        if has_line:
+            for i in range(width):
                 if fragments.count[i] > 0:
-                    centre_face = poly_face[spans.poly[fragments.span[0, i]]]
-            for k in range(n):
-                face = poly_face[rows.span_poly[k, rows.reps.span[k, i]]] if rows.reps.count[k, i] > 0 else -1
-                edge[i] = edge[i] or face != centre_face
-        rows.reps.next_edge[width] = width
-        for i in range(width - 1, -1, -1):
-            rows.reps.next_edge[i] = i if edge[i] else rows.reps.next_edge[i + 1]
+                    centre[i] = poly_face[spans.poly[fragments.span[0, i]]]
         for k in range(n):
-            _resolve_edge_samples(k, n_spans_of[k], surfaces, rows, m)
+            rep_face = reps.face[k]
+            for i in range(width):  # (branch-free: vectorised)
+                edge[i] |= rep_face[i] != centre[i]
+        next_edge[width] = width
+        for i in range(width - 1, -1, -1):
+            next_edge[i] = i if edge[i] else next_edge[i + 1]
+        for k in range(n):
+            spans_k = Spans(
+                rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k],
+                rows.span_layer[k], rows.span_layer_key[k],
+            )  # fmt: skip
+            _resolve_edge_samples(
+                spans_k, n_spans_of[k], poly_face, depth[k, 0], span[k, 0], count[k],
+                rows.coverage[k] if rows.coverage.shape[0] > 0 else no_cover, next_edge, m,
+            )  # fmt: skip
     # 2. per pixel: interior, or groups of samples that see the same surfaces
     sample_group, gx, gy = rows.sample_group, rows.group_x, rows.group_y
     groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
-    rows.shade_count[:, :] = 0
+    shade_count, shade_head, layer_head = rows.shade_count, rows.shade_head, rows.layer_head
+    sample_poly, layer_span, layer_next = rows.span_poly, rows.layer_span, rows.layer_next
+    shade_count[:, :] = 0
     if layers is not None:
-        rows.shade_head[:, :] = -1
-    first_pixel, last_pixel = width, -1  # the edge pixels' range: only there is anything shaded
+        shade_head[:, :] = -1
+    group_face = np.empty(MAX_SAMPLES, np.int64)  # scratch: each group's base face
+    # each sub-line's chosen samples lie in [chosen_lo, chosen_hi): only there is it shaded
+    chosen_lo, chosen_hi = np.full(n, count.shape[1], np.int64), np.zeros(n, np.int64)
     for i in range(width):
         centre_face, centre_head = -1, -1
         if has_line:
@@ -2230,7 +2245,7 @@ def antialias_row(
         # kernel found its edge pixels above
         interior = True
         if layers is None:
-            interior = not rows.reps.edge[i]
+            interior = not reps.edge[i]
         for k in range(n if layers is not None else 0):
             base = i * m
             first_count, first_span = count[k, base], span[k, 0, base]
@@ -2261,8 +2276,7 @@ def antialias_row(
                     while g < 0 and h < n_groups:
                         r = group_sample[i, h]  # (the group's first sample, for now)
                         rk, ru = r // m, i * m + r % m
-                        r_face = poly_face[rows.span_poly[rk, span[rk, 0, ru]]] if count[rk, ru] > 0 else -1
-                        same = face == r_face
+                        same = face == group_face[h]
                         if layers is not None:
                             same = same and _same_layers(
                                 head, rows.layer_head[rk, ru], rows.layer_span[k], rows.layer_next[k],
@@ -2276,6 +2290,7 @@ def antialias_row(
                         g = n_groups
                         n_groups += 1
                         group_sample[i, g] = k * m + q
+                        group_face[g] = face
                         group_count[i, g] = 0
                         gx[g] = gy[g] = 0.0
                     sample_group[k * m + q] = g
@@ -2285,8 +2300,9 @@ def antialias_row(
             if n_groups == 1:  # one surface after all (the end of a hidden span marked the pixel)
                 first = group_sample[i, 0]
                 if _sees_centre(
-                    rows, layers, spans, first // m, i * m + first % m, centre_face, centre_head, poly_face
-                ):
+                    sample_poly, span, count, layer_head, layer_span, layer_next, layers, spans, first // m,
+                    i * m + first % m, centre_face, centre_head, poly_face,
+                ):  # fmt: skip
                     n_groups = 0  # interior: the main pass's value stays
             # the sample to shade for each group
             for g in range(n_groups):
@@ -2298,15 +2314,22 @@ def antialias_row(
                 centre_seen = has_line and (centre_face >= 0 or centre_head >= 0)
                 is_centre = False
                 if centre_seen and mode == AA_CENTRE:
-                    is_centre = _sees_centre(rows, layers, spans, fk, fu, centre_face, centre_head, poly_face)
+                    is_centre = _sees_centre(
+                        sample_poly, span, count, layer_head, layer_span, layer_next, layers, spans, fk, fu,
+                        centre_face, centre_head, poly_face,
+                    )  # fmt: skip
                 if background:
                     group_sample[i, g] = GROUP_BACKGROUND
                 elif is_centre:
                     group_sample[i, g] = GROUP_CENTRE
                 elif mode == AA_PER_SAMPLE:
                     for s in range(total):
-                        if sample_group[s] == g:
-                            _choose(rows, layers, s // m, i * m + s % m)
+                        if sample_group[s] == g:  # shaded: its base and its layers
+                            sk, su = s // m, i * m + s % m
+                            shade_count[sk, su] = count[sk, su]
+                            if layers is not None:
+                                shade_head[sk, su] = layer_head[sk, su]
+                            chosen_lo[sk], chosen_hi[sk] = min(chosen_lo[sk], su), max(chosen_hi[sk], su + 1)
                 else:
                     # the group's sample nearest its centroid, or nearest the pixel centre
                     tx, ty = (gx[g] / group_count[i, g], gy[g] / group_count[i, g]) if mode == AA_CENTROID else (
@@ -2318,22 +2341,25 @@ def antialias_row(
                             if d2 < best_d2:
                                 best, best_d2 = s, d2
                     group_sample[i, g] = best
-                    _choose(rows, layers, best // m, i * m + best % m)
+                    bk, bu = best // m, i * m + best % m  # shaded: its base and its layers
+                    shade_count[bk, bu] = count[bk, bu]
+                    if layers is not None:
+                        shade_head[bk, bu] = layer_head[bk, bu]
+                    chosen_lo[bk], chosen_hi[bk] = min(chosen_lo[bk], bu), max(chosen_hi[bk], bu + 1)
             groups[i] = n_groups
-            if n_groups > 0:
-                first_pixel, last_pixel = min(first_pixel, i), i
-    # 3. shade the chosen samples on the finer raster (the others hold nothing to shade)
+    # 3. shade the chosen samples on the finer raster, each sub-line from its first chosen sample
+    # to its last (the others hold nothing to shade, and keep what they hold)
     for k in range(n):
-        spans_k = Spans(
-            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
-            rows.span_layer_key[k],
-        )  # fmt: skip
-        frags_k = Fragments(depth[k], span[k], no_masks, rows.shade_count[k], fragments.run, fragments.run_index)
-        if last_pixel >= first_pixel:
+        if chosen_hi[k] > chosen_lo[k]:
+            spans_k = Spans(
+                rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k],
+                rows.span_layer[k], rows.span_layer_key[k],
+            )  # fmt: skip
+            frags_k = Fragments(depth[k], span[k], no_masks, shade_count[k], fragments.run, fragments.run_index)
             shade_line(
                 j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
-                lights, rows.fine_view, params, rows.shaded, first_pixel * m, (last_pixel + 1) * m, False,
-                shadows, sample_shadow_line(shadow, m),
+                lights, rows.fine_view, params, rows.shaded, chosen_lo[k], chosen_hi[k], False, shadows,
+                sample_shadow_line(shadow, m),
             )  # fmt: skip
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
@@ -2373,9 +2399,9 @@ def antialias_row(
             out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2] = acc_r / total, acc_g / total, acc_b / total
         if rows.coverage.shape[0] > 0:
             covered = 0
-            if layers is None and not rows.reps.edge[i]:  # every span over the representative covers all m
+            if layers is None and not reps.edge[i]:  # every span over the representative covers all m
                 for k in range(n):
-                    covered += m * rows.reps.cover[k, i]
+                    covered += m * reps.cover[k, i]
             else:
                 for s in range(total):
                     covered += rows.coverage[s // m, i * m + s % m]
