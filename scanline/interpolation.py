@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
-from .scan import MEAN_VALUE, PERSPECTIVE, SCANLINE, CornerFrames
+from .scan import MEAN_VALUE, MV_COLUMNS, PERSPECTIVE, SCANLINE, CornerFrames
 from .scene.limits import INTERPOLATIONS
 
 INTERPOLATION_CODES = {"scanline": SCANLINE, "perspective": PERSPECTIVE, "mean-value": MEAN_VALUE}
@@ -82,12 +82,14 @@ def interpolation_table(
         return InterpolationTable(object_mode, None)
     frame, uv = _frames(face_start, corner_vertex, p_world, n_face, face_mean_value)
     counts = np.diff(face_start)
+    max_corners = int(counts.max()) if len(counts) else 1
     corners = CornerFrames(
         face_start=face_start,
         face_frame=frame,
         corner_uv=uv,
         corner_attr=np.ascontiguousarray(corner_attr),
-        max_corners=int(counts.max()) if len(counts) else 1,
+        max_corners=max_corners,
+        weight=np.empty((max_corners, MV_COLUMNS)),
     )
     return InterpolationTable(object_mode, corners)
 

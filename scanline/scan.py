@@ -119,7 +119,11 @@ class CornerFrames(NamedTuple):
         The attributes at every corner (attribute column ``c`` is edge-row column
         ``EDGE_ATTR + c``), as the clip stage receives them.
     max_corners : int
-        The most corners of one face (sizes the per-line scratch).
+        The most corners of one face (sizes the scratch).
+    weight : (max_corners, MV_COLUMNS) float64
+        Scratch of :func:`mean_value_weights`; each band of the scan takes a copy of the record
+        with a scratch of its own (:func:`band_corners`), so the shading kernels, which run
+        without reference counting, allocate nothing.
     """
 
     face_start: np.ndarray
@@ -127,6 +131,7 @@ class CornerFrames(NamedTuple):
     corner_uv: np.ndarray
     corner_attr: np.ndarray
     max_corners: int
+    weight: np.ndarray
 
 
 class Surfaces(NamedTuple):
@@ -417,6 +422,25 @@ def _new_layers(width, pool, old=None):
     return make
 
 
+def band_corners(corners):
+    """A band's :class:`CornerFrames`: the same faces with a scratch of its own (None stays None)."""
+    raise NotImplementedError  # only called from compiled code: see _band_corners
+
+
+@overload(band_corners, jit_options={"cache": True})
+def _band_corners(corners):
+    if isinstance(corners, types.NoneType):
+        return lambda corners: None
+
+    def make(corners):
+        return CornerFrames(
+            corners.face_start, corners.face_frame, corners.corner_uv, corners.corner_attr, corners.max_corners,
+            np.empty_like(corners.weight),
+        )  # fmt: skip
+
+    return make
+
+
 def scan(
     edges: EdgeTable,
     surfaces: Surfaces,
@@ -554,6 +578,7 @@ def _scan_band(
     )  # fmt: skip
     layers = new_layers(width, params.layer_pool)
     shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
+    corners = band_corners(corners)  # (the shading kernels allocate nothing: a scratch per band)
     if subsamples is not None:
         rows = sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out)
     n_active = 0
@@ -1193,7 +1218,7 @@ def shade_line_plain(
         layer_head, layer_depth, layer_span, layer_next = layers.head, layers.depth, layers.span, layers.next
     if corners is not None:  # (compiled only when an object interpolates by mean values)
         corner_attr = corners.corner_attr
-        corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
+        corner_weight = corners.weight
 
     # the pixels that show an opaque Phong surface alone went by runs (shade_line: without mean
     # values, in a scene with a Phong object, which carries the normal column)
@@ -1366,7 +1391,7 @@ def shade_line_plain(
                 out_normal[row, i, 0], out_normal[row, i, 1], out_normal[row, i, 2] = 0.0, 0.0, 0.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def shade_phong_line(j, row, i0, i1, spans, fragments, layers, surfaces, lights, view, normal_col, out, background,
                      background_rgb):  # fmt: skip
     """Shade the pixels ``[i0, i1)`` of line ``j`` that show one opaque Phong surface alone, into
@@ -1621,7 +1646,7 @@ def _shade_line_kernel(shadowed):
             layer_head, layer_depth, layer_span, layer_next = layers.head, layers.depth, layers.span, layers.next
         if corners is not None:  # (compiled only when an object interpolates by mean values)
             corner_attr = corners.corner_attr
-            corner_weight = np.empty((corners.max_corners, MV_COLUMNS))
+            corner_weight = corners.weight
         if shadowed:  # (a constant: the kernel without shadows has none of this)
             receives, face_light_rgb, gouraud_col = shadows.receives, shadows.face_light_rgb, shadows.gouraud_column
             shadow_row, shadow_technique = shadows.light_row, shadows.technique
@@ -1847,7 +1872,7 @@ def _shade_line_kernel(shadowed):
 shade_line_shadowed = _shade_line_kernel(True)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def shade_line(
     j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background,
     shadows, shadow,
@@ -2026,7 +2051,7 @@ def _nearer(z, face, held, held_face, empty):
     return z < held - tie or (z <= held + tie and face < held_face)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cover, edge, m):
     """One sub-line (opaque kernel): mark the pixels a span boundary falls inside (between two of
     their samples), and resolve one sample per pixel (its ``m // 2``-th) into ``rep_depth`` and
@@ -2061,7 +2086,7 @@ def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cove
                     rep_depth[p], rep_face[p] = z, face
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _resolve_edge_samples(spans, n_spans, poly_face, depth, span, count, coverage, next_edge, m):
     """One sub-line's samples in the row's edge pixels (opaque kernel): the nearest fragment of
     each (``depth``, ``span``, ``count`` of the sub-line's samples; ``coverage`` its coverage row,

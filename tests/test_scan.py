@@ -9,6 +9,8 @@ right attribute columns.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -430,3 +432,35 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
     # the Phong normal (0, 0, 1) in the normal slot, constant along every edge
     np.testing.assert_allclose(edges.start[:, EDGE_ATTR:], np.tile([0.0, 0.0, 1.0], (edges.count, 1)))
     assert build_edge_table(polygons, height_px=20, band_height=4).count == edges.count
+
+
+#: The kernels compiled without reference counting (docs/design.md, "The Numba rules").
+UNCOUNTED_KERNELS = ("shade_line", "shade_phong_line", "_mark_and_represent", "_resolve_edge_samples")
+
+
+def _holds_array(numba_type) -> bool:
+    from numba.core import types
+
+    if isinstance(numba_type, types.Array):
+        return True
+    if isinstance(numba_type, types.BaseTuple):
+        return any(_holds_array(t) for t in numba_type.types)
+    return False
+
+
+def test_uncounted_kernels_return_no_array():
+    """The per-line shading kernels run with ``_nrt=False`` (a fifth of a Phong frame was reference
+    counting), which is safe only while none returns an array: its caller would release a
+    reference that was never taken. (An allocation inside one does not compile at all.) Every
+    signature they were compiled for in an antialiased Phong render is checked."""
+    from scanline import scan as scan_module
+
+    root = Path(__file__).resolve().parent.parent
+    scene = scanline.load_scene(root / "scenes" / "thesis" / "timing-sphere.toml")
+    scanline.render(scene, RenderOptions(width_px=48, height_px=32, shading="phong", antialias=(2, 2), threads=1))
+    for name in UNCOUNTED_KERNELS:
+        kernel = getattr(scan_module, name)
+        assert kernel.targetoptions.get("_nrt") is False, f"{name} is compiled with reference counting"
+        assert kernel.overloads, f"{name} was not compiled by the render"
+        for compiled in kernel.overloads.values():
+            assert not _holds_array(compiled.signature.return_type), (name, compiled.signature.return_type)
