@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|")
     for case in args.cases:
         a, b = results["A"][case], results["B"][case]
-        ratios = ", ".join(f"{y / x:.2f}" for x, y in zip(a, b))
+        ratios = ", ".join(f"{y / x:.2f}" for x, y in zip(a, b, strict=True))
         print(f"| {case} | {', '.join(f'{x:.2f}' for x in a)} | {', '.join(f'{y:.2f}' for y in b)} | {ratios} |")
     return 0
 

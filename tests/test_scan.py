@@ -9,6 +9,9 @@ right attribute columns.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -437,30 +440,47 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
 #: The kernels compiled without reference counting (docs/design.md, "The Numba rules").
 UNCOUNTED_KERNELS = ("shade_line", "shade_phong_line", "_mark_and_represent", "_resolve_edge_samples")
 
+#: Run in a fresh process with an empty Numba cache: a kernel loaded from the cache does not
+#: compile its callees, so their signatures (and return types) are only known to a compilation.
+UNCOUNTED_CHECK = """
+import sys
+from numba.core import types
+import scanline
+from scanline import scan
 
-def _holds_array(numba_type) -> bool:
-    from numba.core import types
 
+def holds_array(numba_type):
     if isinstance(numba_type, types.Array):
         return True
-    if isinstance(numba_type, types.BaseTuple):
-        return any(_holds_array(t) for t in numba_type.types)
-    return False
+    return isinstance(numba_type, types.BaseTuple) and any(holds_array(t) for t in numba_type.types)
 
 
-def test_uncounted_kernels_return_no_array():
+scene = scanline.load_scene(sys.argv[1])
+options = scanline.RenderOptions(width_px=48, height_px=32, shading="phong", antialias=(2, 2), threads=1)
+scanline.render(scene, options)
+for name in sys.argv[2:]:
+    kernel = getattr(scan, name)
+    if kernel.targetoptions.get("_nrt") is not False:
+        sys.exit(f"{name} is compiled with reference counting")
+    if not kernel.overloads:
+        sys.exit(f"{name} was not compiled by the render")
+    for compiled in kernel.overloads.values():
+        if holds_array(compiled.signature.return_type):
+            sys.exit(f"{name} returns {compiled.signature.return_type}")
+"""
+
+
+def test_uncounted_kernels_return_no_array(tmp_path):
     """The per-line shading kernels run with ``_nrt=False`` (a fifth of a Phong frame was reference
     counting), which is safe only while none returns an array: its caller would release a
     reference that was never taken. (An allocation inside one does not compile at all.) Every
-    signature they were compiled for in an antialiased Phong render is checked."""
-    from scanline import scan as scan_module
-
+    signature they are compiled for in an antialiased Phong render is checked, in a fresh process
+    with an empty kernel cache (about a minute of compiling)."""
     root = Path(__file__).resolve().parent.parent
-    scene = scanline.load_scene(root / "scenes" / "thesis" / "timing-sphere.toml")
-    scanline.render(scene, RenderOptions(width_px=48, height_px=32, shading="phong", antialias=(2, 2), threads=1))
-    for name in UNCOUNTED_KERNELS:
-        kernel = getattr(scan_module, name)
-        assert kernel.targetoptions.get("_nrt") is False, f"{name} is compiled with reference counting"
-        assert kernel.overloads, f"{name} was not compiled by the render"
-        for compiled in kernel.overloads.values():
-            assert not _holds_array(compiled.signature.return_type), (name, compiled.signature.return_type)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(root))
+    done = subprocess.run(
+        [sys.executable, "-c", UNCOUNTED_CHECK, str(root / "scenes" / "thesis" / "timing-sphere.toml"),
+         *UNCOUNTED_KERNELS],
+        env=env, cwd=root, capture_output=True, text=True, timeout=1200,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr.strip().splitlines()[-1:] or done.stdout
