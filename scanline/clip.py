@@ -73,9 +73,16 @@ class RasterPolygons:
 
 
 def clip_and_project(
-    face_side, face_start, corner_vertex, p_world, corner_attr, view, face_over_depth=None
+    face_side, face_start, corner_vertex, p_world, corner_attr, view, face_over_depth=None, *, sub_rows=0
 ) -> RasterPolygons:
     """Clip every kept face to the view volume and project it to raster space.
+
+    ``sub_rows`` >= 1 also drops every polygon that crosses no scanline centre ``j + 0.5`` and,
+    for ``sub_rows`` > 1, no centre of the antialiasing's sub-lines either (the edge table of
+    the raster ``sub_rows`` times finer in y): such a polygon gets no edge in either table and
+    covers no sample, so it could only cost. On a mesh finer than the pixels that is most
+    faces (three in four of the million-face terrain at 400 x 400). 0 keeps every polygon that
+    has area.
 
     ``face_over_depth`` (F,) bool marks the faces interpolated with perspective correction:
     under a perspective view their attributes leave this stage divided by the vertex depth
@@ -87,7 +94,7 @@ def clip_and_project(
     args = (
         face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth,
         np.ascontiguousarray(view.camera_from_world[:3, :]), view.x_scale, view.y_scale,
-        view.perspective, view.near, float(view.width_px), float(view.height_px),
+        view.perspective, view.near, float(view.width_px), float(view.height_px), int(sub_rows),
     )  # fmt: skip
     if len(face_side) < PARALLEL_MIN_ITEMS:
         arrays = _clip_and_project(*args)
@@ -125,7 +132,8 @@ def _clip_polygon(k, src, dst, n, near, width, height):
         da = _plane(k, a, near, width, height)
         db = _plane(k, b, near, width, height)
         if da >= 0.0:
-            dst[m] = a
+            for q in range(width_rec):  # (a row assignment may copy through a temporary: no NRT here)
+                dst[m, q] = a[q]
             m += 1
         if (da >= 0.0) != (db >= 0.0):
             # interpolate from the inside end: the polygon on the other side of a shared edge
@@ -139,6 +147,14 @@ def _clip_polygon(k, src, dst, n, near, width, height):
                 dst[m, q] = inner[q] + t * (outer[q] - inner[q])
             m += 1
     return m
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _crosses_a_line(y_lo, y_hi):
+    """Whether ``y_lo <= j + 0.5 < y_hi`` for some whole ``j``: a polygon spanning
+    ``[y_lo, y_hi]`` has an edge active on some line (the edge stage's test, ``edges._edge_lines``,
+    over the union of its edges)."""
+    return math.ceil(y_hi - 0.5) - 1 >= math.ceil(y_lo - 0.5)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -233,7 +249,7 @@ def _clip_face(
 @nb.njit(cache=True, error_model="numpy")
 def _clip_and_project(
     face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-    x_scale, y_scale, perspective, near, width, height,
+    x_scale, y_scale, perspective, near, width, height, sub_rows,
 ):  # fmt: skip
     """Every face, on one thread: the stage's arrays (see :class:`RasterPolygons`)."""
     n_faces = len(face_side)
@@ -242,9 +258,10 @@ def _clip_and_project(
     poly_face = np.empty(n_faces, np.int64)
     out = np.empty((_capacity(face_start, 0, n_faces), 3 + n_attr))  # raster x, y, depth key, attributes
     poly_start[0] = 0
+    buf_a, buf_b = _buffers(face_start, 0, n_faces, 3 + n_attr)
     n_polys, n_out = _clip_range(
         0, n_faces, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-        x_scale, y_scale, perspective, near, width, height, out, 0, poly_start, poly_face, 0,
+        x_scale, y_scale, perspective, near, width, height, sub_rows, out, 0, poly_start, poly_face, 0, buf_a, buf_b,
     )  # fmt: skip
     return _split(out[:n_out], poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy())
 
@@ -252,7 +269,7 @@ def _clip_and_project(
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _clip_and_project_parallel(
     face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-    x_scale, y_scale, perspective, near, width, height, chunk,
+    x_scale, y_scale, perspective, near, width, height, sub_rows, chunk,
 ):  # fmt: skip
     """:func:`_clip_and_project` on every thread: chunks of ``chunk`` faces clip into their
     own stretch of one buffer (room for all their corners and every clipper's new ones), then
@@ -271,9 +288,11 @@ def _clip_and_project_parallel(
     for c in nb.prange(n_chunks):
         f0, f1 = c * chunk, min(n_faces, (c + 1) * chunk)
         local_start[f0 + c] = 0
+        buf_a, buf_b = _buffers(face_start, f0, f1, 3 + n_attr)
         made[c, 0], made[c, 1] = _clip_range(
             f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-            x_scale, y_scale, perspective, near, width, height, out, room[c], local_start[f0 + c:], local_face, f0,
+            x_scale, y_scale, perspective, near, width, height, sub_rows, out, room[c], local_start[f0 + c:],
+            local_face, f0, buf_a, buf_b,
         )  # fmt: skip
     polys_before = np.zeros(n_chunks + 1, np.int64)
     vertices_before = np.zeros(n_chunks + 1, np.int64)
@@ -309,6 +328,16 @@ def _capacity(face_start, f0, f1):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _buffers(face_start, f0, f1, width_rec):
+    """The clipper's two ping-pong buffers for faces ``[f0, f1)``: room for the largest face's
+    corners and one new corner per clipping plane."""
+    max_corners = 0
+    for f in range(f0, f1):
+        max_corners = max(max_corners, face_start[f + 1] - face_start[f])
+    return np.empty((max_corners + N_PLANES, width_rec)), np.empty((max_corners + N_PLANES, width_rec))
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _split(out, poly_start, poly_face):
     """The stage's arrays from the packed vertex rows (x, y, depth key, then attributes)."""
     x_raster = out[:, 0].copy()
@@ -318,27 +347,33 @@ def _split(out, poly_start, poly_face):
     return poly_start, poly_face, x_raster, y_raster, z_key, attr
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _clip_range(
     f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-    x_scale, y_scale, perspective, near, width, height, out, out_base, poly_start, poly_face, face_base,
+    x_scale, y_scale, perspective, near, width, height, sub_rows, out, out_base, poly_start, poly_face, face_base,
+    buf_a, buf_b,
 ):  # fmt: skip
     """Clip and project faces ``[f0, f1)`` into ``out`` from row ``out_base``: polygon ``k``
     of the range is face ``poly_face[face_base + k]`` with vertices ``out[out_base +
     poly_start[k] : out_base + poly_start[k + 1]]`` (``poly_start[0]`` is 0, set by the caller).
-    Returns (polygons, vertex rows) kept."""
+    ``buf_a`` and ``buf_b`` are the clipper's two ping-pong buffers (:func:`_buffers`).
+    ``sub_rows`` > 0 drops the polygons that cross no scanline centre and, when above 1, no
+    centre of the ``sub_rows`` sub-lines per scanline either (see :func:`clip_and_project`).
+    Returns (polygons, vertex rows) kept.
+
+    Compiled without reference counting (as the scan's per-line kernels, docs/design.md): it
+    allocates nothing and returns no array, and every face's helper call would otherwise count
+    the buffers it is handed.
+    """
     n_attr = corner_attr.shape[1]
-    max_corners = 0
-    for f in range(f0, f1):
-        max_corners = max(max_corners, face_start[f + 1] - face_start[f])
-    # two ping-pong buffers for the clipper
-    buf_a = np.empty((max_corners + N_PLANES, 3 + n_attr))
-    buf_b = np.empty((max_corners + N_PLANES, 3 + n_attr))
     m = camera_from_world
+    # the view matrix in registers: Numba cannot tell that the buffer stores leave it unchanged,
+    # so read from the array it would be loaded again at every corner
+    m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
+    m10, m11, m12, m13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
+    m20, m21, m22, m23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
     n_polys = 0
     n_out = 0
-    # (no `continue` and no array-taking inlined helper in this loop: either keeps Numba's
-    # reference counting of the arrays inside it, per face)
     for f in range(f0, f1):
         n = 0
         if face_side[f] != 0:
@@ -351,9 +386,9 @@ def _clip_range(
             for c in range(n):
                 v = corner_vertex[s + c]
                 px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
-                x = m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3]
-                y = m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3]
-                depth = -(m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3])
+                x = m00 * px + m01 * py + m02 * pz + m03
+                y = m10 * px + m11 * py + m12 * pz + m13
+                depth = -(m20 * px + m21 * py + m22 * pz + m23)
                 w = depth if perspective else 1.0
                 xr = (x_scale * x / w + 1.0) * 0.5 * width
                 yr = (1.0 - y_scale * y / w) * 0.5 * height
@@ -368,8 +403,19 @@ def _clip_range(
                     f, face_start, corner_vertex, p_world, corner_attr, over_depth, m, buf_a, buf_b, n_attr,
                     x_scale, y_scale, perspective, near, width, height,
                 )  # fmt: skip
-            if n >= 3 and _flat_in_raster(buf_a, n):
-                n = 0
+            if n >= 3:
+                # a polygon that crosses no scanline centre (nor, antialiased, no sub-line
+                # centre) gets no edge and covers no sample: dropped here, before it costs a
+                # row of every later stage (most faces of a mesh finer than the pixels)
+                y_lo, y_hi = buf_a[0, 1], buf_a[0, 1]
+                for c in range(1, n):
+                    y_lo, y_hi = min(y_lo, buf_a[c, 1]), max(y_hi, buf_a[c, 1])
+                if sub_rows > 0 and not (
+                    _crosses_a_line(y_lo, y_hi) or (sub_rows > 1 and _crosses_a_line(y_lo * sub_rows, y_hi * sub_rows))
+                ):
+                    n = 0
+                elif _flat_in_raster(buf_a, n):
+                    n = 0
         if n >= 3:
             for c in range(n):
                 for q in range(3 + n_attr):

@@ -127,7 +127,7 @@ def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
         p0, p1 = c * chunk, min(n_polys, (c + 1) * chunk)
         _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly_out, first_out, last_out, start_out, step_out,
                     before[c])  # fmt: skip
-    count, line_edge = _bucket(first_out, last_out, height, band_height)
+    count, line_edge = _bucket_parallel(first_out, last_out, height, band_height, chunk)
     line_chunk = 64
     for c in nb.prange((height + line_chunk - 1) // line_chunk):
         _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first_out, start_out, step_out)
@@ -210,16 +210,79 @@ def _bucket(first, last, height, band_height):
     return count, line_edge
 
 
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _bucket_parallel(first, last, height, band_height, chunk):
+    """:func:`_bucket` on every thread: chunks of ``chunk`` edges count their entries per line,
+    each chunk then fills its own places of every line, after the earlier chunks' (the serial
+    kernel's order: within a line, by edge)."""
+    n = len(first)
+    n_chunks = (n + chunk - 1) // chunk
+    per_chunk = np.zeros((n_chunks, height), np.int64)  # entries of chunk c on line j
+    for c in nb.prange(n_chunks):
+        for k in range(c * chunk, min(n, (c + 1) * chunk)):
+            per_chunk[c, first[k]] += 1
+            for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
+                per_chunk[c, band * band_height] += 1
+    count = np.zeros(height + 1, np.int64)
+    for j in range(height):
+        total = count[j]
+        for c in range(n_chunks):  # each chunk's first place on line j
+            entries = per_chunk[c, j]
+            per_chunk[c, j] = total
+            total += entries
+        count[j + 1] = total
+    line_edge = np.empty(count[height], np.int64)
+    for c in nb.prange(n_chunks):
+        fill = per_chunk[c]
+        for k in range(c * chunk, min(n, (c + 1) * chunk)):
+            line_edge[fill[first[k]]] = k
+            fill[first[k]] += 1
+            for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
+                j = band * band_height
+                line_edge[fill[j]] = k
+                fill[j] += 1
+    return count, line_edge
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _sort_lines(j0, j1, count, line_edge, first, start, step):
     """Sort the buckets of lines ``[j0, j1)`` by the x their edges enter at (stable), so the
     scan merges them in one pass."""
+    x_enter = np.empty(0)
     for j in range(j0, j1):
         b0, b1 = count[j], count[j + 1]
         if b1 - b0 > 1:
-            bucket = line_edge[b0:b1]
-            x_enter = np.empty(b1 - b0)
+            if len(x_enter) < b1 - b0:
+                x_enter = np.empty(max(b1 - b0, 2 * len(x_enter)))
             for k in range(b1 - b0):
-                e = bucket[k]
+                e = line_edge[b0 + k]
                 x_enter[k] = start[e, EDGE_X] + (j - first[e]) * step[e, EDGE_X]
-            line_edge[b0:b1] = bucket[np.argsort(x_enter, kind="mergesort")]
+            _sort_bucket(x_enter, line_edge, b0, b1)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _sort_bucket(x_enter, line_edge, b0, b1):
+    """Stable sort of ``line_edge[b0:b1]`` by ``x_enter[:b1 - b0]``.
+
+    A mesh's faces come in surface order, so a bucket is nearly sorted: each face's edges out
+    of order with each other, few far moves (the million-face terrain: 18% of neighbours out of
+    order, none more than a few places). Insertion sort does that in one pass; past a budget of
+    moves it hands the rest to a merge sort. Both are stable, and insertion never moves an
+    equal key past another, so the result is the one stable order whichever finishes.
+    """
+    n = b1 - b0
+    budget = 8 * n
+    for k in range(1, n):
+        x, e = x_enter[k], line_edge[b0 + k]
+        i = k
+        while i > 0 and x_enter[i - 1] > x:
+            x_enter[i] = x_enter[i - 1]
+            line_edge[b0 + i] = line_edge[b0 + i - 1]
+            i -= 1
+        x_enter[i] = x
+        line_edge[b0 + i] = e
+        budget -= k - i
+        if budget < 0:
+            order = np.argsort(x_enter[:n], kind="mergesort")
+            line_edge[b0:b1] = line_edge[b0:b1][order]
+            return

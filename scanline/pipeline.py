@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 
 from . import kernel_cache  # noqa: F401  (first: the kernels' cache stamp, scanline/kernel_cache.py)
+from .allocator import keep_freed_buffers
 from .camera import View, make_view
 from .clip import RasterPolygons, clip_and_project
 from .cull import CHUNK, PARALLEL_MIN_ITEMS, cull_faces
@@ -45,9 +46,11 @@ from .scene.limits import (
     TRANSPARENT_CASTERS,
 )
 from .scene.model import Scene
-from .shade import shade_faces_and_corners
+from .shade import shade_faces_and_corners, shade_slots
 from .shadow_map import ShadowMaps, ShadowMapSettings, build_shadow_maps
 from .shadow_volumes import build_shadow_volumes, camera_signs, shadow_light_rows
+
+keep_freed_buffers()  # a frame's large arrays are reused by the next, not faulted in anew
 
 MAX_BAND_HEIGHT = 64  # edges are re-seeded exactly at least this often (bounds drift)
 PARALLEL_MIN_PIXELS = 256 * 256  # below this the scan runs on the calling thread
@@ -462,19 +465,25 @@ class _Stopwatch:
         return {**self.laps, "total": (time.perf_counter() - self._start) * 1e3}
 
 
-def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, layout: AttributeLayout) -> np.ndarray:
+def corner_attributes(
+    prepared: PreparedScene, face_side, corner_rgb, layout: AttributeLayout, slot_rgb=None
+) -> np.ndarray:
     """What every face corner carries into the scan: (C, A) float64, by the plan's layout.
 
     The ``"rgb"`` slot holds the Gouraud colour of Gouraud faces, the ``"normal"`` slot the
     side-flipped world normal of Phong faces (and of Gouraud faces when it has columns of its
-    own). Corners of dropped and flat faces stay zero.
+    own). Corners of dropped and flat faces are zero. The Gouraud colours come from
+    ``corner_rgb`` (C, 3), or, given ``slot_rgb`` (:func:`~scanline.shade.shade_slots`), from
+    the corners' slots directly: the same values without a per-corner colour array.
     """
-    attr = np.zeros((len(prepared.n_corner_world), layout.width))
+    attr = np.empty((len(prepared.n_corner_world), layout.width))
     if layout.width == 0:
         return attr
+    by_slot = slot_rgb is not None
     args = (
         prepared.face_start, face_side, prepared.face_object, prepared.object_shading, corner_rgb,
-        prepared.n_corner_world, layout.column("rgb"), layout.column("normal"), attr,
+        prepared.corner_slot if by_slot else np.zeros(0, np.int64), slot_rgb if by_slot else np.zeros((0, 2, 3)),
+        by_slot, prepared.n_corner_world, layout.column("rgb"), layout.column("normal"), attr,
     )  # fmt: skip
     if len(face_side) < PARALLEL_MIN_ITEMS:
         _corner_attribute_range(0, len(face_side), *args)
@@ -485,26 +494,38 @@ def corner_attributes(prepared: PreparedScene, face_side, corner_rgb, layout: At
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _corner_attributes_parallel(
-    face_start, face_side, face_object, object_shading, corner_rgb, n_corner, rgb, normal, attr
-):
+    face_start, face_side, face_object, object_shading, corner_rgb, corner_slot, slot_rgb, by_slot, n_corner, rgb,
+    normal, attr,
+):  # fmt: skip
     n_faces = len(face_side)
     for chunk in nb.prange((n_faces + CHUNK - 1) // CHUNK):
         _corner_attribute_range(
             chunk * CHUNK, min(n_faces, (chunk + 1) * CHUNK), face_start, face_side, face_object, object_shading,
-            corner_rgb, n_corner, rgb, normal, attr,
+            corner_rgb, corner_slot, slot_rgb, by_slot, n_corner, rgb, normal, attr,
         )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _corner_attribute_range(
-    f0, f1, face_start, face_side, face_object, object_shading, corner_rgb, n_corner, rgb, normal, attr
-):
+    f0, f1, face_start, face_side, face_object, object_shading, corner_rgb, corner_slot, slot_rgb, by_slot, n_corner,
+    rgb, normal, attr,
+):  # fmt: skip
+    """Every column of the corners of faces ``[f0, f1)`` (``attr`` comes uninitialised)."""
+    width = attr.shape[1]
     for f in range(f0, f1):
         side = face_side[f]
         technique = object_shading[face_object[f]] if side != 0 else 0
+        back = 1 if side < 0 else 0
         for c in range(face_start[f], face_start[f + 1]):
+            for q in range(width):
+                attr[c, q] = 0.0
             if technique == 1 and rgb >= 0:
-                attr[c, rgb], attr[c, rgb + 1], attr[c, rgb + 2] = corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2]
+                if by_slot:
+                    s = corner_slot[c]
+                    r, g, b = slot_rgb[s, back, 0], slot_rgb[s, back, 1], slot_rgb[s, back, 2]
+                else:
+                    r, g, b = corner_rgb[c, 0], corner_rgb[c, 1], corner_rgb[c, 2]
+                attr[c, rgb], attr[c, rgb + 1], attr[c, rgb + 2] = r, g, b
             if (technique == 2 or (technique == 1 and normal != rgb)) and normal >= 0:
                 nx, ny, nz = side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2]
                 attr[c, normal], attr[c, normal + 1], attr[c, normal + 2] = nx, ny, nz
@@ -609,15 +630,24 @@ def build_geometry(
 
     # shade what is evaluated before the scan: flat faces, Gouraud corners
     layout = plan.layout if shade else AttributeLayout()
+    any_gouraud = shade and "gouraud" in plan.techniques
+    # a Gouraud slot (a vertex and its normal) is evaluated once and read by its corners
+    by_slot = any_gouraud and len(prepared.corner_slot) == len(prepared.corner_vertex)
     face_rgb, corner_rgb = shade_faces_and_corners(
         face_side, prepared.face_object, prepared.object_shading, prepared.face_start,
         prepared.corner_vertex, prepared.p_world, prepared.n_face_world,
         prepared.p_centroid_world, prepared.n_corner_world, view.eye_world, view.forward_world,
-        view.perspective, lights, flat=shade and "flat" in plan.techniques,
-        gouraud=shade and "gouraud" in plan.techniques, corner_slot=prepared.corner_slot,
-        slot_corner=prepared.slot_corner, slot_face=prepared.slot_face,
+        view.perspective, lights, flat=shade and "flat" in plan.techniques, gouraud=any_gouraud and not by_slot,
     )  # fmt: skip
-    attr = corner_attributes(prepared, face_side, corner_rgb, layout)
+    slot_rgb = None
+    if by_slot:
+        slot_rgb = shade_slots(
+            face_side, prepared.face_object, prepared.object_shading, prepared.face_start, prepared.corner_vertex,
+            prepared.p_world, prepared.n_corner_world, prepared.corner_slot, prepared.slot_corner,
+            prepared.slot_face, view.eye_world, view.forward_world, view.perspective, lights,
+            parallel=len(face_side) >= PARALLEL_MIN_ITEMS,
+        )  # fmt: skip
+    attr = corner_attributes(prepared, face_side, corner_rgb, layout, slot_rgb)
     n_shadow = len(plan.shadow_rows)
     face_light_rgb = np.zeros((0, 3 * n_shadow))
     if plan.shadow_rows and shade:
@@ -638,7 +668,7 @@ def build_geometry(
     )  # fmt: skip
     polygons = clip_and_project(
         face_side, prepared.face_start, prepared.corner_vertex, prepared.p_world, attr, view,
-        interpolation.face_over_depth(prepared.face_object),
+        interpolation.face_over_depth(prepared.face_object), sub_rows=plan.antialias[1],
     )  # fmt: skip
     clock.lap("clip")
 

@@ -34,8 +34,9 @@ def shade_faces_and_corners(
 ):  # fmt: skip
     """Colours of flat faces and of Gouraud corners, linear RGB.
 
-    ``flat`` / ``gouraud`` False (no such object in the scene) skip that part: its array is
-    returned empty, (0, 3), and nothing is evaluated or allocated for it.
+    ``flat`` / ``gouraud`` False skip that part (no such object in the scene, or the Gouraud
+    slots are evaluated apart, :func:`shade_slots`): its array is returned empty, (0, 3), and
+    nothing is evaluated or allocated for it.
 
     Returns
     -------
@@ -70,7 +71,7 @@ def shade_faces_and_corners(
         lights,
         face_rgb,
         corner_rgb,
-        not by_slot,
+        gouraud and not by_slot,  # (gouraud False: no corner array to write, even where Gouraud faces are)
     )
     if n_faces < PARALLEL_MIN_ITEMS:
         _shade_range(0, n_faces, *args)
@@ -84,32 +85,38 @@ def shade_faces_and_corners(
     return face_rgb, corner_rgb
 
 
+def shade_slots(
+    face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_corner, corner_slot,
+    slot_corner, slot_face, eye, forward, perspective, lights, *, parallel,
+):  # fmt: skip
+    """The Gouraud slots' colours: (S, 2, 3) float64, ``[s, 0]`` seen from the front, ``[s, 1]``
+    from the back, evaluated only for the (slot, side) pairs a kept Gouraud face needs (the
+    others are left undefined: nothing reads them). ``parallel``: on every thread."""
+    n_slots = len(slot_corner)
+    need = np.zeros((n_slots, 2), np.bool_)
+    slot_rgb = np.empty((n_slots, 2, 3))
+    slot_object = face_object[slot_face]
+    args = (
+        need, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective, lights, slot_rgb,
+    )  # fmt: skip
+    if parallel:
+        _needed_slots_parallel(face_side, face_object, object_shading, face_start, corner_slot, need)
+        _evaluate_slots_parallel(*args)
+    else:
+        _needed_slot_range(0, len(face_side), face_side, face_object, object_shading, face_start, corner_slot, need)
+        _evaluate_slots(0, n_slots, *args)
+    return slot_rgb
+
+
 def _shade_slots(
     face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_corner, corner_slot,
     slot_corner, slot_face, eye, forward, perspective, lights, corner_rgb, parallel,
 ):  # fmt: skip
-    """Gouraud corners by slot: which (slot, side) a kept face needs, each evaluated once, handed out."""
-    need = _needed_slots(face_side, face_object, object_shading, face_start, corner_slot, len(slot_corner))
-    wanted = np.flatnonzero(need.ravel())  # slot * 2 + (0 front, 1 back)
-    slot_object = face_object[slot_face]
-    slot_rgb = np.empty((len(slot_corner), 2, 3))
-    args = (
-        wanted,
-        slot_corner,
-        corner_vertex,
-        p_world,
-        n_corner,
-        slot_object,
-        eye,
-        forward,
-        perspective,
-        lights,
-        slot_rgb,
-    )
-    if parallel:
-        _evaluate_slots_parallel(*args)
-    else:
-        _evaluate_slots(0, len(wanted), *args)
+    """Gouraud corners by slot: each needed (slot, side) evaluated once, handed out to its corners."""
+    slot_rgb = shade_slots(
+        face_side, face_object, object_shading, face_start, corner_vertex, p_world, n_corner, corner_slot,
+        slot_corner, slot_face, eye, forward, perspective, lights, parallel=parallel,
+    )  # fmt: skip
     hand = (face_side, face_object, object_shading, face_start, corner_slot, slot_rgb, corner_rgb)
     if parallel:
         _hand_out_parallel(*hand)
@@ -129,48 +136,60 @@ def _hand_out_parallel(face_side, face_object, object_shading, face_start, corne
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _needed_slots(face_side, face_object, object_shading, face_start, corner_slot, n_slots):
-    need = np.zeros((n_slots, 2), np.bool_)
-    for f in range(len(face_side)):
+def _needed_slot_range(f0, f1, face_side, face_object, object_shading, face_start, corner_slot, need):
+    """Mark ``need[slot, side]`` for the corners of the kept Gouraud faces of ``[f0, f1)``."""
+    for f in range(f0, f1):
         side = face_side[f]
         if side != 0 and object_shading[face_object[f]] == 1:
             back = 1 if side < 0 else 0
             for c in range(face_start[f], face_start[f + 1]):
                 need[corner_slot[c], back] = True
-    return need
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _needed_slots_parallel(face_side, face_object, object_shading, face_start, corner_slot, need):
+    """:func:`_needed_slot_range` on every thread. Two faces of a vertex in different chunks may
+    mark the same entry at once: both write True, so the result is the serial one."""
+    n_faces = len(face_side)
+    for chunk in nb.prange((n_faces + CHUNK - 1) // CHUNK):
+        _needed_slot_range(
+            chunk * CHUNK, min(n_faces, (chunk + 1) * CHUNK), face_side, face_object, object_shading, face_start,
+            corner_slot, need,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _evaluate_slots(
-    k0, k1, wanted, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective,
+    s0, s1, need, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective,
     lights, slot_rgb,
 ):  # fmt: skip
-    """The model at the (slot, side) pairs ``wanted[k0:k1]`` (code ``slot * 2 + back``)."""
+    """The model at the needed sides of slots ``[s0, s1)``."""
     light_rows, materials, ambient = lights.rows, lights.materials, lights.ambient
     object_lights, light_index, specular_phong = lights.object_light_start, lights.object_light, lights.specular_phong
     ex, ey, ez, fx, fy, fz = eye[0], eye[1], eye[2], forward[0], forward[1], forward[2]
-    for k in range(k0, k1):
-        s, back = wanted[k] // 2, wanted[k] % 2
-        c = slot_corner[s]
-        side = -1.0 if back else 1.0
-        v = corner_vertex[c]
-        px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
-        vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
-        r, g, b = illuminate(
-            px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2], vx, vy, vz,
-            slot_object[s], light_rows, materials, ambient, object_lights, light_index, specular_phong,
-        )  # fmt: skip
-        slot_rgb[s, back, 0], slot_rgb[s, back, 1], slot_rgb[s, back, 2] = r, g, b
+    for s in range(s0, s1):
+        for back in range(2):
+            if need[s, back]:
+                c = slot_corner[s]
+                side = -1.0 if back else 1.0
+                v = corner_vertex[c]
+                px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+                vx, vy, vz = _to_viewer(px, py, pz, ex, ey, ez, fx, fy, fz, perspective)
+                r, g, b = illuminate(
+                    px, py, pz, side * n_corner[c, 0], side * n_corner[c, 1], side * n_corner[c, 2], vx, vy, vz,
+                    slot_object[s], light_rows, materials, ambient, object_lights, light_index, specular_phong,
+                )  # fmt: skip
+                slot_rgb[s, back, 0], slot_rgb[s, back, 1], slot_rgb[s, back, 2] = r, g, b
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _evaluate_slots_parallel(
-    wanted, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective, lights, slot_rgb
+    need, slot_corner, corner_vertex, p_world, n_corner, slot_object, eye, forward, perspective, lights, slot_rgb
 ):  # fmt: skip
-    n_chunks = (len(wanted) + CHUNK - 1) // CHUNK
-    for chunk in nb.prange(n_chunks):
+    n_slots = len(slot_corner)
+    for chunk in nb.prange((n_slots + CHUNK - 1) // CHUNK):
         _evaluate_slots(
-            chunk * CHUNK, min(len(wanted), (chunk + 1) * CHUNK), wanted, slot_corner, corner_vertex, p_world,
+            chunk * CHUNK, min(n_slots, (chunk + 1) * CHUNK), need, slot_corner, corner_vertex, p_world,
             n_corner, slot_object, eye, forward, perspective, lights, slot_rgb,
         )  # fmt: skip
 

@@ -438,15 +438,18 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
 
 
 #: The kernels compiled without reference counting (docs/design.md, "The Numba rules").
-UNCOUNTED_KERNELS = ("shade_line", "shade_phong_line", "_mark_and_represent", "_resolve_edge_samples")
+UNCOUNTED_KERNELS = (
+    "scan.shade_line", "scan.shade_phong_line", "scan._mark_and_represent", "scan._resolve_edge_samples",
+    "clip._clip_range",
+)  # fmt: skip
 
 #: Run in a fresh process with an empty Numba cache: a kernel loaded from the cache does not
 #: compile its callees, so their signatures (and return types) are only known to a compilation.
 UNCOUNTED_CHECK = """
+import importlib
 import sys
 from numba.core import types
 import scanline
-from scanline import scan
 
 
 def holds_array(numba_type):
@@ -459,7 +462,8 @@ scene = scanline.load_scene(sys.argv[1])
 options = scanline.RenderOptions(width_px=48, height_px=32, shading="phong", antialias=(2, 2), threads=1)
 scanline.render(scene, options)
 for name in sys.argv[2:]:
-    kernel = getattr(scan, name)
+    module, function = name.split(".")
+    kernel = getattr(importlib.import_module(f"scanline.{module}"), function)
     if kernel.targetoptions.get("_nrt") is not False:
         sys.exit(f"{name} is compiled with reference counting")
     if not kernel.overloads:
@@ -471,8 +475,8 @@ for name in sys.argv[2:]:
 
 
 def test_uncounted_kernels_return_no_array(tmp_path):
-    """The per-line shading kernels run with ``_nrt=False`` (a fifth of a Phong frame was reference
-    counting), which is safe only while none returns an array: its caller would release a
+    """The per-line shading kernels and the clipper's per-face loop run with ``_nrt=False`` (a fifth
+    of a Phong frame was reference counting), which is safe only while none returns an array: its caller would release a
     reference that was never taken. (An allocation inside one does not compile at all.) Every
     signature they are compiled for in an antialiased Phong render is checked, in a fresh process
     with an empty kernel cache (about a minute of compiling)."""

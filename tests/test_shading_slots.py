@@ -59,3 +59,28 @@ def test_a_smooth_vertex_has_one_slot_and_a_crease_one_per_side():
     cube_slots = np.unique(prepared.corner_slot[corners_of[1]])
     assert len(cube_slots) == 24  # 8 corners x 3 faces meeting at 90 degrees (crease 30)
     assert (prepared.corner_slot[corners_of[3]] == -1).all()  # Phong corners have no slot
+
+
+@pytest.mark.parametrize("slices", [16, 200], ids=["serial", "parallel"])
+def test_corner_attributes_read_from_the_slots_equal_the_per_corner_ones(slices):
+    """The render hands each Gouraud corner its slot's colour straight into the corner attributes
+    (no per-corner colour array): the same columns, bit for bit, as from per-corner colours."""
+    scene = _scene(slices)
+    g = pipeline.build_geometry(scene, scanline.RenderOptions())
+    p = g.prepared
+    args = (
+        g.face_side, p.face_object, p.object_shading, p.face_start, p.corner_vertex, p.p_world, p.n_face_world,
+        p.p_centroid_world, p.n_corner_world, g.view.eye_world, g.view.forward_world, g.view.perspective, g.lights,
+    )  # fmt: skip
+    _, per_corner = shade.shade_faces_and_corners(*args)
+    slot_rgb = shade.shade_slots(
+        g.face_side, p.face_object, p.object_shading, p.face_start, p.corner_vertex, p.p_world, p.n_corner_world,
+        p.corner_slot, p.slot_corner, p.slot_face, g.view.eye_world, g.view.forward_world, g.view.perspective,
+        g.lights, parallel=slices > 16,
+    )  # fmt: skip
+    layout = g.plan.layout
+    from_corners = pipeline.corner_attributes(p, g.face_side, per_corner, layout)
+    from_slots = pipeline.corner_attributes(p, g.face_side, np.zeros((0, 3)), layout, slot_rgb)
+    np.testing.assert_array_equal(from_slots, from_corners)
+    rgb = layout.column("rgb")
+    assert np.count_nonzero(from_slots[:, rgb : rgb + 3]) > 0
