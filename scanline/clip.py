@@ -259,9 +259,16 @@ def _clip_and_project(
     out = np.empty((_capacity(face_start, 0, n_faces), 3 + n_attr))  # raster x, y, depth key, attributes
     poly_start[0] = 0
     buf_a, buf_b = _buffers(face_start, 0, n_faces, 3 + n_attr)
+    vertex_raster = np.empty((len(p_world), 4))
+    vertex_inside = np.empty(len(p_world), np.bool_)
+    _project_vertices(
+        0, len(p_world), p_world, camera_from_world, x_scale, y_scale, perspective, near, width, height,
+        vertex_raster, vertex_inside,
+    )  # fmt: skip
     n_polys, n_out = _clip_range(
         0, n_faces, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
         x_scale, y_scale, perspective, near, width, height, sub_rows, out, 0, poly_start, poly_face, 0, buf_a, buf_b,
+        vertex_raster, vertex_inside,
     )  # fmt: skip
     return _split(out[:n_out], poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy())
 
@@ -285,6 +292,14 @@ def _clip_and_project_parallel(
     local_start = np.empty(n_faces + n_chunks, np.int64)  # per chunk: its polygons' starts, from 0
     local_face = np.empty(n_faces, np.int64)
     made = np.zeros((n_chunks, 2), np.int64)  # polygons and vertices each chunk kept
+    n_vertices = len(p_world)
+    vertex_raster = np.empty((n_vertices, 4))
+    vertex_inside = np.empty(n_vertices, np.bool_)
+    for c in nb.prange((n_vertices + chunk - 1) // chunk):
+        _project_vertices(
+            c * chunk, min(n_vertices, (c + 1) * chunk), p_world, camera_from_world, x_scale, y_scale, perspective,
+            near, width, height, vertex_raster, vertex_inside,
+        )  # fmt: skip
     for c in nb.prange(n_chunks):
         f0, f1 = c * chunk, min(n_faces, (c + 1) * chunk)
         local_start[f0 + c] = 0
@@ -292,7 +307,7 @@ def _clip_and_project_parallel(
         made[c, 0], made[c, 1] = _clip_range(
             f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
             x_scale, y_scale, perspective, near, width, height, sub_rows, out, room[c], local_start[f0 + c:],
-            local_face, f0, buf_a, buf_b,
+            local_face, f0, buf_a, buf_b, vertex_raster, vertex_inside,
         )  # fmt: skip
     polys_before = np.zeros(n_chunks + 1, np.int64)
     vertices_before = np.zeros(n_chunks + 1, np.int64)
@@ -347,16 +362,47 @@ def _split(out, poly_start, poly_face):
     return poly_start, poly_face, x_raster, y_raster, z_key, attr
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _project_vertices(
+    v0, v1, p_world, camera_from_world, x_scale, y_scale, perspective, near, width, height, vertex_raster,
+    vertex_inside,
+):  # fmt: skip
+    """Vertices ``[v0, v1)`` in raster space, once per vertex rather than once per face corner
+    (a mesh's vertex is the corner of four faces or six): ``vertex_raster`` rows (x, y, depth key,
+    depth), ``vertex_inside`` in front of the near plane and inside the image. The same
+    arithmetic as :func:`_clip_face`'s, so a clipped face and its unclipped neighbour share
+    their vertices bit for bit."""
+    m = camera_from_world
+    # the view matrix in registers: Numba cannot tell that the stores leave it unchanged, so
+    # read from the array it would be loaded again at every vertex
+    m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
+    m10, m11, m12, m13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
+    m20, m21, m22, m23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
+    for v in range(v0, v1):
+        px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
+        x = m00 * px + m01 * py + m02 * pz + m03
+        y = m10 * px + m11 * py + m12 * pz + m13
+        depth = -(m20 * px + m21 * py + m22 * pz + m23)
+        w = depth if perspective else 1.0
+        xr = (x_scale * x / w + 1.0) * 0.5 * width
+        yr = (1.0 - y_scale * y / w) * 0.5 * height
+        vertex_inside[v] = depth >= near and 0.0 <= xr <= width and 0.0 <= yr <= height
+        vertex_raster[v, 0], vertex_raster[v, 1] = xr, yr
+        vertex_raster[v, 2] = -1.0 / depth if perspective else depth
+        vertex_raster[v, 3] = depth
+
+
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _clip_range(
     f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
     x_scale, y_scale, perspective, near, width, height, sub_rows, out, out_base, poly_start, poly_face, face_base,
-    buf_a, buf_b,
+    buf_a, buf_b, vertex_raster, vertex_inside,
 ):  # fmt: skip
     """Clip and project faces ``[f0, f1)`` into ``out`` from row ``out_base``: polygon ``k``
     of the range is face ``poly_face[face_base + k]`` with vertices ``out[out_base +
     poly_start[k] : out_base + poly_start[k + 1]]`` (``poly_start[0]`` is 0, set by the caller).
-    ``buf_a`` and ``buf_b`` are the clipper's two ping-pong buffers (:func:`_buffers`).
+    ``buf_a`` and ``buf_b`` are the clipper's two ping-pong buffers (:func:`_buffers`);
+    ``vertex_raster`` and ``vertex_inside`` the vertices' projections (:func:`_project_vertices`).
     ``sub_rows`` > 0 drops the polygons that cross no scanline centre and, when above 1, no
     centre of the ``sub_rows`` sub-lines per scanline either (see :func:`clip_and_project`).
     Returns (polygons, vertex rows) kept.
@@ -367,11 +413,6 @@ def _clip_range(
     """
     n_attr = corner_attr.shape[1]
     m = camera_from_world
-    # the view matrix in registers: Numba cannot tell that the buffer stores leave it unchanged,
-    # so read from the array it would be loaded again at every corner
-    m00, m01, m02, m03 = m[0, 0], m[0, 1], m[0, 2], m[0, 3]
-    m10, m11, m12, m13 = m[1, 0], m[1, 1], m[1, 2], m[1, 3]
-    m20, m21, m22, m23 = m[2, 0], m[2, 1], m[2, 2], m[2, 3]
     n_polys = 0
     n_out = 0
     for f in range(f0, f1):
@@ -380,42 +421,40 @@ def _clip_range(
             s, e = face_start[f], face_start[f + 1]
             n = e - s
             # fast path: a face wholly in front of the near plane and inside the image needs no
-            # clipper, only the projection (nearly every face of a scene)
+            # clipper, only its vertices' projections (nearly every face of a scene)
             inside = True
             over_depth = face_over_depth[f]
+            y_lo, y_hi = np.inf, -np.inf
             for c in range(n):
                 v = corner_vertex[s + c]
-                px, py, pz = p_world[v, 0], p_world[v, 1], p_world[v, 2]
-                x = m00 * px + m01 * py + m02 * pz + m03
-                y = m10 * px + m11 * py + m12 * pz + m13
-                depth = -(m20 * px + m21 * py + m22 * pz + m23)
-                w = depth if perspective else 1.0
-                xr = (x_scale * x / w + 1.0) * 0.5 * width
-                yr = (1.0 - y_scale * y / w) * 0.5 * height
-                inside = inside and depth >= near and 0.0 <= xr <= width and 0.0 <= yr <= height
-                buf_a[c, 0], buf_a[c, 1] = xr, yr
-                buf_a[c, 2] = -1.0 / depth if perspective else depth
-                scale = 1.0 / depth if over_depth else 1.0
-                for k in range(n_attr):
-                    buf_a[c, 3 + k] = corner_attr[s + c, k] * scale
+                inside = inside and vertex_inside[v]
+                buf_a[c, 0] = vertex_raster[v, 0]
+                buf_a[c, 1] = vertex_raster[v, 1]
+                buf_a[c, 2] = vertex_raster[v, 2]
+                y_lo, y_hi = min(y_lo, vertex_raster[v, 1]), max(y_hi, vertex_raster[v, 1])
             if not inside:
                 n = _clip_face(
                     f, face_start, corner_vertex, p_world, corner_attr, over_depth, m, buf_a, buf_b, n_attr,
                     x_scale, y_scale, perspective, near, width, height,
                 )  # fmt: skip
-            if n >= 3:
-                # a polygon that crosses no scanline centre (nor, antialiased, no sub-line
-                # centre) gets no edge and covers no sample: dropped here, before it costs a
-                # row of every later stage (most faces of a mesh finer than the pixels)
-                y_lo, y_hi = buf_a[0, 1], buf_a[0, 1]
-                for c in range(1, n):
-                    y_lo, y_hi = min(y_lo, buf_a[c, 1]), max(y_hi, buf_a[c, 1])
-                if sub_rows > 0 and not (
-                    _crosses_a_line(y_lo, y_hi) or (sub_rows > 1 and _crosses_a_line(y_lo * sub_rows, y_hi * sub_rows))
-                ):
-                    n = 0
-                elif _flat_in_raster(buf_a, n):
-                    n = 0
+                if n >= 3:
+                    y_lo, y_hi = buf_a[0, 1], buf_a[0, 1]
+                    for c in range(1, n):
+                        y_lo, y_hi = min(y_lo, buf_a[c, 1]), max(y_hi, buf_a[c, 1])
+            # a polygon that crosses no scanline centre (nor, antialiased, no sub-line centre)
+            # gets no edge and covers no sample: dropped here, before it costs a row of every
+            # later stage (most faces of a mesh finer than the pixels)
+            if n >= 3 and sub_rows > 0 and not (
+                _crosses_a_line(y_lo, y_hi) or (sub_rows > 1 and _crosses_a_line(y_lo * sub_rows, y_hi * sub_rows))
+            ):
+                n = 0
+            if n >= 3 and inside:  # the attributes, for a kept unclipped face only
+                for c in range(n):
+                    scale = 1.0 / vertex_raster[corner_vertex[s + c], 3] if over_depth else 1.0
+                    for k in range(n_attr):
+                        buf_a[c, 3 + k] = corner_attr[s + c, k] * scale
+            if n >= 3 and _flat_in_raster(buf_a, n):
+                n = 0
         if n >= 3:
             for c in range(n):
                 for q in range(3 + n_attr):
