@@ -37,6 +37,10 @@ EDGE_ATTR = 2  # first attribute column; the plan's AttributeLayout names the at
 class EdgeTable(NamedTuple):
     """Edges and their Y-bucket (plain data between the edge and scan stages).
 
+    The edges are stored by first line, and within a line in the polygons' order: the scan
+    enters each line's edges from one stretch of the rows, not from all over them (on a
+    million faces, a line's few thousand entering edges were scattered over 200 MB).
+
     Attributes
     ----------
     poly : (E,) int64
@@ -88,50 +92,68 @@ def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: i
 @nb.njit(cache=True, error_model="numpy")
 def _build(poly_start, xs, ys, zs, attr, height, band_height):
     """Every polygon's edges and their Y-bucket, on one thread."""
-    n_attr = attr.shape[1]
-    cap = len(xs)  # a polygon has at most as many edges as vertices
-    poly = np.empty(cap, np.int64)
-    first = np.empty(cap, np.int64)
-    last = np.empty(cap, np.int64)
-    start = np.empty((cap, EDGE_ATTR + n_attr))
-    step = np.empty((cap, EDGE_ATTR + n_attr))
-    n = _edge_range(0, len(poly_start) - 1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, 0)
-    first, start, step = first[:n].copy(), start[:n].copy(), step[:n].copy()
-    count, line_edge = _bucket(first, last[:n], height, band_height)
+    n_polys = len(poly_start) - 1
+    places = np.zeros((1, height), np.int64)
+    _count_lines(0, n_polys, poly_start, ys, height, places[0])
+    line_first = _first_places(places)
+    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1])
+    _edge_range(0, n_polys, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, places[0], 0, order)
+    count, line_edge = _bucket(line_first, last, order, height, band_height)
     _sort_lines(0, height, count, line_edge, first, start, step)
-    return poly[:n].copy(), first, last[:n].copy(), start, step, count, line_edge
+    return poly, first, last, start, step, count, line_edge
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
-    """:func:`_build` on every thread: chunks of ``chunk`` polygons count their edges, then write
-    them straight into their own stretch of the arrays, in chunk order (no packing copy: on a
-    million faces the edge rows are a few hundred megabytes); the buckets are sorted line by
-    line in parallel. The serial kernel's result, bit for bit."""
+    """:func:`_build` on every thread: chunks of ``chunk`` polygons count their edges per first
+    line, then write them straight into their places (each chunk's after the earlier chunks' on
+    every line); the buckets are sorted line by line in parallel. The serial kernel's result,
+    bit for bit."""
     n_polys = len(poly_start) - 1
-    n_attr = attr.shape[1]
     n_chunks = (n_polys + chunk - 1) // chunk
-    made = np.zeros(n_chunks, np.int64)
+    places = np.zeros((n_chunks, height), np.int64)
     for c in nb.prange(n_chunks):
-        made[c] = _edge_count(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, ys, height)
-    before = np.zeros(n_chunks + 1, np.int64)
+        _count_lines(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, ys, height, places[c])
+    before = np.zeros(n_chunks + 1, np.int64)  # edges of the earlier chunks: the original order
     for c in range(n_chunks):
-        before[c + 1] = before[c] + made[c]
-    n = before[n_chunks]
-    poly_out = np.empty(n, np.int64)
-    first_out = np.empty(n, np.int64)
-    last_out = np.empty(n, np.int64)
-    start_out = np.empty((n, EDGE_ATTR + n_attr))
-    step_out = np.empty((n, EDGE_ATTR + n_attr))
+        before[c + 1] = before[c] + places[c].sum()
+    line_first = _first_places(places)
+    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1])
     for c in nb.prange(n_chunks):
-        p0, p1 = c * chunk, min(n_polys, (c + 1) * chunk)
-        _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly_out, first_out, last_out, start_out, step_out,
-                    before[c])  # fmt: skip
-    count, line_edge = _bucket_parallel(first_out, last_out, height, band_height, chunk)
+        _edge_range(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, xs, ys, zs, attr, height, poly, first, last,
+                    start, step, places[c], before[c], order)  # fmt: skip
+    count, line_edge = _bucket(line_first, last, order, height, band_height)
     line_chunk = 64
     for c in nb.prange((height + line_chunk - 1) // line_chunk):
-        _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first_out, start_out, step_out)
-    return poly_out, first_out, last_out, start_out, step_out, count, line_edge
+        _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first, start, step)
+    return poly, first, last, start, step, count, line_edge
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _edge_arrays(n, n_attr):
+    """The edge rows (poly, first, last, start, step) and each edge's original rank."""
+    return (
+        np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, EDGE_ATTR + n_attr)),
+        np.empty((n, EDGE_ATTR + n_attr)), np.empty(n, np.int64),
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _first_places(places):
+    """Edges are stored by first line, and within a line in the polygons' order (chunk by
+    chunk): ``places[c, j]`` in, chunk ``c``'s edge count on line ``j``; out, the place of its
+    first such edge. Returns ``line_first`` (H + 1,): line ``j``'s edges are
+    ``line_first[j]:line_first[j + 1]``."""
+    n_chunks, height = places.shape
+    line_first = np.zeros(height + 1, np.int64)
+    total = 0
+    for j in range(height):
+        for c in range(n_chunks):
+            entries = places[c, j]
+            places[c, j] = total
+            total += entries
+        line_first[j + 1] = total
+    return line_first
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -142,24 +164,24 @@ def _edge_lines(y_top, y_bottom, height):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _edge_count(p0, p1, poly_start, ys, height):
-    """How many edges :func:`_edge_range` makes of polygons ``[p0, p1)`` (the same test)."""
-    n = 0
+def _count_lines(p0, p1, poly_start, ys, height, per_line):
+    """Add to ``per_line[j]`` the edges of polygons ``[p0, p1)`` that :func:`_edge_range` makes
+    with first line ``j`` (the same test)."""
     for p in range(p0, p1):
         s, e = poly_start[p], poly_start[p + 1]
         for v in range(s, e):
             w = v + 1 if v + 1 < e else s
             y_top, y_bottom = min(ys[v], ys[w]), max(ys[v], ys[w])
             j0, j1 = _edge_lines(y_top, y_bottom, height)
-            n += j1 >= j0
-    return n
+            if j1 >= j0:
+                per_line[j0] += 1
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, base):
-    """The edges of polygons ``[p0, p1)``, written from entry ``base`` on; returns how many."""
+def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, place, rank, order):
+    """The edges of polygons ``[p0, p1)``, each written at ``place[its first line]`` (which it
+    advances); ``order`` gets each edge's rank in polygon order, from ``rank`` on."""
     n_attr = attr.shape[1]
-    n = base
     for p in range(p0, p1):
         s, e = poly_start[p], poly_start[p + 1]
         for v in range(s, e):
@@ -170,11 +192,15 @@ def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last,
                 t, b = w, v
             j0, j1 = _edge_lines(ys[t], ys[b], height)
             if j1 >= j0:  # else horizontal, or between two scanline centres
+                n = place[j0]
+                place[j0] += 1
                 inv_dy = 1.0 / (ys[b] - ys[t])
                 dy = (j0 + 0.5) - ys[t]  # from the top end to the first scanline centre
                 poly[n] = p
                 first[n] = j0
                 last[n] = j1
+                order[n] = rank
+                rank += 1
                 step[n, EDGE_X] = (xs[b] - xs[t]) * inv_dy
                 step[n, EDGE_Z] = (zs[b] - zs[t]) * inv_dy
                 start[n, EDGE_X] = xs[t] + dy * step[n, EDGE_X]
@@ -182,65 +208,41 @@ def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last,
                 for k in range(n_attr):
                     step[n, EDGE_ATTR + k] = (attr[b, k] - attr[t, k]) * inv_dy
                     start[n, EDGE_ATTR + k] = attr[t, k] + dy * step[n, EDGE_ATTR + k]
-                n += 1
-    return n - base
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _bucket(first, last, height, band_height):
-    """The Y-bucket of edges (their first and last scanlines): an entry where each edge
-    starts, plus one at each later band it reaches; unsorted within a line."""
-    n = len(first)
-    count = np.zeros(height + 1, np.int64)
-    for k in range(n):
-        count[first[k] + 1] += 1
-        for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
-            count[band * band_height + 1] += 1
+def _bucket(line_first, last, order, height, band_height):
+    """The Y-bucket of edges stored by first line (:func:`_first_places`): each line's own
+    edges, plus, at each band's first line, the earlier edges reaching into it; unsorted by x,
+    but in polygon order (``order``) within a line, as the x sort's ties need."""
+    # (a line's edges are one stretch of the rows: the band arithmetic once per line, not per edge)
+    reentries = np.zeros(height + 1, np.int64)
     for j in range(height):
-        count[j + 1] += count[j]
-    line_edge = np.empty(count[height], np.int64)
-    fill = count[:-1].copy()
-    for k in range(n):
-        line_edge[fill[first[k]]] = k
-        fill[first[k]] += 1
-        for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
-            j = band * band_height
-            line_edge[fill[j]] = k
-            fill[j] += 1
-    return count, line_edge
-
-
-@nb.njit(cache=True, error_model="numpy", parallel=True)
-def _bucket_parallel(first, last, height, band_height, chunk):
-    """:func:`_bucket` on every thread: chunks of ``chunk`` edges count their entries per line,
-    each chunk then fills its own places of every line, after the earlier chunks' (the serial
-    kernel's order: within a line, by edge)."""
-    n = len(first)
-    n_chunks = (n + chunk - 1) // chunk
-    per_chunk = np.zeros((n_chunks, height), np.int64)  # entries of chunk c on line j
-    for c in nb.prange(n_chunks):
-        for k in range(c * chunk, min(n, (c + 1) * chunk)):
-            per_chunk[c, first[k]] += 1
-            for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
-                per_chunk[c, band * band_height] += 1
+        next_band = (j // band_height + 1) * band_height
+        for k in range(line_first[j], line_first[j + 1]):
+            for band_line in range(next_band, last[k] + 1, band_height):
+                reentries[band_line] += 1
     count = np.zeros(height + 1, np.int64)
     for j in range(height):
-        total = count[j]
-        for c in range(n_chunks):  # each chunk's first place on line j
-            entries = per_chunk[c, j]
-            per_chunk[c, j] = total
-            total += entries
-        count[j + 1] = total
+        count[j + 1] = count[j] + line_first[j + 1] - line_first[j] + reentries[j]
     line_edge = np.empty(count[height], np.int64)
-    for c in nb.prange(n_chunks):
-        fill = per_chunk[c]
-        for k in range(c * chunk, min(n, (c + 1) * chunk)):
-            line_edge[fill[first[k]]] = k
-            fill[first[k]] += 1
-            for band in range(first[k] // band_height + 1, last[k] // band_height + 1):
-                j = band * band_height
-                line_edge[fill[j]] = k
-                fill[j] += 1
+    fill = np.empty(height, np.int64)
+    for j in range(height):
+        b = count[j]
+        for k in range(line_first[j], line_first[j + 1]):
+            line_edge[b] = k
+            b += 1
+        fill[j] = b
+    for j in range(height):
+        next_band = (j // band_height + 1) * band_height
+        for k in range(line_first[j], line_first[j + 1]):
+            for band_line in range(next_band, last[k] + 1, band_height):
+                line_edge[fill[band_line]] = k
+                fill[band_line] += 1
+    for j in range(0, height, band_height):  # a band's first line: its own and the re-seeded ones, merged
+        if reentries[j] > 0:
+            bucket = line_edge[count[j] : count[j + 1]]
+            line_edge[count[j] : count[j + 1]] = bucket[np.argsort(order[bucket], kind="mergesort")]
     return count, line_edge
 
 
