@@ -220,8 +220,9 @@ def _bucket(line_first, last, order, height, band_height):
     for j in range(height):
         next_band = (j // band_height + 1) * band_height
         for k in range(line_first[j], line_first[j + 1]):
-            for band_line in range(next_band, last[k] + 1, band_height):
-                reentries[band_line] += 1
+            if last[k] >= next_band:  # (a stepped range divides: only for the few that reach on)
+                for band_line in range(next_band, last[k] + 1, band_height):
+                    reentries[band_line] += 1
     count = np.zeros(height + 1, np.int64)
     for j in range(height):
         count[j + 1] = count[j] + line_first[j + 1] - line_first[j] + reentries[j]
@@ -236,9 +237,10 @@ def _bucket(line_first, last, order, height, band_height):
     for j in range(height):
         next_band = (j // band_height + 1) * band_height
         for k in range(line_first[j], line_first[j + 1]):
-            for band_line in range(next_band, last[k] + 1, band_height):
-                line_edge[fill[band_line]] = k
-                fill[band_line] += 1
+            if last[k] >= next_band:
+                for band_line in range(next_band, last[k] + 1, band_height):
+                    line_edge[fill[band_line]] = k
+                    fill[band_line] += 1
     for j in range(0, height, band_height):  # a band's first line: its own and the re-seeded ones, merged
         if reentries[j] > 0:
             bucket = line_edge[count[j] : count[j + 1]]
