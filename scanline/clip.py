@@ -81,7 +81,7 @@ def clip_and_project(
     for ``sub_rows`` > 1, no centre of the antialiasing's sub-lines either (the edge table of
     the raster ``sub_rows`` times finer in y): such a polygon gets no edge in either table and
     covers no sample, so it could only cost. On a mesh finer than the pixels that is most
-    faces (three in four of the million-face terrain at 400 x 400). 0 keeps every polygon that
+    faces (two in three of the million-face terrain's at 400 x 400). 0 keeps every polygon that
     has area.
 
     ``face_over_depth`` (F,) bool marks the faces interpolated with perspective correction:
