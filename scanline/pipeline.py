@@ -870,7 +870,7 @@ def describe(scene: Scene, options: RenderOptions | None = None) -> str:
     kept = int(np.count_nonzero(g.face_side))
     lines += [
         f"faces {prepared.face_count}, kept after culling {kept}, polygons after clipping {polygons.count} "
-        "(those that cross a scanline centre)",
+        f"(those that cross a scanline{' or sub-line' if plan.antialias[1] > 1 else ''} centre)",
         f"scan edges {edges.count} (bucket entries {len(edges.line_edge)})",
         *(
             [f"shadow polygons after clipping {g.shadow_polygons}, shadow edges {g.shadow_edges.count}"]
