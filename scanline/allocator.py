@@ -5,7 +5,7 @@ Every frame allocates its per-face arrays anew (the clip stage's vertex rows, th
 the corner attributes): on a million faces some 600 MB. glibc's ``malloc`` serves any block
 above its mmap threshold (at most 32 MB by default) with a fresh ``mmap`` and returns it with
 ``munmap`` when freed, so the next frame faults every one of those pages in again, zeroed by
-the kernel: on this project's 2-core machine that was a quarter of a million-face frame
+the kernel: on this project's 2-core machine that was 27-39% of a million-face frame
 (terrain-1m at 1920 x 1080, Phong: 474-502 ms a frame, 305-348 ms with the blocks kept;
 ``benchmarks/results/latest.md`` has the peer table with it).
 
