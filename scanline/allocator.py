@@ -23,7 +23,6 @@ looked up, not assumed).
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 
 __all__ = ["MMAP_THRESHOLD_BYTES", "TRIM_THRESHOLD_BYTES", "keep_freed_buffers"]
@@ -47,7 +46,7 @@ def keep_freed_buffers() -> bool:
     if os.environ.get("SCANLINE_KEEP_FREED_MEMORY", "1").strip() == "0":
         return _done
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc = ctypes.CDLL(None)  # the process's own symbols (find_library would run ldconfig: start-up time)
         mallopt = libc.mallopt
         gnu_libc = libc.gnu_get_libc_version  # glibc's own: another C library's mallopt differs
     except (OSError, AttributeError):
