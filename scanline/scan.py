@@ -1953,6 +1953,10 @@ class SampleRows(NamedTuple):
     group_x: np.ndarray  # (MAX_SAMPLES,) float64: scratch, a group's summed sample positions
     group_y: np.ndarray  # (MAX_SAMPLES,) float64
     reps: Representatives  # the opaque kernel's adaptive pass
+    n_spans: np.ndarray  # (n,) int64: each sub-line's span count
+    group_face: np.ndarray  # (MAX_SAMPLES,) int64: scratch, each group's base face
+    chosen: np.ndarray  # (2, n) int64: each sub-line's chosen samples lie in [chosen[0, k], chosen[1, k])
+    no_masks: np.ndarray  # (0, mW) uint64: the sub-lines' Fragments carry no coverage mask
 
 
 class Representatives(NamedTuple):
@@ -2007,7 +2011,8 @@ def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view
         np.full((n, layer_width), -1, np.int64),
         np.zeros(width, np.int64), np.empty((width, MAX_SAMPLES), np.int64), np.empty((width, MAX_SAMPLES), np.int64),
         np.empty(MAX_SAMPLES, np.int64), np.empty(MAX_SAMPLES), np.empty(MAX_SAMPLES),
-        reps,
+        reps, np.zeros(n, np.int64), np.empty(MAX_SAMPLES, np.int64), np.empty((2, n), np.int64),
+        np.empty((0, sub_width), np.uint64),
     )  # fmt: skip
 
 
@@ -2129,7 +2134,7 @@ def _pools_grown(rows, pool):
         r.active, r.open_slot, r.span_poly, r.span_left, r.span_right, r.span_inv_width, r.span_layer,
         r.span_layer_key, r.depth, r.span, r.count, r.coverage, r.layer_head, depth, span, nxt, r.shaded, r.fine_view,
         r.shade_count, r.shade_head, r.groups, r.group_sample, r.group_count, r.sample_group, r.group_x, r.group_y,
-        r.reps,
+        r.reps, r.n_spans, r.group_face, r.chosen, r.no_masks,
     )  # fmt: skip
 
 
@@ -2159,6 +2164,31 @@ def _sees_centre(sample_poly, sample_span, sample_count, sample_head, sample_lay
     return same
 
 
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m):
+    """Sub-line ``k`` (finer scanline ``line``) of the opaque kernel's adaptive pass: enter,
+    sort and pair its edges, mark the pixels a span boundary falls inside and resolve one sample
+    per pixel (:func:`_mark_and_represent`), step its edges; returns the active edge count.
+    Without reference counting (:func:`_antialias_pixels` says why)."""
+    spans_k = Spans(
+        rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
+        rows.span_layer_key[k],
+    )  # fmt: skip
+    n_old = n_sub
+    n_sub = enter_edges(line, subsamples, rows.active, n_sub)
+    n_spans = 0
+    if n_sub > 0:
+        sort_active(rows.active, n_old, n_sub)
+        n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
+    rows.n_spans[k] = n_spans
+    reps = rows.reps
+    _mark_and_represent(
+        spans_k, n_spans, poly_face, reps.depth[k], reps.face[k],
+        reps.cover[k] if rows.coverage.shape[0] > 0 else reps.cover[0, :0], reps.edge, m,
+    )  # fmt: skip
+    return advance_active(line, subsamples, rows.active, n_sub)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def antialias_row(
     j, has_line, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners, surfaces, lights,
@@ -2183,18 +2213,16 @@ def antialias_row(
     The AOVs stay the pixel centre's, but ``coverage``: the spans covering each sample, summed
     over the pixel's samples (``m * n`` where one surface covers the whole pixel).
     """
-    m, n, mode = params.aa_columns, params.aa_rows, params.aa_shading
-    width = out.rgb.shape[1]
-    total = m * n
+    m, n = params.aa_columns, params.aa_rows
     poly_face = surfaces.poly_face
     count, depth, span = rows.count, rows.depth, rows.span
-    no_masks = np.empty((0, count.shape[1]), np.uint64)
-    n_spans_of = np.zeros(n, np.int64)
-    reps = rows.reps
-    reps.edge[:] = False
-    no_cover = reps.cover[0, :0]
+    no_masks, n_spans_of = rows.no_masks, rows.n_spans
+    rows.reps.edge[:] = False
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
+        if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
+            n_sub = _opaque_sub_line(j * n + k, k, n_sub, subsamples, rows, poly_face, m)
+            continue
         line = j * n + k
         spans_k = Spans(
             rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
@@ -2208,20 +2236,41 @@ def antialias_row(
             sort_active(rows.active, n_old, n_sub)
             n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
         n_spans_of[k] = n_spans
-        if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
-            _mark_and_represent(
-                spans_k, n_spans, poly_face, reps.depth[k], reps.face[k],
-                reps.cover[k] if rows.coverage.shape[0] > 0 else no_cover, reps.edge, m,
-            )  # fmt: skip
-        else:  # every sample: its base and its layers
-            if rows.coverage.shape[0] > 0:
-                rows.coverage[k, :] = 0
-            resolve_visibility(k, spans_k, n_spans, surfaces, frags_k, rows.coverage)
-            n_layers, needed = layer_spans(spans_k, n_spans, surfaces, count.shape[1], row_layers(rows, k, layers))
-            if needed > rows.layer_depth.shape[1]:
-                rows = _pools_grown(rows, max(needed, 2 * rows.layer_depth.shape[1]))
-            place_layers(spans_k, n_layers, poly_face, frags_k, row_layers(rows, k, layers))
+        # every sample: its base and its layers
+        if rows.coverage.shape[0] > 0:
+            rows.coverage[k, :] = 0
+        resolve_visibility(k, spans_k, n_spans, surfaces, frags_k, rows.coverage)
+        n_layers, needed = layer_spans(spans_k, n_spans, surfaces, count.shape[1], row_layers(rows, k, layers))
+        if needed > rows.layer_depth.shape[1]:
+            rows = _pools_grown(rows, max(needed, 2 * rows.layer_depth.shape[1]))
+        place_layers(spans_k, n_layers, poly_face, frags_k, row_layers(rows, k, layers))
         n_sub = advance_active(line, subsamples, rows.active, n_sub)
+    _antialias_pixels(
+        j, has_line, rows, spans, fragments, layers, object_mode, corners, surfaces, lights, params, out, shadows,
+        shadow,
+    )  # fmt: skip
+    return rows, n_sub
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _antialias_pixels(
+    j, has_line, rows, spans, fragments, layers, object_mode, corners, surfaces, lights, params, out, shadows, shadow,
+):  # fmt: skip
+    """:func:`antialias_row`'s steps 2 and 3, once the sub-lines are resolved: the edge pixels,
+    their groups, the chosen samples' shading and the pixels' means.
+
+    Compiled without reference counting, as :func:`shade_line` is: it allocates nothing (its
+    scratch is the :class:`SampleRows`'), and its per-pixel loops read some thirty arrays of that
+    record, each read an atomic count up and down otherwise (14% of a 4x4 Phong frame).
+    """
+    m, n, mode = params.aa_columns, params.aa_rows, params.aa_shading
+    width = out.rgb.shape[1]
+    total = m * n
+    poly_face = surfaces.poly_face
+    count, depth, span = rows.count, rows.depth, rows.span
+    no_masks, n_spans_of = rows.no_masks, rows.n_spans
+    reps = rows.reps
+    no_cover = reps.cover[0, :0]
     if layers is None:
         # the edge pixels: a boundary inside, or a sub-line whose sample sees another face than the
         # centre; then their samples' visibility
@@ -2255,9 +2304,11 @@ def antialias_row(
     shade_count[:, :] = 0
     if layers is not None:
         shade_head[:, :] = -1
-    group_face = np.empty(MAX_SAMPLES, np.int64)  # scratch: each group's base face
+    group_face = rows.group_face
     # each sub-line's chosen samples lie in [chosen_lo, chosen_hi): only there is it shaded
-    chosen_lo, chosen_hi = np.full(n, count.shape[1], np.int64), np.zeros(n, np.int64)
+    chosen_lo, chosen_hi = rows.chosen[0], rows.chosen[1]
+    chosen_lo[:] = count.shape[1]
+    chosen_hi[:] = 0
     for i in range(width):
         centre_face, centre_head = -1, -1
         if has_line:
@@ -2431,7 +2482,6 @@ def antialias_row(
                 for s in range(total):
                     covered += rows.coverage[s // m, i * m + s % m]
             out.coverage[j, i] = covered
-    return rows, n_sub
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
