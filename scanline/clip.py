@@ -58,6 +58,9 @@ class RasterPolygons:
         Depth key, affine in screen space (see module docstring).
     attr : (N, A) float64
         Attributes interpolated in screen space (Gouraud colour, Phong normal, ...).
+    poly_clipped : (P,) bool
+        Whether the polygon went through the clipper (it crossed the near plane or an image
+        border); an unclipped polygon's vertices are its face's corners, in order.
     """
 
     poly_start: np.ndarray
@@ -66,6 +69,7 @@ class RasterPolygons:
     y_raster: np.ndarray
     z_key: np.ndarray
     attr: np.ndarray
+    poly_clipped: np.ndarray
 
     @property
     def count(self) -> int:
@@ -256,6 +260,7 @@ def _clip_and_project(
     n_attr = corner_attr.shape[1]
     poly_start = np.empty(n_faces + 1, np.int64)
     poly_face = np.empty(n_faces, np.int64)
+    poly_clipped = np.empty(n_faces, np.bool_)
     out = np.empty((_capacity(face_start, 0, n_faces), 3 + n_attr))  # raster x, y, depth key, attributes
     poly_start[0] = 0
     buf_a, buf_b = _buffers(face_start, 0, n_faces, 3 + n_attr)
@@ -267,10 +272,11 @@ def _clip_and_project(
     )  # fmt: skip
     n_polys, n_out = _clip_range(
         0, n_faces, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-        x_scale, y_scale, perspective, near, width, height, sub_rows, out, 0, poly_start, poly_face, 0, buf_a, buf_b,
-        vertex_raster, vertex_inside,
+        x_scale, y_scale, perspective, near, width, height, sub_rows, out, 0, poly_start, poly_face, poly_clipped, 0,
+        buf_a, buf_b, vertex_raster, vertex_inside,
     )  # fmt: skip
-    return _split(out[:n_out], poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy())
+    return _split(out[:n_out], poly_start[: n_polys + 1].copy(), poly_face[:n_polys].copy(),
+                  poly_clipped[:n_polys].copy())  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
@@ -291,6 +297,7 @@ def _clip_and_project_parallel(
     out = np.empty((room[n_chunks], 3 + n_attr))
     local_start = np.empty(n_faces + n_chunks, np.int64)  # per chunk: its polygons' starts, from 0
     local_face = np.empty(n_faces, np.int64)
+    local_clipped = np.empty(n_faces, np.bool_)
     made = np.zeros((n_chunks, 2), np.int64)  # polygons and vertices each chunk kept
     n_vertices = len(p_world)
     vertex_raster = np.empty((n_vertices, 4))
@@ -307,7 +314,7 @@ def _clip_and_project_parallel(
         made[c, 0], made[c, 1] = _clip_range(
             f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
             x_scale, y_scale, perspective, near, width, height, sub_rows, out, room[c], local_start[f0 + c:],
-            local_face, f0, buf_a, buf_b, vertex_raster, vertex_inside,
+            local_face, local_clipped, f0, buf_a, buf_b, vertex_raster, vertex_inside,
         )  # fmt: skip
     polys_before = np.zeros(n_chunks + 1, np.int64)
     vertices_before = np.zeros(n_chunks + 1, np.int64)
@@ -321,6 +328,7 @@ def _clip_and_project_parallel(
     attr = np.empty((n_out, n_attr))
     poly_start = np.empty(n_polys + 1, np.int64)
     poly_face = np.empty(n_polys, np.int64)
+    poly_clipped = np.empty(n_polys, np.bool_)
     poly_start[0] = 0
     for c in nb.prange(n_chunks):
         f0 = c * chunk
@@ -331,8 +339,9 @@ def _clip_and_project_parallel(
                 attr[at, q] = out[row, 3 + q]
         for k in range(made[c, 0]):
             poly_face[polys_before[c] + k] = local_face[f0 + k]
+            poly_clipped[polys_before[c] + k] = local_clipped[f0 + k]
             poly_start[polys_before[c] + k + 1] = vertices_before[c] + local_start[f0 + c + k + 1]
-    return poly_start, poly_face, x_raster, y_raster, z_key, attr
+    return poly_start, poly_face, x_raster, y_raster, z_key, attr, poly_clipped
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -353,13 +362,13 @@ def _buffers(face_start, f0, f1, width_rec):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _split(out, poly_start, poly_face):
+def _split(out, poly_start, poly_face, poly_clipped):
     """The stage's arrays from the packed vertex rows (x, y, depth key, then attributes)."""
     x_raster = out[:, 0].copy()
     y_raster = out[:, 1].copy()
     z_key = out[:, 2].copy()
     attr = np.ascontiguousarray(out[:, 3:])
-    return poly_start, poly_face, x_raster, y_raster, z_key, attr
+    return poly_start, poly_face, x_raster, y_raster, z_key, attr, poly_clipped
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -395,11 +404,12 @@ def _project_vertices(
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _clip_range(
     f0, f1, face_side, face_start, corner_vertex, p_world, corner_attr, face_over_depth, camera_from_world,
-    x_scale, y_scale, perspective, near, width, height, sub_rows, out, out_base, poly_start, poly_face, face_base,
-    buf_a, buf_b, vertex_raster, vertex_inside,
+    x_scale, y_scale, perspective, near, width, height, sub_rows, out, out_base, poly_start, poly_face, poly_clipped,
+    face_base, buf_a, buf_b, vertex_raster, vertex_inside,
 ):  # fmt: skip
     """Clip and project faces ``[f0, f1)`` into ``out`` from row ``out_base``: polygon ``k``
-    of the range is face ``poly_face[face_base + k]`` with vertices ``out[out_base +
+    of the range is face ``poly_face[face_base + k]`` (``poly_clipped[face_base + k]``: whether it
+    was clipped) with vertices ``out[out_base +
     poly_start[k] : out_base + poly_start[k + 1]]`` (``poly_start[0]`` is 0, set by the caller).
     ``buf_a`` and ``buf_b`` are the clipper's two ping-pong buffers (:func:`_buffers`);
     ``vertex_raster`` and ``vertex_inside`` the vertices' projections (:func:`_project_vertices`).
@@ -461,6 +471,7 @@ def _clip_range(
                     out[out_base + n_out + c, q] = buf_a[c, q]
             n_out += n
             poly_face[face_base + n_polys] = f
+            poly_clipped[face_base + n_polys] = not inside
             n_polys += 1
             poly_start[n_polys] = n_out
     return n_polys, n_out

@@ -71,15 +71,22 @@ class EdgeTable(NamedTuple):
         return len(self.poly)
 
 
-def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: int) -> EdgeTable:
+def build_edge_table(
+    polygons: RasterPolygons, *, height_px: int, band_height: int, edge_flag: np.ndarray | None = None
+) -> EdgeTable:
     """Build the edges of every raster polygon and bucket them by entering scanline.
+
+    ``edge_flag`` (N,) float64, per polygon vertex, is a value of the polygon's edge from that
+    vertex to the next: carried as one more column after the attributes, constant along the
+    edge (antialiasing's smooth edges: ``scan._mark_and_represent``). None: no such column.
 
     An edge reaching into a later band is bucketed again at that band's first scanline
     (``band_height`` scanlines per band), where the scan re-seeds it exactly. Large tables
     are built on every thread (:func:`_build_parallel`), with the same result bit for bit.
     """
+    flag = np.zeros(0) if edge_flag is None else np.ascontiguousarray(edge_flag, np.float64)
     args = (
-        polygons.poly_start, polygons.x_raster, polygons.y_raster, polygons.z_key, polygons.attr,
+        polygons.poly_start, polygons.x_raster, polygons.y_raster, polygons.z_key, polygons.attr, flag,
         height_px, band_height,
     )  # fmt: skip
     if polygons.count < PARALLEL_MIN_ITEMS:
@@ -90,21 +97,23 @@ def build_edge_table(polygons: RasterPolygons, *, height_px: int, band_height: i
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _build(poly_start, xs, ys, zs, attr, height, band_height):
+def _build(poly_start, xs, ys, zs, attr, flag, height, band_height):
     """Every polygon's edges and their Y-bucket, on one thread."""
     n_polys = len(poly_start) - 1
     places = np.zeros((1, height), np.int64)
     _count_lines(0, n_polys, poly_start, ys, height, places[0])
     line_first = _first_places(places)
-    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1])
-    _edge_range(0, n_polys, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, places[0], 0, order)
+    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
+    _edge_range(
+        0, n_polys, poly_start, xs, ys, zs, attr, flag, height, poly, first, last, start, step, places[0], 0, order
+    )  # fmt: skip
     count, line_edge = _bucket(line_first, last, order, height, band_height)
     _sort_lines(0, height, count, line_edge, first, start, step)
     return poly, first, last, start, step, count, line_edge
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
+def _build_parallel(poly_start, xs, ys, zs, attr, flag, height, band_height, chunk):
     """:func:`_build` on every thread: chunks of ``chunk`` polygons count their edges per first
     line, then write them straight into their places (each chunk's after the earlier chunks' on
     every line); the buckets are sorted line by line in parallel. The serial kernel's result,
@@ -118,10 +127,10 @@ def _build_parallel(poly_start, xs, ys, zs, attr, height, band_height, chunk):
     for c in range(n_chunks):
         before[c + 1] = before[c] + places[c].sum()
     line_first = _first_places(places)
-    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1])
+    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
     for c in nb.prange(n_chunks):
-        _edge_range(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, xs, ys, zs, attr, height, poly, first, last,
-                    start, step, places[c], before[c], order)  # fmt: skip
+        _edge_range(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, xs, ys, zs, attr, flag, height, poly, first,
+                    last, start, step, places[c], before[c], order)  # fmt: skip
     count, line_edge = _bucket(line_first, last, order, height, band_height)
     line_chunk = 64
     for c in nb.prange((height + line_chunk - 1) // line_chunk):
@@ -178,10 +187,12 @@ def _count_lines(p0, p1, poly_start, ys, height, per_line):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last, start, step, place, rank, order):
+def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, flag, height, poly, first, last, start, step, place, rank, order):
     """The edges of polygons ``[p0, p1)``, each written at ``place[its first line]`` (which it
-    advances); ``order`` gets each edge's rank in polygon order, from ``rank`` on."""
+    advances); ``order`` gets each edge's rank in polygon order, from ``rank`` on. ``flag``
+    (empty: none) is the per-edge column after the attributes (:func:`build_edge_table`)."""
     n_attr = attr.shape[1]
+    flagged = len(flag) > 0
     for p in range(p0, p1):
         s, e = poly_start[p], poly_start[p + 1]
         for v in range(s, e):
@@ -208,6 +219,9 @@ def _edge_range(p0, p1, poly_start, xs, ys, zs, attr, height, poly, first, last,
                 for k in range(n_attr):
                     step[n, EDGE_ATTR + k] = (attr[b, k] - attr[t, k]) * inv_dy
                     start[n, EDGE_ATTR + k] = attr[t, k] + dy * step[n, EDGE_ATTR + k]
+                if flagged:  # the edge from v to w, whichever end is on top
+                    start[n, EDGE_ATTR + n_attr] = flag[v]
+                    step[n, EDGE_ATTR + n_attr] = 0.0
 
 
 @nb.njit(cache=True, error_model="numpy")

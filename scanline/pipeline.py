@@ -234,6 +234,11 @@ class RenderPlan:
         ``(m, n)`` subpixels of the edge pixels; ``(1, 1)``: no antialiasing pass.
     antialias_shading : str
         Where an edge pixel's surfaces are shaded (``"centre"``, ``"centroid"``, ``"per-sample"``).
+    antialias_smooth : bool
+        Whether an edge across which a mesh's shading is continuous (two faces of one smooth
+        object with the same normals at both ends, :func:`~scanline.prepare.smooth_twins`)
+        leaves its pixels interior: antialiased, not per-sample, in the opaque kernel, without
+        shadows (docs/design.md, "Smooth edges").
     shadows : str
         The shadow technique that runs: ``"volumes"``, ``"map"``, or ``"none"`` (also when no
         light casts shadows or no object casts or receives them).
@@ -262,6 +267,7 @@ class RenderPlan:
     interpolation: tuple[str, ...] = ()
     antialias: tuple[int, int] = (1, 1)
     antialias_shading: str = "centroid"
+    antialias_smooth: bool = False
     shadows: str = "none"
     shadow_rows: tuple[int, ...] = ()
     transparent_casters: str = "per-face"
@@ -328,6 +334,7 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
     reasons += _interpolation_reasons(scene, interpolation, options)
     antialias = options.antialias or scene.antialias
     aa_shading = options.antialias_shading or scene.antialias_shading
+    aa_smooth = False
     if antialias != (1, 1):
         m, n = antialias
         reasons.append(
@@ -336,6 +343,17 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
             f"sample, the others blend their surfaces by their share of the samples, each shaded once "
             f"({aa_shading})"
         )
+        smooth_objects = any(t != "flat" for t in techniques)
+        aa_smooth = smooth_objects and aa_shading != "per-sample" and not layered and technique == "none"
+        if aa_smooth:
+            reasons.append(
+                "antialiasing: a mesh edge whose two faces share their normals (a smooth object's) is not "
+                "subdivided: the shading is continuous across it"
+            )
+        elif smooth_objects:
+            why = ("per-sample shading" if aa_shading == "per-sample" else "transparent layers" if layered
+                   else "shadows")  # fmt: skip
+            reasons.append(f"antialiasing: smooth mesh edges are subdivided too ({why})")
     starts = lights.object_light_start
     per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
     direct = len(lights.rows)
@@ -378,6 +396,7 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
         interpolation=interpolation,
         antialias=antialias,
         antialias_shading=aa_shading,
+        antialias_smooth=aa_smooth,
         shadows=technique,
         shadow_rows=shadow_rows,
         transparent_casters=options.transparent_casters or scene.transparent_casters,
@@ -679,7 +698,10 @@ def build_geometry(
         # antialiasing: the same polygons in a raster m x n times finer, bands on the same lines
         m, n = plan.antialias
         finer = dataclasses.replace(polygons, x_raster=polygons.x_raster * m, y_raster=polygons.y_raster * n)
-        subsamples = build_edge_table(finer, height_px=plan.height_px * n, band_height=plan.band_height * n)
+        flag = smooth_edge_flags(prepared, face_side, polygons) if plan.antialias_smooth else None
+        subsamples = build_edge_table(
+            finer, height_px=plan.height_px * n, band_height=plan.band_height * n, edge_flag=flag
+        )  # fmt: skip
     clock.lap("edge table")
     shadow_edges, shadows, shadow_polygons = None, None, 0
     if plan.shadows != "none":
@@ -691,6 +713,33 @@ def build_geometry(
         prepared, lights, plan, view, object_layered, face_side, face_rgb, polygons, edges, interpolation, subsamples,
         shadow_edges, shadows, shadow_polygons,
     )  # fmt: skip
+
+
+def smooth_edge_flags(prepared: PreparedScene, face_side: np.ndarray, polygons: RasterPolygons) -> np.ndarray:
+    """Per raster polygon vertex, 1.0 where the polygon's edge from it to its next vertex is
+    smooth this frame, else 0.0 (``build_edge_table``'s ``edge_flag``).
+
+    Smooth: a corner edge with a twin face (:attr:`~scanline.prepare.PreparedScene.corner_twin`)
+    that is seen from the same side and has a polygon this frame. A culled twin makes the edge
+    a silhouette; a twin dropped by the clip stage (no area, or no sub-line) leaves a smooth
+    edge nothing to continue into. A clipped polygon's vertices are no longer its face's
+    corners: its edges count as not smooth (its pixels are subdivided as before, only slower).
+    """
+    counts = np.diff(polygons.poly_start)
+    face = polygons.poly_face
+    whole = ~polygons.poly_clipped & (counts == np.diff(prepared.face_start)[face])
+    vertex_poly = np.repeat(np.arange(len(counts)), counts)
+    local = np.arange(len(vertex_poly)) - polygons.poly_start[vertex_poly]
+    vertex_face = face[vertex_poly]
+    whole_vertex = whole[vertex_poly]
+    corner = np.where(whole_vertex, prepared.face_start[vertex_face] + local, 0)
+    twin = np.where(whole_vertex, prepared.corner_twin[corner], -1)
+    side = face_side[vertex_face]
+    present = np.zeros(len(face_side), bool)
+    present[face] = True
+    twin_at = np.maximum(twin, 0)
+    smooth = (twin >= 0) & (side != 0) & (side == face_side[twin_at]) & present[twin_at]
+    return smooth.astype(np.float64)
 
 
 def _shadow_light_terms(prepared: PreparedScene, face_side, view: View, lights: LightTable, plan: RenderPlan):
@@ -805,6 +854,7 @@ def render(
         poly_face=g.polygons.poly_face, face_object=prepared.face_object, face_side=g.face_side,
         n_face=prepared.n_face_world, face_rgb=g.face_rgb, object_shading=prepared.object_shading,
         object_layered=g.object_layered,
+        **({"face_start": prepared.face_start, "corner_twin": prepared.corner_twin} if plan.antialias_smooth else {}),
     )  # fmt: skip
     params = ScanParams(
         band_height=plan.band_height, n_threads=plan.threads, n_polys=max(g.polygons.count, 1),
@@ -812,6 +862,7 @@ def render(
         layer_pool=4 * plan.width_px if plan.transparent_objects else None, samples_per_pixel=1,
         background=scene.camera.background_linear, aa_columns=plan.antialias[0], aa_rows=plan.antialias[1],
         aa_shading=AA_SHADINGS.index(plan.antialias_shading),
+        aa_smooth_column=EDGE_ATTR + plan.layout.width if plan.antialias_smooth else -1,
     )  # fmt: skip
     scan(
         g.edges, surfaces, g.lights, g.view.as_array(), params, buffers,

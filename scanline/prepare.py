@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numba as nb
 import numpy as np
@@ -83,6 +84,14 @@ class PreparedScene:
     @property
     def face_count(self) -> int:
         return len(self.face_start) - 1
+
+    @cached_property
+    def corner_twin(self) -> np.ndarray:
+        """(C,) int64: per corner, the face across the edge from it to the face's next corner
+        when that face continues the surface smoothly, else -1 (:func:`smooth_twins`). Made on
+        first use (antialiasing asks for it) and kept with the prepared geometry."""
+        return smooth_twins(self.face_start, self.corner_vertex, self.n_corner_world, self.face_object,
+                            self.object_shading)  # fmt: skip
 
 
 #: Prepared scenes kept for the scenes still alive: (scene weak reference, shading, prepared).
@@ -239,6 +248,47 @@ def shading_slots(n_vertices, face_start, corner_vertex, n_corner, face_gouraud)
                 n_slots += 1
             corner_slot[c] = slot
     return corner_slot, slot_corner[:n_slots].copy()
+
+
+def smooth_twins(face_start, corner_vertex, n_corner, face_object, object_shading) -> np.ndarray:
+    """Per corner, the face on the other side of the edge from it to its face's next corner,
+    where the surface's shading is continuous across that edge; -1 elsewhere.
+
+    A twin shares the edge the other way round (a consistently wound manifold edge: exactly two
+    faces have it), belongs to the same object (objects share no vertex), which is not flat
+    shaded, and has bit-identical corner normals at both ends. Then a Gouraud colour (a function
+    of the vertex, its normal and the side) and a Phong normal agree on both sides of the edge,
+    and every interpolation mode reduces to the same interpolation between the two ends along
+    it: the colour has no step there, only a kink, so antialiasing need not blend the two faces
+    (``scan._mark_and_represent``).
+    """
+    n_corners = len(corner_vertex)
+    twin = np.full(n_corners, -1, np.int64)
+    if n_corners == 0:
+        return twin
+    counts = np.diff(face_start)
+    face_of = np.repeat(np.arange(len(counts)), counts)
+    nxt = np.arange(n_corners) + 1
+    last = face_start[1:] - 1  # each face's last corner wraps to its first
+    nxt[last[counts > 0]] = face_start[:-1][counts > 0]
+    smooth = object_shading[face_object[face_of]] != SHADING_CODES["flat"]
+    corners = np.flatnonzero(smooth)
+    a, b = corner_vertex[corners], corner_vertex[nxt[corners]]
+    n_v = int(corner_vertex.max()) + 1
+    key = np.minimum(a, b) * n_v + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    same = ks[1:] == ks[:-1]  # same[i]: sorted entries i and i + 1 are one edge
+    before = np.concatenate(([False], same[:-1]))
+    after = np.concatenate((same[1:], [False]))
+    pair = np.flatnonzero(same & ~before & ~after)  # edges exactly two corners have
+    ci, cj = corners[order[pair]], corners[order[pair + 1]]
+    ok = (corner_vertex[ci] == corner_vertex[nxt[cj]]) & (corner_vertex[nxt[ci]] == corner_vertex[cj])
+    ok &= face_of[ci] != face_of[cj]
+    ok &= (n_corner[ci] == n_corner[nxt[cj]]).all(axis=1) & (n_corner[nxt[ci]] == n_corner[cj]).all(axis=1)
+    ci, cj = ci[ok], cj[ok]
+    twin[ci], twin[cj] = face_of[cj], face_of[ci]
+    return twin
 
 
 def technique_of(obj, shading: str | None) -> str:

@@ -153,6 +153,10 @@ class Surfaces(NamedTuple):
     object_layered : (O,) bool
         True where the object's faces are transparent layers (the ``"layers"`` kernel); all
         False in the opaque kernel.
+    face_start : (F + 1,) int64, corner_twin : (C,) int64
+        Antialiasing's smooth edges (``ScanParams.aa_smooth_column`` >= 0): each face's corners,
+        and per corner the face that continues the surface smoothly across the edge to the next
+        corner, or -1 (:attr:`scanline.prepare.PreparedScene.corner_twin`). Empty otherwise.
     """
 
     poly_face: np.ndarray
@@ -162,6 +166,8 @@ class Surfaces(NamedTuple):
     face_rgb: np.ndarray
     object_shading: np.ndarray
     object_layered: np.ndarray
+    face_start: np.ndarray = np.zeros(1, np.int64)
+    corner_twin: np.ndarray = np.zeros(0, np.int64)
 
 
 class ShadowState(NamedTuple):
@@ -244,6 +250,10 @@ class ScanParams(NamedTuple):
         edge table is then None).
     aa_shading : int
         AA_CENTRE, AA_CENTROID or AA_PER_SAMPLE: where an edge pixel's surfaces are shaded.
+    aa_smooth_column : int
+        The ``subsamples`` edge rows' column that is 1.0 on a smooth edge (the shading continuous
+        across it: :func:`_mark_and_represent` does not subdivide its pixels), or -1: every
+        edge subdivides.
     """
 
     band_height: int
@@ -257,6 +267,7 @@ class ScanParams(NamedTuple):
     aa_columns: int = 1
     aa_rows: int = 1
     aa_shading: int = 1
+    aa_smooth_column: int = -1
 
 
 class FrameBuffers(NamedTuple):
@@ -580,7 +591,8 @@ def _scan_band(
     shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
     corners = band_corners(corners)  # (the shading kernels allocate nothing: a scratch per band)
     if subsamples is not None:
-        rows = sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view, params, out)
+        n_sub_columns = subsamples.start.shape[1]  # (with antialiasing's smooth-edge column)
+        rows = sample_rows(line_begin, line_end, width, n_sub_columns, subsamples, layers, view, params, out)
     n_active = 0
     n_sub = 0
     n_shadow = 0
@@ -2057,14 +2069,22 @@ def _nearer(z, face, held, held_face, empty):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cover, edge, m):
+def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cover, edge, m, smooth_column):
     """One sub-line (opaque kernel): mark the pixels a span boundary falls inside (between two of
     their samples), and resolve one sample per pixel (its ``m // 2``-th) into ``rep_depth`` and
     ``rep_face`` (-1: nothing), counting the spans over it in ``rep_cover`` (empty: no coverage
     AOV): where no boundary falls, every span covering it covers the pixel's ``m`` samples, so it
     sees what they all see (but for two surfaces crossing in depth inside the pixel, which is not
     subdivided). The arrays are the sub-line's own, not the :class:`SampleRows` record: a record
-    of some thirty arrays passed to a call costs a reference count on each."""
+    of some thirty arrays passed to a call costs a reference count on each.
+
+    ``smooth_column`` >= 0: a span end on a smooth edge (that column of its edge row 1.0) marks
+    nothing. Its twin face's span starts at the very same x (the two faces' edges are one edge,
+    stepped from the same ends), so the samples on either side are covered once, and the
+    shading is continuous across it; a silhouette (the twin culled), a crease (other normals)
+    or another object's edge still marks its pixel, also at the end of a span that covers no
+    sample (a sliver between a smooth edge and the silhouette: the samples beyond it see the
+    background)."""
     span_poly, left, right, inv_width = spans.poly, spans.left, spans.right, spans.inv_width
     width = edge.shape[0]
     want_coverage = rep_cover.shape[0] > 0
@@ -2074,10 +2094,18 @@ def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cove
     r0 = m // 2
     for s in range(n_spans):
         xl, u0, u1, zl, dzdx = span_pixels(s, left, right, inv_width, width * m)
-        if u1 > u0:
-            if u0 % m != 0:
+        if smooth_column >= 0 and u1 == u0:
+            # a span between two samples: where it is a sliver between a smooth edge and a
+            # silhouette (or a crease), the silhouette is inside the pixel even though the span
+            # covers nothing
+            if u0 % m != 0 and (left[s, smooth_column] == 0.0 or right[s, smooth_column] == 0.0):
                 edge[u0 // m] = True
-            if u1 % m != 0:
+        if u1 > u0:
+            smooth_left = smooth_column >= 0 and left[s, smooth_column] != 0.0
+            smooth_right = smooth_column >= 0 and right[s, smooth_column] != 0.0
+            if u0 % m != 0 and not smooth_left:
+                edge[u0 // m] = True
+            if u1 % m != 0 and not smooth_right:
                 edge[u1 // m] = True
             face = poly_face[span_poly[s]]
             p0 = max(-((r0 - u0) // m), 0)  # ceil((u0 - r0) / m): the first pixel whose sample is in
@@ -2164,8 +2192,23 @@ def _sees_centre(sample_poly, sample_span, sample_count, sample_head, sample_lay
     return same
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _smooth_twins(a, b, surfaces):
+    """Whether faces ``a`` and ``b`` (-1: nothing) meet at a smooth edge this frame: ``b`` is
+    ``a``'s twin across one of its edges (:class:`Surfaces`' ``corner_twin``), seen from the
+    same side."""
+    if a < 0 or b < 0:
+        return False
+    side = surfaces.face_side
+    twin = False
+    if side[a] != 0 and side[a] == side[b]:
+        for c in range(surfaces.face_start[a], surfaces.face_start[a + 1]):
+            twin = twin or surfaces.corner_twin[c] == b
+    return twin
+
+
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m):
+def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m, smooth_column):
     """Sub-line ``k`` (finer scanline ``line``) of the opaque kernel's adaptive pass: enter,
     sort and pair its edges, mark the pixels a span boundary falls inside and resolve one sample
     per pixel (:func:`_mark_and_represent`), step its edges; returns the active edge count.
@@ -2184,7 +2227,7 @@ def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m):
     reps = rows.reps
     _mark_and_represent(
         spans_k, n_spans, poly_face, reps.depth[k], reps.face[k],
-        reps.cover[k] if rows.coverage.shape[0] > 0 else reps.cover[0, :0], reps.edge, m,
+        reps.cover[k] if rows.coverage.shape[0] > 0 else reps.cover[0, :0], reps.edge, m, smooth_column,
     )  # fmt: skip
     return advance_active(line, subsamples, rows.active, n_sub)
 
@@ -2221,7 +2264,7 @@ def antialias_row(
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
         if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
-            n_sub = _opaque_sub_line(j * n + k, k, n_sub, subsamples, rows, poly_face, m)
+            n_sub = _opaque_sub_line(j * n + k, k, n_sub, subsamples, rows, poly_face, m, params.aa_smooth_column)
             continue
         line = j * n + k
         spans_k = Spans(
@@ -2280,10 +2323,16 @@ def _antialias_pixels(
             for i in range(width):
                 if fragments.count[i] > 0:
                     centre[i] = poly_face[spans.poly[fragments.span[0, i]]]
+        smooth = params.aa_smooth_column >= 0
         for k in range(n):
             rep_face = reps.face[k]
-            for i in range(width):  # (branch-free: vectorised)
-                edge[i] |= rep_face[i] != centre[i]
+            if smooth:  # a sub-line that sees the centre's face's smooth twin is not an edge either
+                for i in range(width):
+                    if rep_face[i] != centre[i] and not edge[i]:
+                        edge[i] = not _smooth_twins(centre[i], rep_face[i], surfaces)
+            else:
+                for i in range(width):  # (branch-free: vectorised)
+                    edge[i] |= rep_face[i] != centre[i]
         next_edge[width] = width
         for i in range(width - 1, -1, -1):
             next_edge[i] = i if edge[i] else next_edge[i + 1]

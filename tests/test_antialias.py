@@ -229,3 +229,90 @@ def test_the_command_line_takes_aa(tmp_path, capsys):
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and "--aa" in err, err
     assert not (tmp_path / "b.png").exists()
+
+
+def _diagonal_pair(shading):
+    """A square from (2, 2) to (14, 14) px in two triangles meeting on its diagonal, lit by a
+    point light so that its colour varies; its outer edges lie on pixel borders (no pixel there
+    is split)."""
+    h = SIZE / 2
+    points = [[2.0 - h, h - 2.0, 0.0], [14.0 - h, h - 2.0, 0.0], [14.0 - h, h - 14.0, 0.0], [2.0 - h, h - 14.0, 0.0]]
+    return polygon_object(points, [[0, 1, 2], [0, 2, 3]], type="open", shading=shading,
+                          material={"ka": 0.1, "kd": 0.8}) + light("point", position=[3.0, 2.0, 6.0])  # fmt: skip
+
+
+@pytest.mark.parametrize("mode", ["centroid", "centre"])
+@pytest.mark.parametrize("shading", ["gouraud", "phong"])
+def test_a_smooth_mesh_edge_leaves_its_pixels_interior(shading, mode):
+    """The diagonal is shared by two faces of one smooth object with the same normals at both
+    ends: the shading is continuous across it, so its pixels keep their one sample, bit for bit."""
+    plain = _render(_diagonal_pair(shading))
+    aa = _render(_diagonal_pair(shading), antialias=(4, 4), antialias_shading=mode)
+    assert aa.plan.antialias_smooth
+    assert any("not subdivided" in reason for reason in aa.plan.reasons)
+    np.testing.assert_array_equal(aa.rgb, plain.rgb)
+
+
+def test_a_flat_crease_and_per_sample_shading_still_subdivide_the_edge():
+    # flat faces: a step in colour across the diagonal; its pixels blend the two faces
+    plain = _render(_diagonal_pair("flat"))
+    aa = _render(_diagonal_pair("flat"), antialias=(4, 4))
+    assert not aa.plan.antialias_smooth
+    changed = (aa.rgb != plain.rgb).any(axis=2)
+    jj, ii = np.nonzero(changed)
+    assert len(jj) >= 8 and (np.abs(jj - ii) <= 1).all()  # along the diagonal only
+    # per-sample shading asks for the box filter everywhere: no edge is left out
+    per_sample = _render(_diagonal_pair("gouraud"), antialias=(4, 4), antialias_shading="per-sample")
+    assert not per_sample.plan.antialias_smooth
+    assert any("subdivided too (per-sample shading)" in reason for reason in per_sample.plan.reasons)
+
+
+def test_smooth_edges_leave_a_sphere_s_silhouette_antialiased_and_its_coverage_exact():
+    text = scene_text(scene_object(primitive="sphere", slices=24, stacks=12, scale=1.6, shading="phong")
+                      + light("point", position=[1.0, 2.0, 3.0]), width=48, height=40)  # fmt: skip
+    scene = scanline.parse_scene(text)
+    plain = scanline.render(scene)
+    smooth = scanline.render(scene, scanline.RenderOptions(antialias=(4, 4), aovs=("coverage",)))
+    every = scanline.render(scene, scanline.RenderOptions(antialias=(4, 4), antialias_shading="per-sample",
+                                                          aovs=("coverage",)))  # fmt: skip
+    assert smooth.plan.antialias_smooth and not every.plan.antialias_smooth
+    # what each sample sees: the same view 4 x 4 times finer (its pixel centres are the samples)
+    big = scanline.render(scene, scanline.RenderOptions(width_px=48 * 4, height_px=40 * 4, aovs=("object",)))
+    blocks = big.aovs["object"].reshape(40, 4, 48, 4).transpose(0, 2, 1, 3).reshape(40, 48, 16)
+    silhouette = (blocks < 0).any(axis=2) & (blocks >= 0).any(axis=2)
+    interior = (blocks >= 0).all(axis=2)
+    changed = (smooth.rgb != plain.rgb).any(axis=2)
+    changed_every = (every.rgb != plain.rgb).any(axis=2)
+    # the silhouette blends sphere and background wherever the box filter does visibly (on the
+    # unlit side both are black)
+    visibly = (np.abs(every.rgb - plain.rgb) > 1e-3).any(axis=2)
+    assert silhouette.sum() > 50 and visibly[silhouette].sum() > 30
+    assert changed[silhouette & visibly].all()
+    # inside it only the vertices' pixels may still be subdivided (four faces meet there, two of
+    # them across a corner only): far fewer than the mesh edges' pixels
+    assert changed[interior].sum() < 0.3 * changed_every[interior].sum()
+    coverage = smooth.aovs["coverage"]
+    np.testing.assert_array_equal(coverage, every.aovs["coverage"])  # every sample counted as before
+    assert coverage.max() == 16 and (coverage[interior] == 16).all()
+
+
+def test_smooth_twins_are_the_faces_across_an_edge_with_the_same_normals():
+    from scanline.prepare import prepare_scene
+
+    def twins(text):
+        return prepare_scene(scanline.parse_scene(text)).corner_twin
+
+    sphere = twins(scene_text(scene_object(primitive="sphere", slices=24, stacks=12, shading="gouraud")))
+    assert (sphere >= 0).all()  # a closed smooth mesh: every edge has its twin
+    # coarser, a vertex's faces fall on both sides of the crease angle and its corners get
+    # other normals in other faces: no twin there (the colour steps across the edge)
+    coarse = twins(scene_text(scene_object(primitive="sphere", slices=8, stacks=4, shading="gouraud")))
+    assert 0 < (coarse < 0).sum() < len(coarse)
+    cube = twins(scene_text(scene_object(primitive="cube", shading="phong")))  # creased at every edge
+    assert (cube < 0).all()
+    flat = twins(scene_text(scene_object(primitive="sphere", slices=8, stacks=4, shading="flat")))
+    assert (flat < 0).all()
+    # an edge three faces share has no twin; the fan's other edges keep theirs
+    fin = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [0.5, -1.0, 0.0], [0.5, 0.0, 1.0]]
+    three = twins(scene_text(polygon_object(fin, [[0, 1, 2], [1, 0, 3], [1, 0, 4]], type="open", shading="phong")))
+    assert three[0] == -1 and three[3] == -1 and three[6] == -1
