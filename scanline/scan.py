@@ -2350,15 +2350,16 @@ def _antialias_pixels(
     groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
     shade_count, shade_head, layer_head = rows.shade_count, rows.shade_head, rows.layer_head
     sample_poly, layer_span, layer_next = rows.span_poly, rows.layer_span, rows.layer_next
-    shade_count[:, :] = 0
-    if layers is not None:
-        shade_head[:, :] = -1
+    # (shade_count and shade_head come cleared: each row clears what it marked, at the end)
     group_face = rows.group_face
     # each sub-line's chosen samples lie in [chosen_lo, chosen_hi): only there is it shaded
     chosen_lo, chosen_hi = rows.chosen[0], rows.chosen[1]
     chosen_lo[:] = count.shape[1]
     chosen_hi[:] = 0
-    for i in range(width):
+    # the opaque kernel visits its edge pixels only (found above), the layers kernel every pixel
+    opaque = layers is None
+    i = reps.next_edge[0] if opaque else 0
+    while i < width:
         centre_face, centre_head = -1, -1
         if has_line:
             if fragments.count[i] > 0:
@@ -2472,6 +2473,7 @@ def _antialias_pixels(
                         shade_head[bk, bu] = layer_head[bk, bu]
                     chosen_lo[bk], chosen_hi[bk] = min(chosen_lo[bk], bu), max(chosen_hi[bk], bu + 1)
             groups[i] = n_groups
+        i = reps.next_edge[i + 1] if opaque else i + 1
     # 3. shade the chosen samples on the finer raster, each sub-line from its first chosen sample
     # to its last (the others hold nothing to shade, and keep what they hold)
     for k in range(n):
@@ -2489,7 +2491,8 @@ def _antialias_pixels(
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
     bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
-    for i in range(width):
+    i = reps.next_edge[0] if opaque else 0
+    while i < width:
         if groups[i] > 0:
             acc_r = acc_g = acc_b = 0.0
             if mode == AA_PER_SAMPLE:
@@ -2522,15 +2525,22 @@ def _antialias_pixels(
                     acc_g += weight * gg
                     acc_b += weight * b
             out.rgb[j, i, 0], out.rgb[j, i, 1], out.rgb[j, i, 2] = acc_r / total, acc_g / total, acc_b / total
-        if rows.coverage.shape[0] > 0:
-            covered = 0
-            if layers is None and not reps.edge[i]:  # every span over the representative covers all m
-                for k in range(n):
-                    covered += m * reps.cover[k, i]
-            else:
-                for s in range(total):
-                    covered += rows.coverage[s // m, i * m + s % m]
-            out.coverage[j, i] = covered
+        i = reps.next_edge[i + 1] if opaque else i + 1
+    for i in range(width if rows.coverage.shape[0] > 0 else 0):  # the coverage AOV
+        covered = 0
+        if layers is None and not reps.edge[i]:  # every span over the representative covers all m
+            for k in range(n):
+                covered += m * reps.cover[k, i]
+        else:
+            for s in range(total):
+                covered += rows.coverage[s // m, i * m + s % m]
+        out.coverage[j, i] = covered
+    # clear the marks of the samples this row shaded (nowhere else was any set)
+    for k in range(n):
+        for u in range(chosen_lo[k], chosen_hi[k]):
+            shade_count[k, u] = 0
+            if layers is not None:
+                shade_head[k, u] = -1
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
