@@ -638,10 +638,16 @@ def _scan_band(
         if shadow_edges is not None:
             n_shadow = advance_active(j, shadow_edges, shadow.active, n_shadow)
         if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
-            rows, n_sub = antialias_row(
-                j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners,
-                surfaces, lights, params, out, shadows, shadow,
-            )  # fmt: skip
+            if layers is None:  # (returns no record: the rows' arrays are not counted up and down per row)
+                n_sub = opaque_antialias_row(
+                    j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, object_mode, corners,
+                    surfaces, lights, params, out, shadows, shadow,
+                )  # fmt: skip
+            else:
+                rows, n_sub = antialias_row(
+                    j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners,
+                    surfaces, lights, params, out, shadows, shadow,
+                )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -2256,16 +2262,18 @@ def antialias_row(
     The AOVs stay the pixel centre's, but ``coverage``: the spans covering each sample, summed
     over the pixel's samples (``m * n`` where one surface covers the whole pixel).
     """
-    m, n = params.aa_columns, params.aa_rows
+    n = params.aa_rows
     poly_face = surfaces.poly_face
     count, depth, span = rows.count, rows.depth, rows.span
     no_masks, n_spans_of = rows.no_masks, rows.n_spans
-    rows.reps.edge[:] = False
+    if layers is None:
+        n_sub = opaque_antialias_row(
+            j, has_line, n_sub, subsamples, rows, spans, fragments, object_mode, corners, surfaces, lights, params,
+            out, shadows, shadow,
+        )  # fmt: skip
+        return rows, n_sub
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
-        if layers is None:  # adaptive: boundaries and one sample per pixel now, edge pixels' samples below
-            n_sub = _opaque_sub_line(j * n + k, k, n_sub, subsamples, rows, poly_face, m, params.aa_smooth_column)
-            continue
         line = j * n + k
         spans_k = Spans(
             rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
@@ -2293,6 +2301,29 @@ def antialias_row(
         shadow,
     )  # fmt: skip
     return rows, n_sub
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def opaque_antialias_row(
+    j, has_line, n_sub, subsamples, rows, spans, fragments, object_mode, corners, surfaces, lights, params, out,
+    shadows, shadow,
+):  # fmt: skip
+    """:func:`antialias_row` in the opaque kernel; returns the sub-lines' active edge count.
+
+    Adaptive: per sub-line the pixels a span boundary falls inside are marked and one sample per
+    pixel resolved (:func:`_opaque_sub_line`), then only the edge pixels' samples are resolved,
+    grouped and shaded (:func:`_antialias_pixels`). Without reference counting, as they are: its
+    pools never grow, so it returns no record (a returned record of some forty arrays would be
+    counted up and down at every row).
+    """
+    m, n = params.aa_columns, params.aa_rows
+    rows.reps.edge[:] = False
+    for k in range(n):
+        n_sub = _opaque_sub_line(j * n + k, k, n_sub, subsamples, rows, surfaces.poly_face, m, params.aa_smooth_column)
+    _antialias_pixels(
+        j, has_line, rows, spans, fragments, None, object_mode, corners, surfaces, lights, params, out, shadows, shadow
+    )  # fmt: skip
+    return n_sub
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)

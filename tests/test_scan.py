@@ -440,7 +440,7 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
 #: The kernels compiled without reference counting (docs/design.md, "The Numba rules").
 UNCOUNTED_KERNELS = (
     "scan.shade_line", "scan.shade_phong_line", "scan._mark_and_represent", "scan._resolve_edge_samples",
-    "scan._antialias_pixels", "scan._opaque_sub_line", "clip._clip_range",
+    "scan.opaque_antialias_row", "scan._antialias_pixels", "scan._opaque_sub_line", "clip._clip_range",
 )  # fmt: skip
 
 #: Run in a fresh process with an empty Numba cache: a kernel loaded from the cache does not
