@@ -2335,7 +2335,8 @@ def _antialias_pixels(
 
     Compiled without reference counting, as :func:`shade_line` is: it allocates nothing (its
     scratch is the :class:`SampleRows`'), and its per-pixel loops read some thirty arrays of that
-    record, each read an atomic count up and down otherwise (14% of a 4x4 Phong frame).
+    record, each read an atomic count up and down otherwise (reference counting was 14% of a 4x4
+    Phong frame before this pass and :func:`opaque_antialias_row` ran without it).
     """
     m, n, mode = params.aa_columns, params.aa_rows, params.aa_shading
     width = out.rgb.shape[1]
