@@ -237,8 +237,8 @@ class RenderPlan:
     antialias_smooth : bool
         Whether an edge across which a mesh's shading is continuous (two faces of one smooth
         object with the same normals at both ends, :func:`~scanline.prepare.smooth_twins`)
-        leaves its pixels interior: antialiased, not per-sample, in the opaque kernel, without
-        shadows (docs/design.md, "Smooth edges").
+        leaves its pixels interior: antialiased, not per-sample, in the opaque kernel
+        (docs/design.md, "Smooth edges").
     shadows : str
         The shadow technique that runs: ``"volumes"``, ``"map"``, or ``"none"`` (also when no
         light casts shadows or no object casts or receives them).
@@ -344,15 +344,14 @@ def make_plan(scene: Scene, prepared: PreparedScene, options: RenderOptions, lig
             f"({aa_shading})"
         )
         smooth_objects = any(t != "flat" for t in techniques)
-        aa_smooth = smooth_objects and aa_shading != "per-sample" and not layered and technique == "none"
+        aa_smooth = smooth_objects and aa_shading != "per-sample" and not layered
         if aa_smooth:
             reasons.append(
                 "antialiasing: a mesh edge whose two faces share their normals (a smooth object's) is not "
                 "subdivided: the shading is continuous across it"
             )
         elif smooth_objects:
-            why = ("per-sample shading" if aa_shading == "per-sample" else "transparent layers" if layered
-                   else "shadows")  # fmt: skip
+            why = "per-sample shading" if aa_shading == "per-sample" else "transparent layers"
             reasons.append(f"antialiasing: smooth mesh edges are subdivided too ({why})")
     starts = lights.object_light_start
     per_object = tuple(int(starts[o + 1] - starts[o]) for o in range(len(starts) - 1))
