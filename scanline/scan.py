@@ -1973,7 +1973,7 @@ class SampleRows(NamedTuple):
     reps: Representatives  # the opaque kernel's adaptive pass
     n_spans: np.ndarray  # (n,) int64: each sub-line's span count
     group_face: np.ndarray  # (MAX_SAMPLES,) int64: scratch, each group's base face
-    chosen: np.ndarray  # (2, n) int64: each sub-line's chosen samples lie in [chosen[0, k], chosen[1, k])
+    chosen: np.ndarray  # (2, n) int64: each sub-line's chosen samples not shaded yet, in [chosen[0, k], chosen[1, k])
     no_masks: np.ndarray  # (0, mW) uint64: the sub-lines' Fragments carry no coverage mask
 
 
@@ -1986,6 +1986,7 @@ class Representatives(NamedTuple):
     edge: np.ndarray  # (W,) bool: the row's edge pixels
     next_edge: np.ndarray  # (W + 1,) int64: the first edge pixel at or after each pixel (W: none)
     centre: np.ndarray  # (W,) int64: the face the main pass saw at each pixel centre, -1 none
+    differ: np.ndarray  # (W,) bool: some sub-line's representative sees another face than the centre
 
 
 GROUP_CENTRE, GROUP_BACKGROUND = -2, -1
@@ -2017,6 +2018,7 @@ def sample_rows(line_begin, line_end, width, n_columns, subsamples, layers, view
     reps = Representatives(
         np.empty((n, width)), np.full((n, width), -1, np.int64), np.zeros((n, width), np.int32),
         np.zeros(width, np.bool_), np.full(width + 1, width, np.int64), np.full(width, -1, np.int64),
+        np.zeros(width, np.bool_),
     )  # fmt: skip
     return SampleRows(
         active, np.full(params.n_polys, -1, np.int64),
@@ -2116,13 +2118,26 @@ def _mark_and_represent(spans, n_spans, poly_face, rep_depth, rep_face, rep_cove
             face = poly_face[span_poly[s]]
             p0 = max(-((r0 - u0) // m), 0)  # ceil((u0 - r0) / m): the first pixel whose sample is in
             p1 = min(-((r0 - u1) // m), width)
-            for p in range(p0, p1):
+            if p1 > p0:
+                # views from the span's first pixel: indices LLVM can see are not negative, so that
+                # the loops over pixels nothing holds yet (most, on a mesh) vectorise
+                depth_v, face_v, cover_v = rep_depth[p0:p1], rep_face[p0:p1], rep_cover[p0:p1]
+                free = True
+                for q in range(p1 - p0):
+                    free &= face_v[q] < 0
+                if free:
+                    for q in range(p1 - p0):
+                        depth_v[q] = zl + ((p0 + q) * m + r0 + 0.5 - xl) * dzdx
+                        face_v[q] = face
+                else:
+                    for q in range(p1 - p0):
+                        z = zl + ((p0 + q) * m + r0 + 0.5 - xl) * dzdx
+                        held_face = face_v[q]
+                        if _nearer(z, face, depth_v[q], held_face, held_face < 0):
+                            depth_v[q], face_v[q] = z, face
                 if want_coverage:
-                    rep_cover[p] += 1
-                z = zl + (p * m + r0 + 0.5 - xl) * dzdx
-                held_face = rep_face[p]
-                if _nearer(z, face, rep_depth[p], held_face, held_face < 0):
-                    rep_depth[p], rep_face[p] = z, face
+                    for q in range(p1 - p0):
+                        cover_v[q] += 1
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
@@ -2326,6 +2341,61 @@ def opaque_antialias_row(
     return n_sub
 
 
+#: The antialiasing pass shades each sub-line's chosen samples in ranges: a chosen sample more
+#: than this many samples beyond the range so far shades it first (skipping a sample that holds
+#: nothing to shade costs far less than a call of :func:`shade_line`, but a whole sub-line's
+#: width of them, from one silhouette to the other, is a tenth of the pass).
+AA_SHADE_GAP = 64
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow):
+    """Shade sub-line ``k``'s chosen samples in ``[rows.chosen[0, k], rows.chosen[1, k])`` on the
+    finer raster (the others hold nothing to shade, and keep what they hold), clear their marks
+    and empty the range."""
+    lo, hi = rows.chosen[0, k], rows.chosen[1, k]
+    if hi > lo:
+        spans_k = Spans(
+            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
+            rows.span_layer_key[k],
+        )  # fmt: skip
+        frags_k = Fragments(rows.depth[k], rows.span[k], rows.no_masks, rows.shade_count[k], fragments.run,
+                            fragments.run_index)  # fmt: skip
+        shade_line(
+            j * params.aa_rows + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners,
+            surfaces, lights, rows.fine_view, params, rows.shaded, lo, hi, False, shadows,
+            sample_shadow_line(shadow, params.aa_columns),
+        )  # fmt: skip
+        shade_count, shade_head = rows.shade_count, rows.shade_head
+        for u in range(lo, hi):  # (nowhere else was a mark set)
+            shade_count[k, u] = 0
+            if layers is not None:
+                shade_head[k, u] = -1
+    rows.chosen[0, k] = rows.chosen[1, k] = 0
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _choose(j, k, u, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow):
+    """Mark sample ``(k, u)`` for shading: its base and its layers. The samples come pixel by pixel
+    from left to right (in any order inside a pixel); the range so far is shaded first when
+    ``u`` lies more than ``AA_SHADE_GAP`` samples beyond it."""
+    chosen = rows.chosen
+    lo, hi = chosen[0, k], chosen[1, k]
+    if hi > lo and u >= hi + AA_SHADE_GAP:
+        _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow)
+        lo = hi = 0
+    if hi <= lo:
+        lo, hi = u, u + 1
+    if u < lo:
+        lo = u
+    if u >= hi:
+        hi = u + 1
+    chosen[0, k], chosen[1, k] = lo, hi
+    rows.shade_count[k, u] = rows.count[k, u]
+    if layers is not None:
+        rows.shade_head[k, u] = rows.layer_head[k, u]
+
+
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _antialias_pixels(
     j, has_line, rows, spans, fragments, layers, object_mode, corners, surfaces, lights, params, out, shadows, shadow,
@@ -2342,8 +2412,7 @@ def _antialias_pixels(
     width = out.rgb.shape[1]
     total = m * n
     poly_face = surfaces.poly_face
-    count, depth, span = rows.count, rows.depth, rows.span
-    no_masks, n_spans_of = rows.no_masks, rows.n_spans
+    count, depth, span, n_spans_of = rows.count, rows.depth, rows.span, rows.n_spans
     reps = rows.reps
     no_cover = reps.cover[0, :0]
     if layers is None:
@@ -2355,19 +2424,24 @@ def _antialias_pixels(
             for i in range(width):
                 if fragments.count[i] > 0:
                     centre[i] = poly_face[spans.poly[fragments.span[0, i]]]
+        # where some sub-line's sample sees another face than the centre (branch-free: vectorised)
+        differ, rep_face = reps.differ, reps.face
+        for i in range(width):
+            differ[i] = rep_face[0, i] != centre[i]
+        for k in range(1, n):
+            for i in range(width):
+                differ[i] |= rep_face[k, i] != centre[i]
         smooth = params.aa_smooth_column >= 0
-        for k in range(n):
-            rep_face = reps.face[k]
-            if smooth:  # a sub-line that sees the centre's face's smooth twin is not an edge either
-                for i in range(width):
-                    if rep_face[i] != centre[i] and not edge[i]:
-                        edge[i] = not _smooth_twins(centre[i], rep_face[i], surfaces)
-            else:
-                for i in range(width):  # (branch-free: vectorised)
-                    edge[i] |= rep_face[i] != centre[i]
         next_edge[width] = width
         for i in range(width - 1, -1, -1):
-            next_edge[i] = i if edge[i] else next_edge[i + 1]
+            is_edge = edge[i]
+            if differ[i] and not is_edge:
+                is_edge = not smooth
+                for k in range(n if smooth else 0):  # a sub-line that sees the centre's face's smooth twin is not one
+                    seen = rep_face[k, i]
+                    is_edge = is_edge or (seen != centre[i] and not _smooth_twins(centre[i], seen, surfaces))
+                edge[i] = is_edge
+            next_edge[i] = i if is_edge else next_edge[i + 1]
         for k in range(n):
             spans_k = Spans(
                 rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k],
@@ -2380,14 +2454,12 @@ def _antialias_pixels(
     # 2. per pixel: interior, or groups of samples that see the same surfaces
     sample_group, gx, gy = rows.sample_group, rows.group_x, rows.group_y
     groups, group_sample, group_count = rows.groups, rows.group_sample, rows.group_count
-    shade_count, shade_head, layer_head = rows.shade_count, rows.shade_head, rows.layer_head
-    sample_poly, layer_span, layer_next = rows.span_poly, rows.layer_span, rows.layer_next
-    # (shade_count and shade_head come cleared: each row clears what it marked, at the end)
+    layer_head, sample_poly, layer_span, layer_next = rows.layer_head, rows.span_poly, rows.layer_span, rows.layer_next
     group_face = rows.group_face
-    # each sub-line's chosen samples lie in [chosen_lo, chosen_hi): only there is it shaded
-    chosen_lo, chosen_hi = rows.chosen[0], rows.chosen[1]
-    chosen_lo[:] = count.shape[1]
-    chosen_hi[:] = 0
+    # the samples chosen for shading are marked in shade_count and shade_head (they come cleared) by
+    # _choose, each sub-line's in ranges shaded and cleared by _shade_chosen (rows.chosen: the one
+    # not shaded yet, none at first)
+    rows.chosen[:] = 0
     # the opaque kernel visits its edge pixels only (found above), the layers kernel every pixel
     opaque = layers is None
     i = reps.next_edge[0] if opaque else 0
@@ -2484,10 +2556,8 @@ def _antialias_pixels(
                     for s in range(total):
                         if sample_group[s] == g:  # shaded: its base and its layers
                             sk, su = s // m, i * m + s % m
-                            shade_count[sk, su] = count[sk, su]
-                            if layers is not None:
-                                shade_head[sk, su] = layer_head[sk, su]
-                            chosen_lo[sk], chosen_hi[sk] = min(chosen_lo[sk], su), max(chosen_hi[sk], su + 1)
+                            _choose(j, sk, su, rows, fragments, layers, object_mode, corners, surfaces, lights,
+                                    params, shadows, shadow)  # fmt: skip
                 else:
                     # the group's sample nearest its centroid, or nearest the pixel centre
                     tx, ty = (gx[g] / group_count[i, g], gy[g] / group_count[i, g]) if mode == AA_CENTROID else (
@@ -2499,27 +2569,13 @@ def _antialias_pixels(
                             if d2 < best_d2:
                                 best, best_d2 = s, d2
                     group_sample[i, g] = best
-                    bk, bu = best // m, i * m + best % m  # shaded: its base and its layers
-                    shade_count[bk, bu] = count[bk, bu]
-                    if layers is not None:
-                        shade_head[bk, bu] = layer_head[bk, bu]
-                    chosen_lo[bk], chosen_hi[bk] = min(chosen_lo[bk], bu), max(chosen_hi[bk], bu + 1)
+                    _choose(j, best // m, i * m + best % m, rows, fragments, layers, object_mode, corners, surfaces,
+                            lights, params, shadows, shadow)  # fmt: skip
             groups[i] = n_groups
         i = reps.next_edge[i + 1] if opaque else i + 1
-    # 3. shade the chosen samples on the finer raster, each sub-line from its first chosen sample
-    # to its last (the others hold nothing to shade, and keep what they hold)
+    # 3. shade the chosen samples on the finer raster: the ranges not shaded yet
     for k in range(n):
-        if chosen_hi[k] > chosen_lo[k]:
-            spans_k = Spans(
-                rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k],
-                rows.span_layer[k], rows.span_layer_key[k],
-            )  # fmt: skip
-            frags_k = Fragments(depth[k], span[k], no_masks, shade_count[k], fragments.run, fragments.run_index)
-            shade_line(
-                j * n + k, k, spans_k, frags_k, shade_layers(rows, k, layers), object_mode, corners, surfaces,
-                lights, rows.fine_view, params, rows.shaded, chosen_lo[k], chosen_hi[k], False, shadows,
-                sample_shadow_line(shadow, m),
-            )  # fmt: skip
+        _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow)
     # the edge pixels: the mean of their samples' colours
     shaded = rows.shaded.rgb
     bg_r, bg_g, bg_b = params.background[0], params.background[1], params.background[2]
@@ -2530,9 +2586,9 @@ def _antialias_pixels(
             if mode == AA_PER_SAMPLE:
                 for s in range(total):
                     k, u = s // m, i * m + s % m
-                    seen = rows.shade_count[k, u] > 0
+                    seen = count[k, u] > 0  # (every sample that shows anything was shaded)
                     if layers is not None:
-                        seen = seen or rows.shade_head[k, u] >= 0
+                        seen = seen or layer_head[k, u] >= 0
                     if seen:
                         acc_r += shaded[k, u, 0]
                         acc_g += shaded[k, u, 1]
@@ -2567,12 +2623,6 @@ def _antialias_pixels(
             for s in range(total):
                 covered += rows.coverage[s // m, i * m + s % m]
         out.coverage[j, i] = covered
-    # clear the marks of the samples this row shaded (nowhere else was any set)
-    for k in range(n):
-        for u in range(chosen_lo[k], chosen_hi[k]):
-            shade_count[k, u] = 0
-            if layers is not None:
-                shade_head[k, u] = -1
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
