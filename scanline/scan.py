@@ -567,7 +567,7 @@ def _scan_band(
     line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
     shadow_edges, shadows,
 ):  # fmt: skip
-    """Scanlines ``[line_begin, line_end)``: the six phases per line, on per-band scratch."""
+    """Scanlines ``[line_begin, line_end)``: the band's scratch, then its lines (:func:`band_lines`)."""
     width = out.rgb.shape[1]
     n_columns = edges.start.shape[1]
     capacity = edges.line_start[line_end] - edges.line_start[line_begin]
@@ -590,64 +590,123 @@ def _scan_band(
     layers = new_layers(width, params.layer_pool)
     shadow = new_shadow_line(shadows, shadow_edges, line_begin, line_end, width)
     corners = band_corners(corners)  # (the shading kernels allocate nothing: a scratch per band)
-    if subsamples is not None:
+    if subsamples is None:
+        rows = None
+    else:
         n_sub_columns = subsamples.start.shape[1]  # (with antialiasing's smooth-edge column)
         rows = sample_rows(line_begin, line_end, width, n_sub_columns, subsamples, layers, view, params, out)
-    n_active = 0
-    n_sub = 0
-    n_shadow = 0
-    for j in range(line_begin, line_end):
-        n_old = n_active
-        n_active = enter_edges(j, edges, active, n_active)  # 1.
-        n_active_before = n_active
-        if shadow_edges is not None:  # the shadow polygons' edges: the same phases 1 and 2
-            n_shadow_old = n_shadow
-            n_shadow = enter_edges(j, shadow_edges, shadow.active, n_shadow)
-            sort_active(shadow.active, n_shadow_old, n_shadow)
-        if n_active == 0:
-            _clear_line(j, params.background, out)
-        else:
-            sort_active(active, n_old, n_active)  # 2.
-            n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
-            resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4. the bases
-            n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)  # 4. the layers
-            layers = _grown(width, layers, needed)
-            place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
-            if shadows is not None:  # 4. the bases' shadow state
-                count_shadows(j, shadow_edges, shadow, n_shadow, spans, fragments, surfaces.poly_face, shadows, view)
-            shade_line(
-                j,
-                j,
-                spans,
-                fragments,
-                layers,
-                object_mode,
-                corners,
-                surfaces,
-                lights,
-                view,
-                params,
-                out,
-                0,
-                width,
-                True,
-                shadows,
-                shadow,
-            )  # 5.
-        n_active = advance_active(j, edges, active, n_active)  # 6.
-        if shadow_edges is not None:
-            n_shadow = advance_active(j, shadow_edges, shadow.active, n_shadow)
-        if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
-            if layers is None:  # (returns no record: the rows' arrays are not counted up and down per row)
-                n_sub = opaque_antialias_row(
-                    j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, object_mode, corners,
-                    surfaces, lights, params, out, shadows, shadow,
-                )  # fmt: skip
+    band_lines(
+        line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+        subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+    )  # fmt: skip
+
+
+def band_lines(
+    line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
+    shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+):  # fmt: skip
+    """The six phases on each line of a band, on its scratch: :func:`_opaque_band_lines` (no
+    reference counting) in the opaque kernel, ``layers`` None, chosen by its type as
+    :func:`new_layers` is; else :func:`_layered_band_lines`."""
+    raise NotImplementedError  # only called from compiled code: see _band_lines
+
+
+@overload(band_lines, jit_options={"cache": True})
+def _band_lines(
+    line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners, subsamples,
+    shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+):  # fmt: skip
+    if isinstance(layers, types.NoneType):
+
+        def opaque(
+            line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+            subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+        ):  # fmt: skip
+            _opaque_band_lines(
+                line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+                subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+            )  # fmt: skip
+
+        return opaque
+
+    def layered(
+        line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+        subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+    ):  # fmt: skip
+        _layered_band_lines(
+            line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+            subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+        )  # fmt: skip
+
+    return layered
+
+
+def _band_lines_kernel(counted):
+    """The line loop of a band, with reference counting (``counted`` True: the layers kernel,
+    whose layer pools and antialiasing rows may grow) or without (the opaque kernel, which
+    allocates nothing per line).
+
+    Why two: a kernel with reference counting counts every array it takes out of a record, or
+    hands to a call, up and down (an atomic add each) inside its loop, at every line. Measured
+    on the timing sphere (Phong, 400 x 400, one thread), some 15 such atomics per line were 6-7%
+    of the frame, with or without antialiasing: each waits for the line's stores to drain.
+    """
+
+    @nb.njit(cache=True, error_model="numpy", _nrt=counted)
+    def band_lines_kernel(
+        line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
+        subsamples, shadow_edges, shadows, active, spans, fragments, layers, shadow, rows,
+    ):  # fmt: skip
+        width = out.rgb.shape[1]
+        n_active = 0
+        n_sub = 0
+        n_shadow = 0
+        for j in range(line_begin, line_end):
+            n_old = n_active
+            n_active = enter_edges(j, edges, active, n_active)  # 1.
+            n_active_before = n_active
+            if shadow_edges is not None:  # the shadow polygons' edges: the same phases 1 and 2
+                n_shadow_old = n_shadow
+                n_shadow = enter_edges(j, shadow_edges, shadow.active, n_shadow)
+                sort_active(shadow.active, n_shadow_old, n_shadow)
+            if n_active == 0:
+                _clear_line(j, params.background, out)
             else:
-                rows, n_sub = antialias_row(
-                    j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners,
-                    surfaces, lights, params, out, shadows, shadow,
-                )  # fmt: skip
+                sort_active(active, n_old, n_active)  # 2.
+                n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
+                resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4. the bases
+                if counted:  # 4. the layers (none in the opaque kernel)
+                    n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)
+                    layers = _grown(width, layers, needed)
+                    place_layers(spans, n_layers, surfaces.poly_face, fragments, layers)
+                if shadows is not None:  # 4. the bases' shadow state
+                    count_shadows(
+                        j, shadow_edges, shadow, n_shadow, spans, fragments, surfaces.poly_face, shadows, view
+                    )  # fmt: skip
+                shade_line(
+                    j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0,
+                    width, True, shadows, shadow,
+                )  # 5. # fmt: skip
+            n_active = advance_active(j, edges, active, n_active)  # 6.
+            if shadow_edges is not None:
+                n_shadow = advance_active(j, shadow_edges, shadow.active, n_shadow)
+            if subsamples is not None:  # antialiasing: the line's edge pixels from its subpixel samples
+                if layers is None:
+                    n_sub = opaque_antialias_row(
+                        j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, object_mode, corners,
+                        surfaces, lights, params, out, shadows, shadow,
+                    )  # fmt: skip
+                else:
+                    rows, n_sub = antialias_row(
+                        j, n_active_before > 0, n_sub, subsamples, rows, spans, fragments, layers, object_mode,
+                        corners, surfaces, lights, params, out, shadows, shadow,
+                    )  # fmt: skip
+
+    return band_lines_kernel
+
+
+_layered_band_lines = _band_lines_kernel(True)
+_opaque_band_lines = _band_lines_kernel(False)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -1920,7 +1979,7 @@ def shade_line(
         )  # fmt: skip
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def _clear_line(j, background, out):
     """Line ``j`` with nothing on it: background colour, depth 0, normal 0, ids -1."""
     out_rgb = out.rgb
