@@ -1949,7 +1949,7 @@ def _shade_line_kernel(shadowed):
 shade_line_shadowed = _shade_line_kernel(True)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def shade_line(
     j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background,
     shadows, shadow,
@@ -2287,12 +2287,12 @@ def _smooth_twins(a, b, surfaces):
     return twin
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m, smooth_column):
     """Sub-line ``k`` (finer scanline ``line``) of the opaque kernel's adaptive pass: enter,
     sort and pair its edges, mark the pixels a span boundary falls inside and resolve one sample
     per pixel (:func:`_mark_and_represent`), step its edges; returns the active edge count.
-    Without reference counting (:func:`_antialias_pixels` says why)."""
+    Inlined, as :func:`_choose` says why."""
     spans_k = Spans(
         rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
         rows.span_layer_key[k],
@@ -2407,7 +2407,7 @@ def opaque_antialias_row(
 AA_SHADE_GAP = 64
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow):
     """Shade sub-line ``k``'s chosen samples in ``[rows.chosen[0, k], rows.chosen[1, k])`` on the
     finer raster (the others hold nothing to shade, and keep what they hold), clear their marks
@@ -2433,11 +2433,16 @@ def _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces,
     rows.chosen[0, k] = rows.chosen[1, k] = 0
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _choose(j, k, u, rows, fragments, layers, object_mode, corners, surfaces, lights, params, shadows, shadow):
     """Mark sample ``(k, u)`` for shading: its base and its layers. The samples come pixel by pixel
     from left to right (in any order inside a pixel); the range so far is shaded first when
-    ``u`` lies more than ``AA_SHADE_GAP`` samples beyond it."""
+    ``u`` lies more than ``AA_SHADE_GAP`` samples beyond it.
+
+    Inlined (as :func:`_shade_chosen`, :func:`_opaque_sub_line` and :func:`shade_line` are): a
+    call copies every record it is handed onto the stack, the headers of some forty arrays for
+    the :class:`SampleRows` alone, and the calls of these per sample, sub-line and line were 9%
+    of a 4x4 Phong frame (perf, the timing sphere at 400 x 400)."""
     chosen = rows.chosen
     lo, hi = chosen[0, k], chosen[1, k]
     if hi > lo and u >= hi + AA_SHADE_GAP:

@@ -439,9 +439,8 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
 
 #: The kernels compiled without reference counting (docs/design.md, "The Numba rules").
 UNCOUNTED_KERNELS = (
-    "scan.shade_line", "scan.shade_phong_line", "scan._mark_and_represent", "scan._resolve_edge_samples",
-    "scan.opaque_antialias_row", "scan._antialias_pixels", "scan._opaque_sub_line", "clip._clip_range",
-    "scan._opaque_band_lines", "scan._clear_line", "scan._shade_chosen", "scan._choose",
+    "scan.shade_phong_line", "scan._mark_and_represent", "scan._resolve_edge_samples", "scan.opaque_antialias_row",
+    "scan._antialias_pixels", "clip._clip_range", "scan._opaque_band_lines", "scan._clear_line",
 )  # fmt: skip
 
 #: Run in a fresh process with an empty Numba cache: a kernel loaded from the cache does not
