@@ -724,21 +724,30 @@ def smooth_edge_flags(prepared: PreparedScene, face_side: np.ndarray, polygons: 
     edge nothing to continue into. A clipped polygon's vertices are no longer its face's
     corners: its edges count as not smooth (its pixels are subdivided as before, only slower).
     """
-    counts = np.diff(polygons.poly_start)
-    face = polygons.poly_face
-    whole = ~polygons.poly_clipped & (counts == np.diff(prepared.face_start)[face])
-    vertex_poly = np.repeat(np.arange(len(counts)), counts)
-    local = np.arange(len(vertex_poly)) - polygons.poly_start[vertex_poly]
-    vertex_face = face[vertex_poly]
-    whole_vertex = whole[vertex_poly]
-    corner = np.where(whole_vertex, prepared.face_start[vertex_face] + local, 0)
-    twin = np.where(whole_vertex, prepared.corner_twin[corner], -1)
-    side = face_side[vertex_face]
-    present = np.zeros(len(face_side), bool)
-    present[face] = True
-    twin_at = np.maximum(twin, 0)
-    smooth = (twin >= 0) & (side != 0) & (side == face_side[twin_at]) & present[twin_at]
-    return smooth.astype(np.float64)
+    flag = np.empty(len(polygons.x_raster))
+    _smooth_flags(
+        polygons.poly_start, polygons.poly_face, polygons.poly_clipped, prepared.face_start, prepared.corner_twin,
+        face_side, flag,
+    )  # fmt: skip
+    return flag
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _smooth_flags(poly_start, poly_face, poly_clipped, face_start, corner_twin, face_side, flag):
+    """:func:`smooth_edge_flags` into ``flag`` (one pass over the polygons' vertices, after one
+    that marks the faces with a polygon this frame)."""
+    present = np.zeros(len(face_side), np.bool_)
+    for p in range(len(poly_face)):
+        present[poly_face[p]] = True
+    for p in range(len(poly_face)):
+        face = poly_face[p]
+        first, corner = poly_start[p], face_start[face]
+        side = face_side[face]
+        # the polygon is its whole face: its vertices are the face's corners, in order
+        whole = not poly_clipped[p] and poly_start[p + 1] - first == face_start[face + 1] - corner and side != 0
+        for v in range(first, poly_start[p + 1]):
+            twin = corner_twin[corner + v - first] if whole else -1
+            flag[v] = 1.0 if twin >= 0 and face_side[twin] == side and present[twin] else 0.0
 
 
 def _shadow_light_terms(prepared: PreparedScene, face_side, view: View, lights: LightTable, plan: RenderPlan):

@@ -2288,15 +2288,20 @@ def _smooth_twins(a, b, surfaces):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m, smooth_column):
-    """Sub-line ``k`` (finer scanline ``line``) of the opaque kernel's adaptive pass: enter,
-    sort and pair its edges, mark the pixels a span boundary falls inside and resolve one sample
-    per pixel (:func:`_mark_and_represent`), step its edges; returns the active edge count.
-    Inlined, as :func:`_choose` says why."""
-    spans_k = Spans(
+def _sub_line_spans(rows, k):
+    """Sub-line ``k``'s :class:`Spans`, the :class:`SampleRows`' arrays of it."""
+    return Spans(
         rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
         rows.span_layer_key[k],
     )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _pair_sub_line(line, k, n_sub, subsamples, rows):
+    """Sub-line ``k`` (finer scanline ``line``): enter, sort and pair its edges, the main scan's
+    phases 1-3; returns ``(spans, n_sub, n_spans)``: its spans, the active edge count and the
+    span count (also in ``rows.n_spans``)."""
+    spans_k = _sub_line_spans(rows, k)
     n_old = n_sub
     n_sub = enter_edges(line, subsamples, rows.active, n_sub)
     n_spans = 0
@@ -2304,6 +2309,16 @@ def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m, smooth_colu
         sort_active(rows.active, n_old, n_sub)
         n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
     rows.n_spans[k] = n_spans
+    return spans_k, n_sub, n_spans
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _opaque_sub_line(line, k, n_sub, subsamples, rows, poly_face, m, smooth_column):
+    """Sub-line ``k`` (finer scanline ``line``) of the opaque kernel's adaptive pass: enter,
+    sort and pair its edges, mark the pixels a span boundary falls inside and resolve one sample
+    per pixel (:func:`_mark_and_represent`), step its edges; returns the active edge count.
+    Inlined, as :func:`_choose` says why."""
+    spans_k, n_sub, n_spans = _pair_sub_line(line, k, n_sub, subsamples, rows)
     reps = rows.reps
     _mark_and_represent(
         spans_k, n_spans, poly_face, reps.depth[k], reps.face[k],
@@ -2317,8 +2332,9 @@ def antialias_row(
     j, has_line, n_sub, subsamples, rows, spans, fragments, layers, object_mode, corners, surfaces, lights,
     params, out, shadows, shadow,
 ):  # fmt: skip
-    """Pixel row ``j``'s edge pixels from its ``m`` x ``n`` samples; returns ``(rows, n_sub)``: the
-    scratch (its layer pools may have grown) and the sub-lines' active edge count.
+    """Pixel row ``j``'s edge pixels from its ``m`` x ``n`` samples, in the layers kernel (the
+    opaque kernel's is :func:`opaque_antialias_row`); returns ``(rows, n_sub)``: the scratch (its
+    layer pools may have grown) and the sub-lines' active edge count.
 
     1. Each of the row's ``n`` sub-lines runs the main scan's phases 1-4 on its ``m * W``
        samples: per sample the nearest opaque fragment and the transparent layers in front of it
@@ -2339,28 +2355,11 @@ def antialias_row(
     n = params.aa_rows
     poly_face = surfaces.poly_face
     count, depth, span = rows.count, rows.depth, rows.span
-    no_masks, n_spans_of = rows.no_masks, rows.n_spans
-    if layers is None:
-        n_sub = opaque_antialias_row(
-            j, has_line, n_sub, subsamples, rows, spans, fragments, object_mode, corners, surfaces, lights, params,
-            out, shadows, shadow,
-        )  # fmt: skip
-        return rows, n_sub
     # 1. the sub-lines: enter, sort, pair, resolve the bases and place the layers
     for k in range(n):
         line = j * n + k
-        spans_k = Spans(
-            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
-            rows.span_layer_key[k],
-        )  # fmt: skip
-        frags_k = Fragments(depth[k], span[k], no_masks, count[k], fragments.run, fragments.run_index)
-        n_old = n_sub
-        n_sub = enter_edges(line, subsamples, rows.active, n_sub)
-        n_spans = 0
-        if n_sub > 0:
-            sort_active(rows.active, n_old, n_sub)
-            n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
-        n_spans_of[k] = n_spans
+        spans_k, n_sub, n_spans = _pair_sub_line(line, k, n_sub, subsamples, rows)
+        frags_k = Fragments(depth[k], span[k], rows.no_masks, count[k], fragments.run, fragments.run_index)
         # every sample: its base and its layers
         if rows.coverage.shape[0] > 0:
             rows.coverage[k, :] = 0
@@ -2414,10 +2413,7 @@ def _shade_chosen(j, k, rows, fragments, layers, object_mode, corners, surfaces,
     and empty the range."""
     lo, hi = rows.chosen[0, k], rows.chosen[1, k]
     if hi > lo:
-        spans_k = Spans(
-            rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k], rows.span_layer[k],
-            rows.span_layer_key[k],
-        )  # fmt: skip
+        spans_k = _sub_line_spans(rows, k)
         frags_k = Fragments(rows.depth[k], rows.span[k], rows.no_masks, rows.shade_count[k], fragments.run,
                             fragments.run_index)  # fmt: skip
         shade_line(
@@ -2507,10 +2503,7 @@ def _antialias_pixels(
                 edge[i] = is_edge
             next_edge[i] = i if is_edge else next_edge[i + 1]
         for k in range(n):
-            spans_k = Spans(
-                rows.span_poly[k], rows.span_left[k], rows.span_right[k], rows.span_inv_width[k],
-                rows.span_layer[k], rows.span_layer_key[k],
-            )  # fmt: skip
+            spans_k = _sub_line_spans(rows, k)
             _resolve_edge_samples(
                 spans_k, n_spans_of[k], poly_face, depth[k, 0], span[k, 0], count[k],
                 rows.coverage[k] if rows.coverage.shape[0] > 0 else no_cover, next_edge, m,

@@ -316,3 +316,41 @@ def test_smooth_twins_are_the_faces_across_an_edge_with_the_same_normals():
     fin = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [0.5, -1.0, 0.0], [0.5, 0.0, 1.0]]
     three = twins(scene_text(polygon_object(fin, [[0, 1, 2], [1, 0, 3], [1, 0, 4]], type="open", shading="phong")))
     assert three[0] == -1 and three[3] == -1 and three[6] == -1
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_smooth_edge_flags_mark_an_edge_whose_twin_is_seen_from_the_same_side_this_frame(seed):
+    """The compiled flags against the rule written out in NumPy: a whole (unclipped) polygon's
+    edge is smooth where its corner has a twin face seen from the same side (not culled: side
+    0) that has a polygon this frame; a clipped polygon's edges never are."""
+    from types import SimpleNamespace
+
+    from scanline.clip import RasterPolygons
+    from scanline.pipeline import smooth_edge_flags
+
+    rng = np.random.default_rng(seed)
+    n_faces = 60
+    sizes = rng.integers(3, 5, n_faces)
+    face_start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    prepared = SimpleNamespace(face_start=face_start, corner_twin=rng.integers(-1, n_faces, face_start[-1]))
+    face_side = rng.choice(np.array([-1, 0, 1], np.int8), n_faces, p=[0.2, 0.2, 0.6])
+    faces = np.sort(rng.choice(n_faces, 45, replace=False))  # some faces have no polygon this frame
+    clipped = rng.random(len(faces)) < 0.25
+    counts = np.where(clipped, rng.integers(3, 7, len(faces)), sizes[faces])  # a clipped one: any count
+    poly_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    n = poly_start[-1]
+    polygons = RasterPolygons(poly_start, faces.astype(np.int64), rng.random(n), rng.random(n), rng.random(n),
+                              np.zeros((n, 0)), clipped)  # fmt: skip
+    flags = smooth_edge_flags(prepared, face_side, polygons)
+
+    whole = ~clipped & (counts == sizes[faces])
+    vertex_poly = np.repeat(np.arange(len(faces)), counts)
+    local = np.arange(n) - poly_start[vertex_poly]
+    corner = np.where(whole[vertex_poly], face_start[faces[vertex_poly]] + local, 0)
+    twin = np.where(whole[vertex_poly], prepared.corner_twin[corner], -1)
+    side = face_side[faces[vertex_poly]]
+    present = np.isin(np.arange(n_faces), faces)
+    at = np.maximum(twin, 0)
+    expected = (twin >= 0) & (side != 0) & (side == face_side[at]) & present[at]
+    assert 0 < expected.sum() < n  # the case holds both
+    np.testing.assert_array_equal(flags, expected.astype(np.float64))
