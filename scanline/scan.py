@@ -648,8 +648,9 @@ def _band_lines_kernel(counted):
 
     Why two: a kernel with reference counting counts every array it takes out of a record, or
     hands to a call, up and down (an atomic add each) inside its loop, at every line. Measured
-    on the timing sphere (Phong, 400 x 400, one thread), some 15 such atomics per line were 6-7%
-    of the frame, with or without antialiasing: each waits for the line's stores to drain.
+    on the timing sphere (Phong, 400 x 400, 4x4 antialiasing, one thread), some 15 such atomics
+    per line were 6.5% of the frame: each waits for the line's stores to drain (the aliased
+    frame's time did not move).
     """
 
     @nb.njit(cache=True, error_model="numpy", _nrt=counted)
@@ -683,10 +684,10 @@ def _band_lines_kernel(counted):
                     count_shadows(
                         j, shadow_edges, shadow, n_shadow, spans, fragments, surfaces.poly_face, shadows, view
                     )  # fmt: skip
-                shade_line(
+                shade_line(  # 5.
                     j, j, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, 0,
                     width, True, shadows, shadow,
-                )  # 5. # fmt: skip
+                )  # fmt: skip
             n_active = advance_active(j, edges, active, n_active)  # 6.
             if shadow_edges is not None:
                 n_shadow = advance_active(j, shadow_edges, shadow.active, n_shadow)
