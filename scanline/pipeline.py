@@ -724,7 +724,7 @@ def smooth_edge_flags(prepared: PreparedScene, face_side: np.ndarray, polygons: 
     edge nothing to continue into. A clipped polygon's vertices are no longer its face's
     corners: its edges count as not smooth (its pixels are subdivided as before, only slower).
     """
-    flag = np.empty(len(polygons.x_raster))
+    flag = np.empty(polygons.poly_start[-1])  # (one per polygon vertex)
     _smooth_flags(
         polygons.poly_start, polygons.poly_face, polygons.poly_clipped, prepared.face_start, prepared.corner_twin,
         face_side, flag,

@@ -873,7 +873,7 @@ def sample_shadow_line(shadow, m):
     raise NotImplementedError  # only called from compiled code: see _sample_shadow_line
 
 
-@overload(sample_shadow_line, jit_options={"cache": True})
+@overload(sample_shadow_line, jit_options={"cache": True}, inline="always")
 def _sample_shadow_line(shadow, m):
     if isinstance(shadow, types.NoneType):
         return lambda shadow, m: None
@@ -1244,7 +1244,7 @@ def _weighted(corner_attr, scratch, first, n, column):
     return a, b, c
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def shade_line_plain(
     j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background
 ):
@@ -1663,7 +1663,7 @@ def _shade_line_kernel(shadowed):
     technique runs the plain kernel, every shadow test this one, and a scene whose shadows fall
     nowhere renders the same image with both (tests/test_shadows.py)."""
 
-    @nb.njit(cache=True, error_model="numpy")
+    @nb.njit(cache=True, error_model="numpy", _nrt=False)
     def shade_line_kernel(
         j, row, spans, fragments, layers, object_mode, corners, surfaces, lights, view, params, out, i0, i1, background,
         shadows, shadow,
@@ -2116,7 +2116,7 @@ def shade_layers(rows, k, layers):
     raise NotImplementedError  # only called from compiled code: see _shade_layers
 
 
-@overload(shade_layers, jit_options={"cache": True})
+@overload(shade_layers, jit_options={"cache": True}, inline="always")
 def _shade_layers(rows, k, layers):
     if isinstance(layers, types.NoneType):
         return lambda rows, k, layers: None
@@ -2386,9 +2386,9 @@ def opaque_antialias_row(
 
     Adaptive: per sub-line the pixels a span boundary falls inside are marked and one sample per
     pixel resolved (:func:`_opaque_sub_line`), then only the edge pixels' samples are resolved,
-    grouped and shaded (:func:`_antialias_pixels`). Without reference counting, as they are: its
-    pools never grow, so it returns no record (a returned record of some forty arrays would be
-    counted up and down at every row).
+    grouped and shaded (:func:`_antialias_pixels`). Without reference counting, as
+    :func:`_antialias_pixels` is: its pools never grow, so it returns no record (a returned
+    record of some forty arrays would be counted up and down at every row).
     """
     m, n = params.aa_columns, params.aa_rows
     rows.reps.edge[:] = False
@@ -2464,7 +2464,7 @@ def _antialias_pixels(
     """:func:`antialias_row`'s steps 2 and 3, once the sub-lines are resolved: the edge pixels,
     their groups, the chosen samples' shading and the pixels' means.
 
-    Compiled without reference counting, as :func:`shade_line` is: it allocates nothing (its
+    Compiled without reference counting, as the shading kernels are: it allocates nothing (its
     scratch is the :class:`SampleRows`'), and its per-pixel loops read some thirty arrays of that
     record, each read an atomic count up and down otherwise (reference counting was 14% of a 4x4
     Phong frame before this pass and :func:`opaque_antialias_row` ran without it).

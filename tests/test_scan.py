@@ -441,6 +441,7 @@ def test_build_edge_table_rows_hold_x_depth_and_attributes_at_the_first_centre()
 UNCOUNTED_KERNELS = (
     "scan.shade_phong_line", "scan._mark_and_represent", "scan._resolve_edge_samples", "scan.opaque_antialias_row",
     "scan._antialias_pixels", "clip._clip_range", "scan._opaque_band_lines", "scan._clear_line",
+    "scan.shade_line_plain",
 )  # fmt: skip
 
 #: Run in a fresh process with an empty Numba cache: a kernel loaded from the cache does not
