@@ -39,8 +39,10 @@ print("compiled", kernel_cache_counts()[0])
 
 def test_after_the_warm_up_the_commands_compile_nothing(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    # (the warm-up compiles every kernel signature into the empty cache: 1,094 s on this
+    # project's 2-core machine at the last measure; the bound leaves room for a slower one)
     warm = subprocess.run([sys.executable, "-m", "scanline.warmup"], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=1200)  # fmt: skip
+                          text=True, timeout=2700)  # fmt: skip
     assert warm.returncode == 0, warm.stderr
     summary = warm.stderr.strip().splitlines()[-1]
     assert "kernel signatures compiled" in summary and not summary.startswith("scanline warm-up: 0 "), summary
