@@ -15,6 +15,15 @@ function is decorated); ``tests/test_kernel_cache.py`` checks that they all do. 
 outside the package keep Numba's own locators. If Numba's internals differ (a Numba without
 ``numba.core.caching.CacheImpl`` and its locators), nothing is registered and Numba's own
 behaviour stays (``REGISTERED`` False).
+
+Loading a cached scanline kernel also skips what Numba's loader does first: a full refresh of
+the compiler's contexts, which imports every lowering module Numba has (SciPy's BLAS, NumPy's
+f2py and testing among them) and installs their registries, some 300 ms of a fresh process's
+start-up here, for nothing that a compiled kernel needs. A cached kernel needs the runtime's
+symbols (``rtsys.initialize``: the reference counts and allocator the code calls) and, for a
+parallel kernel, the thread pool, which its own reload hook starts. Compiling still refreshes
+everything: Numba's compiler does it itself, at every compile (``LIGHT_LOAD`` False: Numba's
+own loader).
 """
 
 from __future__ import annotations
@@ -86,4 +95,31 @@ def _register() -> bool:
     return True
 
 
+def _light_load() -> bool:
+    """Load cached scanline kernels without refreshing the compiler's contexts (module docstring)."""
+    try:
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+
+        cache_class = caching.Cache
+        numba_load = cache_class.load_overload
+    except (ImportError, AttributeError):
+        return False
+    if getattr(numba_load, "_scanline_light", False):
+        return True
+
+    def load_overload(self, sig, target_context):
+        if not getattr(getattr(self, "_impl", None) and self._impl.locator, "_scanline_package", False):
+            return numba_load(self, sig, target_context)
+        rtsys.initialize(target_context)  # (a no-op once done)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload._scanline_light = True
+    load_overload.__doc__ = numba_load.__doc__
+    cache_class.load_overload = load_overload
+    return True
+
+
 REGISTERED = _register()
+LIGHT_LOAD = REGISTERED and _light_load()

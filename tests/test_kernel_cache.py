@@ -43,3 +43,33 @@ def test_the_stamp_follows_every_kernel_module_and_no_other(tmp_path: Path):
     model = tmp_path / "illumination.py"
     model.write_text(model.read_text().replace("ks0 * highlight", "ks0 * highlight * 1.0000001", 1))
     assert kernel_cache.source_digest(kernel_cache.kernel_sources(tmp_path)) != before
+
+
+LOAD_ONLY = """
+import hashlib, sys
+import numpy as np
+import scanline
+from scanline import kernel_cache
+frame = scanline.render(scanline.load_scene({scene!r}), scanline.RenderOptions(width_px=48, height_px=32))
+print(kernel_cache.LIGHT_LOAD, "scipy.linalg" in sys.modules, hashlib.sha256(np.ascontiguousarray(frame.rgb).tobytes()).hexdigest())
+"""
+
+
+def test_a_cached_kernel_loads_without_the_compilers_full_refresh_and_renders_the_same():
+    """A fresh process loads the cached kernels without Numba's context refresh (which imports
+    SciPy's BLAS among some 200 modules): the same pixels as this process's render."""
+    import hashlib
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    import scanline
+
+    scene = str(Path(__file__).resolve().parents[1] / "scenes" / "thesis" / "spheres.toml")
+    here = scanline.render(scanline.load_scene(scene), scanline.RenderOptions(width_px=48, height_px=32))  # (cached)
+    done = subprocess.run([sys.executable, "-c", LOAD_ONLY.format(scene=scene)], capture_output=True, text=True,
+                          timeout=600, check=True)  # fmt: skip
+    light, blas_loaded, digest = done.stdout.split()
+    assert light == "True" and blas_loaded == "False", done.stderr
+    assert digest == hashlib.sha256(np.ascontiguousarray(here.rgb).tobytes()).hexdigest()
