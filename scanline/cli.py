@@ -22,7 +22,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from .commands import OneLineParser, output_folder, print_warnings, run_command
+from .commands import (
+    OneLineParser,
+    collector_paused,
+    exit_process,
+    one_shot,
+    output_folder,
+    print_warnings,
+    run_command,
+)
 from .errors import InputError
 from .frame import AOV_NAMES
 from .scene.limits import AA_SHADINGS, INTERPOLATIONS, SHADOW_TECHNIQUES, TRANSPARENT_CASTERS
@@ -139,16 +147,17 @@ def _load(args):
 
 
 def _render(args) -> None:
-    from .image_io import check_output_path, write_image
-    from .pipeline import render
-    from .startup import kernel_time, now_ms, process_age_ms
+    with collector_paused():  # (the imports and the scene: commands.py)
+        from .image_io import check_output_path, write_image
+        from .pipeline import render
+        from .startup import kernel_time, now_ms, process_age_ms
 
-    options = _options(args)
-    output = check_output_path(args.output)
-    output_folder(output.parent, mkdir=args.mkdir, key="--output")
-    if output.suffix.lower() == ".png" and options.aovs:
-        raise InputError("<command line>", "--aov", "AOVs need an .exr output (PNG holds RGB only)")
-    scene, compiling = _load(args)
+        options = _options(args)
+        output = check_output_path(args.output)
+        output_folder(output.parent, mkdir=args.mkdir, key="--output")
+        if output.suffix.lower() == ".png" and options.aovs:
+            raise InputError("<command line>", "--aov", "AOVs need an .exr output (PNG holds RGB only)")
+        scene, compiling = _load(args)
     before_render_ms = process_age_ms()
     with kernel_time() as kernels_ms:
         frame = render(scene, options)
@@ -172,16 +181,24 @@ def _render(args) -> None:
 def _info(args) -> None:
     from .pipeline import describe
 
-    options = _options(args)
-    scene, _ = _load(args)
+    with collector_paused():
+        options = _options(args)
+        scene, _ = _load(args)
     print(describe(scene, options))
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``scanline`` console script; returns the exit status."""
+    """Run the ``scanline`` command with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     args = _parser().parse_args(argv)
     return run_command(PROG, lambda: {"render": _render, "info": _info}[args.command](args))
 
 
+def entry() -> None:
+    """The ``scanline`` console script and ``python -m scanline``: :func:`main`, then the
+    process ends without the interpreter's teardown (:func:`scanline.commands.exit_process`)."""
+    one_shot()
+    exit_process(main())
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

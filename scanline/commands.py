@@ -21,21 +21,34 @@ signal that a write to a closed pipe raises. Python ignores SIGPIPE and raises
 traceback and without the "Exception ignored" line that the interpreter's final flush of
 standard output would otherwise print. With ``SCANLINE_DEBUG`` set in the environment a bug
 raises its traceback instead of the one line.
+
+A console script ends through :func:`exit_process`: once its output is flushed and its files
+are in place, it leaves without the interpreter's teardown, which on a process that has loaded
+Numba is some 130 ms of garbage collection over every module's objects (a quarter of
+``scanline render``'s start-up budget) for memory the operating system frees anyway.
+:func:`collector_paused` keeps the cyclic garbage collector off while a command imports its
+libraries and reads its scene: their hundred thousand long-lived objects set off some 200
+collections (30-40 ms) that find nothing to free. In a console script's process
+(:func:`exit_process` ends it) they are then frozen (:func:`gc.freeze`), so that later
+collections do not walk them again; a command run in-process (``main()`` from Python) only
+gets the collector back.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import os
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from .errors import InputError, one_line, os_reason
 
 __all__ = [
-    "EXIT_BROKEN_PIPE", "MISSING_FOLDER", "OneLineParser", "os_error_line", "output_folder", "print_warnings",
-    "run_command",
+    "EXIT_BROKEN_PIPE", "MISSING_FOLDER", "OneLineParser", "collector_paused", "exit_process", "one_shot",
+    "os_error_line", "output_folder", "print_warnings", "run_command",
 ]  # fmt: skip
 
 EXIT_BROKEN_PIPE = 128 + 13  # 128 + SIGPIPE, as a shell reports a tool killed by a closed pipe
@@ -149,3 +162,40 @@ def _silence_stdout() -> None:
         os.dup2(devnull, fd)
     finally:
         os.close(devnull)
+
+
+_console_process = False  # set by one_shot(): this process ends with the command (exit_process)
+
+
+def one_shot() -> None:
+    """Mark this process as a console script's, which :func:`exit_process` ends."""
+    global _console_process
+    _console_process = True
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """The cyclic garbage collector off inside the block (imports and scene loading), as before
+    after it; in a console script's process, what the block made is frozen first (module
+    docstring). Reference counting still frees everything that is not in a cycle."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if _console_process:
+            gc.freeze()
+        if was_enabled:
+            gc.enable()
+
+
+def exit_process(status: int) -> None:
+    """End a console script with ``status`` once its output is flushed, skipping the
+    interpreter's teardown (module docstring). Only for a command's last step: no atexit
+    handler runs. If a stream cannot be flushed, the ordinary exit reports it."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        raise SystemExit(status) from None
+    os._exit(status)

@@ -10,6 +10,7 @@ from scanline.commands import (
     EXIT_BROKEN_PIPE,
     MISSING_FOLDER,
     OneLineParser,
+    collector_paused,
     output_folder,
     print_warnings,
     run_command,
@@ -109,3 +110,33 @@ def test_after_an_interrupt_a_finaliser_complaining_at_exit_adds_no_lines():
     done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=60)
     assert done.returncode == 130
     assert done.stderr == "prog: interrupted, nothing written\n"
+
+
+def test_an_in_process_command_leaves_the_collector_as_it_was():
+    """collector_paused freezes what it made only in a console script's process (one_shot)."""
+    import gc
+
+    frozen = gc.get_freeze_count()
+    with collector_paused():
+        assert not gc.isenabled()
+        made = [[] for _ in range(100)]
+    assert gc.isenabled() and gc.get_freeze_count() == frozen and len(made) == 100
+
+
+def test_the_console_script_ends_with_its_status_and_its_output_flushed(tmp_path):
+    """exit_process skips the interpreter's teardown: what was printed still arrives, in full."""
+    import subprocess
+    import sys
+
+    child = (
+        "import sys\n"
+        "from scanline import commands\n"
+        "commands.one_shot()\n"
+        "with commands.collector_paused():\n"
+        "    kept = [[i] for i in range(1000)]\n"
+        "print('x' * 100000, end='')\n"
+        "sys.stderr.write('done\\n')\n"
+        "commands.exit_process(3)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 3 and done.stdout == "x" * 100000 and done.stderr == "done\n"
