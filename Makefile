@@ -21,8 +21,11 @@ $(STAMP): pyproject.toml scripts/setup-system.sh
 	@touch $(STAMP)
 
 # Numba's kernel cache, filled once per install and again after a change to the renderer's
-# sources, so that no later command waits for the compiler (scanline/warmup.py)
+# sources, so that no later command waits for the compiler (scanline/warmup.py); and the
+# packages' bytecode, which an editable install does not write and a process started with
+# PYTHONDONTWRITEBYTECODE set would compile anew every time (some 75 ms of a render's start-up)
 $(KERNELS): $(STAMP) $(shell find scanline -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null)
+	@$(BIN)/python -m compileall -q scanline crosscheck benchmarks > /dev/null
 	@$(BIN)/python -m scanline.warmup
 	@touch $(KERNELS)
 
