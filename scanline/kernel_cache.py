@@ -58,7 +58,10 @@ def package_stamp() -> bytes:
     return source_digest(kernel_sources())
 
 
+@functools.cache
 def _in_package(py_file: str) -> bool:
+    """Whether a kernel's file is one of the package's modules (asked twice per kernel, once
+    per locator class: resolved once per file)."""
     try:
         return Path(py_file).resolve().parent == PACKAGE
     except OSError:

@@ -2,7 +2,8 @@
 
 The kernels are Numba functions compiled with ``cache=True``: the first process after an
 install (or after a kernel module changed) compiles them, about 40 s on this project's
-2-core machine, and every later process loads them from the cache, about 0.5 s. Both happen
+2-core machine, and every later process loads them from the cache, about 0.1 s for a render's
+eight (``scanline.kernel_cache``: without the compiler's full refresh). Both happen
 inside the first call of each kernel, so a render's stage timings count them; the
 ``scanline render`` command takes them out and prints them apart (README, "Rendering a scene"):
 
@@ -24,6 +25,7 @@ from collections.abc import Iterator
 __all__ = ["FIRST_COMPILE_S", "kernel_cache_empty", "kernel_time", "process_age_ms"]
 
 FIRST_COMPILE_S = 40  # compiling every kernel into an empty cache, 2 cores (benchmarks' "cold" suite: 41 s)
+SAMPLE_KERNELS = 24  # kernels whose cache index kernel_cache_empty reads
 
 
 def process_age_ms() -> float | None:
@@ -58,12 +60,16 @@ def kernel_cache_empty() -> bool:
     under ``NUMBA_CACHE_DIR``), by Numba's own test (the source stamp recorded in the index;
     comparing file times instead disagreed with it once sources had been rewritten by git, and
     printed the notice on every warm run).
-    Cheap: one small index file read per kernel. False when it cannot tell.
+    Cheap: one small index file read for each of at most :data:`SAMPLE_KERNELS` kernels, evenly
+    spread over them (a cache is filled and emptied whole: by the warm-up, by a change to any
+    kernel module; reading all hundred indexes was 15 ms of every start). False when it cannot
+    tell.
     """
     from . import pipeline  # noqa: F401  (imports every stage module and its kernels)
 
     try:
-        kernels = list({id(k): k for k in scanline_kernels()}.values())
+        kernels = sorted({id(k): k for k in scanline_kernels()}.values(), key=lambda k: k.py_func.__qualname__)
+        kernels = kernels[:: max(1, -(-len(kernels) // SAMPLE_KERNELS))]
         # Numba's IndexDataCacheFile: an empty index when it is missing or stale
         missing = sum(not kernel._cache._cache_file._load_index() for kernel in kernels)
         return len(kernels) > 0 and 2 * missing > len(kernels)
