@@ -1,6 +1,7 @@
 """An interleaved A/B of two commits' frame times: the figures a change's commit message quotes.
 
     python -m benchmarks.ab BASE [CASE ...] [--head COMMIT] [--rounds N] [--seconds S] [--scene PATH]
+    python -m benchmarks.ab BASE --startup [--head COMMIT] [--rounds N] [--scene PATH]
 
 Side A is a git worktree of BASE, side B one of ``--head`` or, by default, the working tree as
 it is (edits included); each side has a Numba cache of its own, under ``$TMPDIR/scanline-ab/``
@@ -11,6 +12,10 @@ rounds alternate the sides so that the machine's drift falls on both; the first 
 worktree also compiles its kernels, which is not timed. A CASE is ``shading:width:height:aa``
 (aa: the antialiasing grid's side, 1 for none), e.g. ``phong:400:400:4``.
 
+``--startup`` times the whole of a fresh ``scanline render SCENE -o PNG`` instead (wall time,
+the process started and ended, with each side's kernels in its warm cache and both sides'
+bytecode written first, so that what differs is the code): issue 12's start-up figure.
+
 The machine must be otherwise idle (two cores: any other load moves the figures).
 """
 
@@ -19,9 +24,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,6 +80,36 @@ def side_times(tree: Path, cache: Path, scene: Path, seconds: float, cases: list
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def side_startup(tree: Path, cache: Path, scene: Path, png: Path) -> float:
+    """One fresh ``scanline render`` process of ``tree`` (``python -m scanline``), wall ms."""
+    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(cache))
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "scanline", "render", str(scene), "-o", str(png), "-q"], cwd=tree, env=env,
+                   capture_output=True, text=True, check=True)  # fmt: skip
+    return (time.perf_counter() - start) * 1e3
+
+
+def startup_rounds(sides: dict[str, Path], caches: dict[str, Path], scene: Path, rounds: int) -> int:
+    """``--startup``: interleaved fresh processes, A then B; prints each side's median and B / A."""
+    for tree in sides.values():
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "scanline")], capture_output=True,
+                       check=True)  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        png = Path(tmp) / "startup.png"
+        for name, tree in sides.items():  # compile or load once, untimed
+            side_startup(tree, caches[name], scene, png)
+        times: dict[str, list[float]] = {name: [] for name in sides}
+        for _ in range(rounds):
+            for name, tree in sides.items():
+                times[name].append(side_startup(tree, caches[name], scene, png))
+    a, b = sorted(times["A"]), sorted(times["B"])
+    print(f"fresh `scanline render {scene.name}` wall ms, {rounds} interleaved rounds")
+    print(f"A: median {statistics.median(a):.0f} (min {a[0]:.0f}, max {a[-1]:.0f})")
+    print(f"B: median {statistics.median(b):.0f} (min {b[0]:.0f}, max {b[-1]:.0f})")
+    print(f"B / A of the medians: {statistics.median(b) / statistics.median(a):.2f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.ab", description=__doc__.split("\n\n")[0])
     parser.add_argument("base", help="commit A")
@@ -81,11 +118,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=2.0, help="frame-loop time per case and process")
     parser.add_argument("--scene", type=Path, default=DEFAULT_SCENE)
+    parser.add_argument("--startup", action="store_true", help="time fresh `scanline render` processes instead")
     args = parser.parse_args(argv)
     folder = Path(tempfile.gettempdir()) / "scanline-ab"
     folder.mkdir(exist_ok=True)
     sides = {"A": worktree(args.base, folder), "B": worktree(args.head, folder) if args.head else ROOT}
     caches = {name: folder / f"numba-{tree.name}" for name, tree in sides.items()}
+    if args.startup:
+        return startup_rounds(sides, caches, args.scene.resolve(), args.rounds)
     for name in sides:  # compile first, untimed
         side_times(sides[name], caches[name], args.scene, 0.0, args.cases)
     results: dict[str, dict[str, list[float]]] = {name: {c: [] for c in args.cases} for name in sides}
