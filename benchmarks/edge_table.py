@@ -49,7 +49,7 @@ def phases(polygons, *, height_px: int, band_height: int) -> dict[str, float]:
     marks.append(time.perf_counter())
     edges._sort_lines(0, height_px, count, line_edge, first, start, step)
     marks.append(time.perf_counter())
-    return {name: (b - a) * 1e3 for name, a, b in zip(PHASES, marks, marks[1:], strict=True)}
+    return {name: (b - a) * 1e3 for name, a, b in zip(PHASES, marks[:-1], marks[1:], strict=True)}
 
 
 def measure(scene_path: Path, *, width: int, height: int, shading: str, repeats: int) -> dict:
