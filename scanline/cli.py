@@ -179,9 +179,9 @@ def _render(args) -> None:
 
 
 def _info(args) -> None:
-    from .pipeline import describe
+    with collector_paused():  # (the imports and the scene, as in _render)
+        from .pipeline import describe
 
-    with collector_paused():
         options = _options(args)
         scene, _ = _load(args)
     print(describe(scene, options))
