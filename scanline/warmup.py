@@ -10,9 +10,9 @@ A kernel is compiled once per combination of argument types, and the types follo
 options: with or without AOVs, transparent layers, antialiasing, shadow volumes or maps, a
 shading override, one thread or several. :func:`cases` renders every scene of ``scenes/thesis`` and
 ``scenes/technique`` at a few pixels with each such combination, which is what the commands
-ask for; the image size does not change a type. ``tests/test_warmup.py`` checks, in an empty
-cache, that after the warm-up the demo's, ``scanline render``'s and the quick report's
-renders compile nothing.
+ask for; the image size does not change a type. ``tests/test_warmup.py`` checks, in the
+cache the set-up filled (an empty one before it, on a fresh clone), that the demo's,
+``scanline render``'s and the quick report's renders compile nothing.
 """
 
 from __future__ import annotations

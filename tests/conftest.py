@@ -47,3 +47,12 @@ def assert_finite(frame) -> None:
 
 
 os.environ.setdefault("PYTHONHASHSEED", "0")
+
+
+#: Tests that read what ``make setup`` left in the kernel cache, so they run before any test can
+#: compile a kernel signature into it (``tests/test_warmup.py``).
+FIRST_IN_SESSION = ("tests/test_warmup.py::test_after_the_set_up_the_commands_compile_nothing",)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    items.sort(key=lambda item: item.nodeid not in FIRST_IN_SESSION)  # (a stable sort: the rest keep their order)

@@ -1,20 +1,27 @@
 """``python -m scanline.warmup`` (run by ``make setup``) fills Numba's kernel cache, so that the
 README's first command does not wait for the compiler.
 
-In an empty cache of its own: the warm-up compiles, and afterwards a fresh process making the
+In the cache the set-up filled, as a user has it after ``make setup``: a fresh process making the
 renders of ``make demo`` (every thesis scene at its own size, with the demo's AOVs), of
 ``scanline render`` (with and without AOVs, antialiasing, shadow maps) and of the crosscheck
 report (every scene with each technique override) compiles no kernel signature: Numba's own
 per-dispatcher counters (``stats.cache_misses``) stay at zero.
+
+That test runs before every other test of the session (``tests/conftest.py`` puts it first), so
+the cache holds what the set-up's warm-up wrote and nothing a test compiled. On a fresh clone
+(CI's ``make test``) that is a warm-up into an empty cache; the suite does not run the warm-up a
+second time (some 24 min on this project's 2-core machine).
 """
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, unavailable
+
+#: The stamp ``make setup`` touches after its warm-up (the Makefile's ``KERNELS``).
+WARM_UP_STAMP = ROOT / ".venv" / ".kernels"
 
 PROBE = """
 import sys
@@ -37,16 +44,19 @@ print("compiled", kernel_cache_counts()[0])
 """
 
 
-def test_after_the_warm_up_the_commands_compile_nothing(tmp_path):
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    # (the warm-up compiles every kernel signature into the empty cache: 1,094 s on this
-    # project's 2-core machine at the last measure; the bound leaves room for a slower one)
-    warm = subprocess.run([sys.executable, "-m", "scanline.warmup"], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=2700)  # fmt: skip
-    assert warm.returncode == 0, warm.stderr
-    summary = warm.stderr.strip().splitlines()[-1]
-    assert "kernel signatures compiled" in summary and not summary.startswith("scanline warm-up: 0 "), summary
-    probe = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path)], cwd=ROOT, env=env, capture_output=True,
+def set_up_warm_up_is_current() -> None:
+    """Give up (:func:`unavailable`) unless the set-up's warm-up ran after the last source change."""
+    if not WARM_UP_STAMP.exists():
+        unavailable(f"{WARM_UP_STAMP} is missing: the set-up's warm-up has not run here (make setup)")
+    stamp = WARM_UP_STAMP.stat().st_mtime
+    newer = [p for p in (ROOT / "scanline").rglob("*.py") if p.stat().st_mtime > stamp]
+    if newer:
+        unavailable(f"{newer[0].relative_to(ROOT)} changed after the set-up's warm-up: run make setup")
+
+
+def test_after_the_set_up_the_commands_compile_nothing(tmp_path):
+    set_up_warm_up_is_current()
+    probe = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path)], cwd=ROOT, capture_output=True,
                            text=True, timeout=600)  # fmt: skip
     assert probe.returncode == 0, probe.stderr
     assert probe.stdout.strip().splitlines()[-1] == "compiled 0", probe.stdout + probe.stderr
