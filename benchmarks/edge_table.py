@@ -40,7 +40,8 @@ def phases(polygons, *, height_px: int, band_height: int) -> dict[str, float]:
     marks.append(time.perf_counter())
     line_first = edges._first_places(places)
     marks.append(time.perf_counter())
-    poly, first, last, start, step, order = edges._edge_arrays(line_first[height_px], attr.shape[1])
+    rows, ints = edges._edge_arrays(line_first[height_px], attr.shape[1])
+    poly, first, last, start, step, order = edges._edge_fields(rows, ints)
     marks.append(time.perf_counter())
     edges._edge_range(0, n_polys, poly_start, xs, ys, zs, attr, flag, height_px, poly, first, last, start, step,
                       places[0], 0, order)  # fmt: skip

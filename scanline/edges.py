@@ -33,6 +33,12 @@ EDGE_X = 0  # raster x
 EDGE_Z = 1  # depth key (affine in screen space)
 EDGE_ATTR = 2  # first attribute column; the plan's AttributeLayout names the attributes
 
+# The columns of an edge's int record (``EdgeTable.ints``)
+EDGE_POLY = 0  # its polygon
+EDGE_FIRST = 1  # first scanline it is active on
+EDGE_LAST = 2  # last scanline it is active on (inclusive)
+EDGE_RANK = 3  # its rank in polygon order (the build's; the Y-bucket's ties)
+
 
 class EdgeTable(NamedTuple):
     """Edges and their Y-bucket (plain data between the edge and scan stages).
@@ -41,34 +47,72 @@ class EdgeTable(NamedTuple):
     enters each line's edges from one stretch of the rows, not from all over them (on a
     million faces, a line's few thousand entering edges were scattered over 200 MB).
 
+    Each edge is two records: a float row, its ``start`` and ``step`` side by side, and an int
+    row. An edge is written at its first line's place, far from the previous edge's, so that is
+    two scattered writes per edge, where six arrays made six (the million-face terrain at
+    1920 x 1080, Gouraud, one thread: the write phase 154-175 ms in six arrays, 105-115 ms in
+    two records, interleaved runs of the same kernel body). The scan reads an edge's start and
+    step together when it enters, and its last line, step and polygon each line after.
+
     Attributes
     ----------
-    poly : (E,) int64
-        Polygon of every edge.
-    first_line, last_line : (E,) int64
-        First and last scanline the edge is active on (inclusive).
-    start : (E, 2 + A) float64
-        At the centre of ``first_line``: x (column ``EDGE_X``), depth key (``EDGE_Z``) and the
-        ``A`` attributes (from ``EDGE_ATTR``).
-    step : (E, 2 + A) float64
-        Their increments per scanline.
+    rows : (E, 2 (2 + A)) float64
+        ``start`` (columns ``:2 + A``) and ``step`` (the rest): at the centre of the edge's first
+        line, x (column ``EDGE_X``), depth key (``EDGE_Z``) and the ``A`` attributes (from
+        ``EDGE_ATTR``); then their increments per scanline.
+    ints : (E, 4) int64
+        Polygon (column ``EDGE_POLY``), first and last scanline the edge is active on
+        (``EDGE_FIRST``, ``EDGE_LAST``, inclusive), and its rank in polygon order (``EDGE_RANK``).
     line_start : (H + 1,) int64, line_edge : (K,) int64
         The Y-bucket: edges entering scanline ``j`` (started there, or re-seeded at a band
         start) are ``line_edge[line_start[j]:line_start[j + 1]]``, sorted by the x at which
         they enter.
+
+    ``poly``, ``first_line``, ``last_line``, ``start`` and ``step`` are views of those columns
+    (in Python; a kernel reads the records). :func:`edge_table` builds one from such fields.
     """
 
-    poly: np.ndarray
-    first_line: np.ndarray
-    last_line: np.ndarray
-    start: np.ndarray
-    step: np.ndarray
+    rows: np.ndarray
+    ints: np.ndarray
     line_start: np.ndarray
     line_edge: np.ndarray
 
     @property
     def count(self) -> int:
-        return len(self.poly)
+        return len(self.ints)
+
+    @property
+    def n_columns(self) -> int:
+        """Width of ``start`` and ``step``: 2 + the attributes."""
+        return self.rows.shape[1] // 2
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.rows[:, : self.n_columns]
+
+    @property
+    def step(self) -> np.ndarray:
+        return self.rows[:, self.n_columns :]
+
+    @property
+    def poly(self) -> np.ndarray:
+        return self.ints[:, EDGE_POLY]
+
+    @property
+    def first_line(self) -> np.ndarray:
+        return self.ints[:, EDGE_FIRST]
+
+    @property
+    def last_line(self) -> np.ndarray:
+        return self.ints[:, EDGE_LAST]
+
+
+def edge_table(poly, first_line, last_line, start, step, line_start, line_edge) -> EdgeTable:
+    """An :class:`EdgeTable` of the given fields (its ``rank`` column: the edges' order)."""
+    start = np.asarray(start, np.float64)
+    ints = np.stack([poly, first_line, last_line, np.arange(len(start))], axis=1).astype(np.int64)
+    rows = np.ascontiguousarray(np.concatenate([start, np.asarray(step, np.float64)], axis=1))
+    return EdgeTable(rows, ints, np.asarray(line_start, np.int64), np.asarray(line_edge, np.int64))
 
 
 def build_edge_table(
@@ -103,13 +147,14 @@ def _build(poly_start, xs, ys, zs, attr, flag, height, band_height):
     places = np.zeros((1, height), np.int64)
     _count_lines(0, n_polys, poly_start, ys, height, places[0])
     line_first = _first_places(places)
-    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
+    rows, ints = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
+    poly, first, last, start, step, order = _edge_fields(rows, ints)
     _edge_range(
         0, n_polys, poly_start, xs, ys, zs, attr, flag, height, poly, first, last, start, step, places[0], 0, order
     )  # fmt: skip
     count, line_edge = _bucket(line_first, last, order, height, band_height)
     _sort_lines(0, height, count, line_edge, first, start, step)
-    return poly, first, last, start, step, count, line_edge
+    return rows, ints, count, line_edge
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
@@ -127,7 +172,8 @@ def _build_parallel(poly_start, xs, ys, zs, attr, flag, height, band_height, chu
     for c in range(n_chunks):
         before[c + 1] = before[c] + places[c].sum()
     line_first = _first_places(places)
-    poly, first, last, start, step, order = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
+    rows, ints = _edge_arrays(line_first[height], attr.shape[1] + (len(flag) > 0))
+    poly, first, last, start, step, order = _edge_fields(rows, ints)
     for c in nb.prange(n_chunks):
         _edge_range(c * chunk, min(n_polys, (c + 1) * chunk), poly_start, xs, ys, zs, attr, flag, height, poly, first,
                     last, start, step, places[c], before[c], order)  # fmt: skip
@@ -135,15 +181,22 @@ def _build_parallel(poly_start, xs, ys, zs, attr, flag, height, band_height, chu
     line_chunk = 64
     for c in nb.prange((height + line_chunk - 1) // line_chunk):
         _sort_lines(c * line_chunk, min(height, (c + 1) * line_chunk), count, line_edge, first, start, step)
-    return poly, first, last, start, step, count, line_edge
+    return rows, ints, count, line_edge
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _edge_arrays(n, n_attr):
-    """The edge rows (poly, first, last, start, step) and each edge's original rank."""
+    """The two records of ``n`` edges with ``n_attr`` attributes (:class:`EdgeTable`)."""
+    return np.empty((n, 2 * (EDGE_ATTR + n_attr))), np.empty((n, 4), np.int64)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _edge_fields(rows, ints):
+    """Views of the records' columns: (poly, first, last, start, step, rank)."""
+    n_columns = rows.shape[1] // 2
     return (
-        np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, EDGE_ATTR + n_attr)),
-        np.empty((n, EDGE_ATTR + n_attr)), np.empty(n, np.int64),
+        ints[:, EDGE_POLY], ints[:, EDGE_FIRST], ints[:, EDGE_LAST], rows[:, :n_columns], rows[:, n_columns:],
+        ints[:, EDGE_RANK],
     )  # fmt: skip
 
 

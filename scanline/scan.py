@@ -57,7 +57,7 @@ from .camera import (
     V_WIDTH,
     V_WORLD_FROM_CAMERA,
 )
-from .edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable
+from .edges import EDGE_ATTR, EDGE_FIRST, EDGE_LAST, EDGE_POLY, EDGE_X, EDGE_Z, EdgeTable
 from .illumination import (
     KAY_GREENBERG,
     M_KT_MAX,
@@ -569,7 +569,7 @@ def _scan_band(
 ):  # fmt: skip
     """Scanlines ``[line_begin, line_end)``: the band's scratch, then its lines (:func:`band_lines`)."""
     width = out.rgb.shape[1]
-    n_columns = edges.start.shape[1]
+    n_columns = edges.rows.shape[1] // 2  # (start | step)
     capacity = edges.line_start[line_end] - edges.line_start[line_begin]
     active = ActiveEdges(
         np.empty(capacity, np.int64), np.empty((capacity, n_columns)),
@@ -593,7 +593,7 @@ def _scan_band(
     if subsamples is None:
         rows = None
     else:
-        n_sub_columns = subsamples.start.shape[1]  # (with antialiasing's smooth-edge column)
+        n_sub_columns = subsamples.rows.shape[1] // 2  # (with antialiasing's smooth-edge column)
         rows = sample_rows(line_begin, line_end, width, n_sub_columns, subsamples, layers, view, params, out)
     band_lines(
         line_begin, line_end, open_slot, edges, surfaces, lights, view, params, out, object_mode, corners,
@@ -674,7 +674,7 @@ def _band_lines_kernel(counted):
                 _clear_line(j, params.background, out)
             else:
                 sort_active(active, n_old, n_active)  # 2.
-                n_spans = pair_spans(edges.poly, active, n_active, open_slot, spans)  # 3.
+                n_spans = pair_spans(edges.ints[:, EDGE_POLY], active, n_active, open_slot, spans)  # 3.
                 resolve_visibility(j, spans, n_spans, surfaces, fragments, out.coverage)  # 4. the bases
                 if counted:  # 4. the layers (none in the opaque kernel)
                     n_layers, needed = layer_spans(spans, n_spans, surfaces, width, layers)
@@ -716,19 +716,19 @@ def enter_edges(j, edges, active, n_active):
 
     An edge entering at a band start is seeded from its exact start values, not stepped.
     """
-    line_start, line_edge, first_line = edges.line_start, edges.line_edge, edges.first_line
-    start, step = edges.start, edges.step
+    line_start, line_edge, rows, ints = edges.line_start, edges.line_edge, edges.rows, edges.ints
     act_edge, act_row = active.edge, active.row
     n_columns = act_row.shape[1]
+    to_step = rows.shape[1] // 2  # (an edge's row: its start, then its step)
     for k in range(line_start[j], line_start[j + 1]):
         e = line_edge[k]
-        steps = j - first_line[e]
+        steps = j - ints[e, EDGE_FIRST]
         act_edge[n_active] = e
         # x and the depth key spelled out, the attributes in a loop (none in a flat scene)
-        act_row[n_active, EDGE_X] = start[e, EDGE_X] + steps * step[e, EDGE_X]
-        act_row[n_active, EDGE_Z] = start[e, EDGE_Z] + steps * step[e, EDGE_Z]
+        act_row[n_active, EDGE_X] = rows[e, EDGE_X] + steps * rows[e, to_step + EDGE_X]
+        act_row[n_active, EDGE_Z] = rows[e, EDGE_Z] + steps * rows[e, to_step + EDGE_Z]
         for q in range(EDGE_ATTR, n_columns):
-            act_row[n_active, q] = start[e, q] + steps * step[e, q]
+            act_row[n_active, q] = rows[e, q] + steps * rows[e, to_step + q]
         n_active += 1
     return n_active
 
@@ -921,7 +921,7 @@ def count_shadows(j, shadow_edges, shadow, n_active, spans, fragments, poly_face
         sp = shadow.spans
         n_spans = 0
         if n_active > 0:
-            n_spans = pair_spans(shadow_edges.poly, shadow.active, n_active, shadow.open_slot, sp)
+            n_spans = pair_spans(shadow_edges.ints[:, EDGE_POLY], shadow.active, n_active, shadow.open_slot, sp)
         shadow.n_spans[0] = n_spans
         sp_poly, left, right, inv_width = sp.poly, sp.left, sp.right, sp.inv_width
         poly_light, poly_weight = shadows.poly_light, shadows.poly_weight
@@ -2308,7 +2308,7 @@ def _pair_sub_line(line, k, n_sub, subsamples, rows):
     n_spans = 0
     if n_sub > 0:
         sort_active(rows.active, n_old, n_sub)
-        n_spans = pair_spans(subsamples.poly, rows.active, n_sub, rows.open_slot, spans_k)
+        n_spans = pair_spans(subsamples.ints[:, EDGE_POLY], rows.active, n_sub, rows.open_slot, spans_k)
     rows.n_spans[k] = n_spans
     return spans_k, n_sub, n_spans
 
@@ -2689,17 +2689,18 @@ def advance_active(j, edges, active, n_active):
 
     The order of the survivors is kept; returns the new length.
     """
-    last_line, step = edges.last_line, edges.step
+    rows, ints = edges.rows, edges.ints
     act_edge, act_row = active.edge, active.row
     n_columns = act_row.shape[1]
+    to_step = rows.shape[1] // 2  # (an edge's row: its start, then its step)
     kept = 0
     for a in range(n_active):
         e = act_edge[a]
-        if last_line[e] > j:
+        if ints[e, EDGE_LAST] > j:
             act_edge[kept] = e
-            act_row[kept, EDGE_X] = act_row[a, EDGE_X] + step[e, EDGE_X]
-            act_row[kept, EDGE_Z] = act_row[a, EDGE_Z] + step[e, EDGE_Z]
+            act_row[kept, EDGE_X] = act_row[a, EDGE_X] + rows[e, to_step + EDGE_X]
+            act_row[kept, EDGE_Z] = act_row[a, EDGE_Z] + rows[e, to_step + EDGE_Z]
             for q in range(EDGE_ATTR, n_columns):
-                act_row[kept, q] = act_row[a, q] + step[e, q]
+                act_row[kept, q] = act_row[a, q] + rows[e, to_step + q]
             kept += 1
     return kept

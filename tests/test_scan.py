@@ -19,7 +19,7 @@ import pytest
 
 import scanline
 from scanline.camera import VIEW_COLUMNS, make_view
-from scanline.edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable, build_edge_table
+from scanline.edges import EDGE_ATTR, EDGE_X, EDGE_Z, EdgeTable, build_edge_table, edge_table
 from scanline.illumination import LIGHT_COLUMNS, MATERIAL_COLUMNS, RUN_CHUNK, RUN_SCRATCH, LightTable
 from scanline.pipeline import RenderOptions, build_geometry
 from scanline.scan import (
@@ -181,7 +181,7 @@ def test_sort_active_merges_entering_edges_into_crossing_old_ones():
 
 
 def test_advance_active_steps_every_column_and_drops_ended_edges():
-    edges = EdgeTable(
+    edges = edge_table(
         poly=np.zeros(3, np.int64), first_line=np.zeros(3, np.int64), last_line=np.array([4, 2, 9]),
         start=np.zeros((3, 3)), step=np.array([[1.0, 0.5, -2.0], [9.0, 9.0, 9.0], [-1.0, 0.25, 3.0]]),
         line_start=np.zeros(11, np.int64), line_edge=np.zeros(0, np.int64),
@@ -197,7 +197,7 @@ def test_advance_active_steps_every_column_and_drops_ended_edges():
 
 def test_enter_edges_seeds_a_band_start_from_the_exact_start_values():
     # edge 0 starts on line 0; entering on line 6 (a band start) it is seeded, not stepped
-    edges = EdgeTable(
+    edges = edge_table(
         poly=np.zeros(1, np.int64), first_line=np.zeros(1, np.int64), last_line=np.array([9]),
         start=np.array([[0.1, -0.5, 2.0]]), step=np.array([[0.3, 0.01, -0.2]]),
         line_start=np.array([0, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2]), line_edge=np.array([0, 0]),
@@ -371,7 +371,7 @@ def _rectangle_edges(x0, x1, y0, y1, *, z_key, height) -> EdgeTable:
     first, last = int(np.ceil(y0 - 0.5)), int(np.ceil(y1 - 0.5)) - 1
     line_start = np.zeros(height + 1, np.int64)
     line_start[first + 1 :] = 2
-    return EdgeTable(
+    return edge_table(
         poly=np.zeros(2, np.int64), first_line=np.array([first, first]), last_line=np.array([last, last]),
         start=np.array([[x0, z_key], [x1, z_key]]), step=np.zeros((2, 2)),
         line_start=line_start, line_edge=np.array([0, 1]),
