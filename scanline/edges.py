@@ -49,10 +49,9 @@ class EdgeTable(NamedTuple):
 
     Each edge is two records: a float row, its ``start`` and ``step`` side by side, and an int
     row. An edge is written at its first line's place, far from the previous edge's, so that is
-    two scattered writes per edge, where six arrays made six (the million-face terrain at
-    1920 x 1080, Gouraud, one thread: the write phase 154-175 ms in six arrays, 105-115 ms in
-    two records, interleaved runs of the same kernel body). The scan reads an edge's start and
-    step together when it enters, and its last line, step and polygon each line after.
+    two scattered writes per edge, where six arrays made six (docs/design.md has the measure).
+    The scan reads an edge's start and step together when it enters, and its last line, step
+    and polygon each line after.
 
     Attributes
     ----------
